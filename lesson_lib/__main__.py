@@ -1,0 +1,116 @@
+"""Command line: ``python -m lesson_lib demo | campaign | bench``."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+DEMO_THROW = ((4.0, 3.0, 1.5), (-4.0, -3.0, 5.0))  # the write-up's example throw
+
+
+def _demo(args: argparse.Namespace) -> int:
+    from .ballistics import BallState
+    from .controller import InterceptionLoop, LoopConfig
+
+    throw = BallState(np.array(args.p0), np.array(args.v0))
+    with InterceptionLoop(config=LoopConfig(backend=args.backend)) as loop:
+        episode = loop.run(throw, seed=args.seed)
+    print(format_episode(episode))
+    if args.html:
+        from .viz.meshcat_scene import write_episode_html
+        path = write_episode_html(episode, Path(args.html))
+        print(f"animation written to {path}")
+    return 0 if episode.outcome.value != "error" else 1
+
+
+def format_episode(episode) -> str:  # type: ignore[no-untyped-def]
+    """The demo's short report of one episode."""
+    rec = episode.to_record()
+    lines = [f"throw: p0 = {_vec(rec['p0'])} m, v0 = {_vec(rec['v0'])} m/s (noise seed {episode.seed})"]
+    if rec["t_cross_predicted"] is not None:
+        lines.append(f"predicted crossing: t = {rec['t_cross_predicted']:.4f} s at (x, z) = "
+                     f"({rec['crossing_predicted'][0]:.4f}, {rec['crossing_predicted'][2]:.4f}) m")
+    if rec["t_cross_true"] is not None:
+        b = rec["ball_at_crossing"]
+        lines.append(f"true crossing:      t = {rec['t_cross_true']:.4f} s at (x, z) = ({b[0]:.4f}, {b[2]:.4f}) m")
+    lines.append(f"outcome: {rec['outcome']} ({rec['reason']}): {rec['message']}")
+    if rec["miss_m"] is not None and episode.predicted_feasible:
+        lines.append(f"miss: {1e3 * rec['miss_m']:.2f} mm")
+    if rec["solve_ms"]:
+        ms = np.array(rec["solve_ms"])
+        lines.append(f"MPC solves: {len(ms)} ({rec['n_failed_solves']} failed), solve time median "
+                     f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.config.backend}]")
+    return "\n".join(lines)
+
+
+def _vec(v: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{x:.3f}" for x in v) + ")"
+
+
+def _campaign(args: argparse.Namespace) -> int:
+    from .campaign import format_summary, run_campaign
+    from .controller import LoopConfig
+
+    if args.n < 1:
+        print("campaign: --n must be at least 1", file=sys.stderr)
+        return 2
+    result = run_campaign(args.n, args.seed, LoopConfig(backend=args.backend), workers=args.workers,
+                          scheduler=args.scheduler, progress=not args.quiet)
+    print(format_summary(result.summary))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result.to_json(), indent=1))
+        print(f"records written to {args.json}")
+    return 0
+
+
+def _bench(args: argparse.Namespace) -> int:
+    from .bench import main as bench_main
+    return bench_main(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from .mpc import BACKENDS, DEFAULT_BACKEND
+
+    parser = argparse.ArgumentParser(prog="python -m lesson_lib",
+                                     description="Intercept a thrown ball with a planar arm and MPC.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    demo = sub.add_parser("demo", help="run one interception and print a short report")
+    demo.add_argument("--seed", type=int, default=0, help="observation-noise seed (default 0)")
+    demo.add_argument("--p0", type=float, nargs=3, default=DEMO_THROW[0], metavar=("X", "Y", "Z"),
+                      help="ball spawn point, m (default: the write-up's 4 3 1.5)")
+    demo.add_argument("--v0", type=float, nargs=3, default=DEMO_THROW[1], metavar=("VX", "VY", "VZ"),
+                      help="ball velocity, m/s (default: -4 -3 5)")
+    demo.add_argument("--html", help="also write the episode's animation as a self-contained HTML page")
+    demo.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
+    demo.set_defaults(func=_demo)
+
+    camp = sub.add_parser("campaign", help="run many throws from the write-up's distribution")
+    camp.add_argument("--n", type=int, default=200, help="number of throws (default 200)")
+    camp.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
+    camp.add_argument("--json", help="write one record per throw and the summary to this file")
+    camp.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
+    camp.add_argument("--scheduler", help="address of a Dask scheduler to run the throws on")
+    camp.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
+    camp.add_argument("--quiet", action="store_true", help="no progress bar")
+    camp.set_defaults(func=_campaign)
+
+    bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")
+    bench.add_argument("--json", help="write the measurements to this file")
+    bench.add_argument("--episodes", type=int, default=12, help="episodes whose MPC problems are replayed")
+    bench.add_argument("--throws", type=int, default=200, help="throws for the throughput measurement")
+    bench.set_defaults(func=_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    return int(args.func(args))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,103 @@
+"""The ball in flight and where it crosses the arm's plane.  Lesson 02.
+
+Continuous model (no drag):   p(t) = p0 + v0 t + g t^2 / 2,   g = (0, 0, -9.81)
+
+PyBullet instead steps semi-implicit Euler with dt = 1/240 s:
+
+    v_{k+1} = v_k + g dt,   p_{k+1} = p_k + v_{k+1} dt
+
+so after n steps  p_n = p0 + n dt v0 + g dt^2 n (n + 1) / 2, which is the continuous
+formula plus g dt t / 2 (20 mm after 1 s).
+
+The ball crosses the plane y = y_plane at  T_cross = (y_plane - y0) / vy  (with y_plane = 0,
+the write-up's T_cross = -y0 / vy), provided vy moves it towards the plane.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+GRAVITY = np.array([0.0, 0.0, -9.81])
+PHYSICS_DT = 1.0 / 240.0
+
+
+class NoCrossing(ValueError):
+    """The ball never reaches the arm's plane (it moves parallel to it, or away from it)."""
+
+
+@dataclass(frozen=True)
+class BallState:
+    """Position p and velocity v of the ball, in world coordinates (m, m/s)."""
+
+    p: np.ndarray
+    v: np.ndarray
+
+    def __post_init__(self) -> None:
+        for name in ("p", "v"):
+            value = np.asarray(getattr(self, name), dtype=float).reshape(-1)
+            if value.shape != (3,):
+                raise ValueError(f"ball {name} must have 3 components, got {value.shape[0]}")
+            if not np.all(np.isfinite(value)):
+                raise ValueError(f"ball {name} must be finite, got {value}")
+            object.__setattr__(self, name, value)
+
+
+@dataclass(frozen=True)
+class PlaneCrossing:
+    """When (time after the state it was computed from, s) and where (world x, y, z) the
+    ball crosses the arm's plane."""
+
+    t: float
+    point: np.ndarray
+
+    @property
+    def xz(self) -> np.ndarray:
+        return self.point[[0, 2]]
+
+
+def propagate(ball: BallState, t: float | np.ndarray) -> np.ndarray:
+    """Continuous ballistic position p0 + v0 t + g t^2 / 2 at time(s) t; shape (..., 3)."""
+    t = np.asarray(t, dtype=float)[..., None]
+    return ball.p + ball.v * t + 0.5 * GRAVITY * t**2
+
+
+def propagate_discrete(ball: BallState, n_steps: int | np.ndarray, dt: float = PHYSICS_DT) -> np.ndarray:
+    """Position after n semi-implicit Euler steps: p0 + n dt v0 + g dt^2 n (n + 1) / 2."""
+    n = np.asarray(n_steps, dtype=float)[..., None]
+    return ball.p + n * dt * ball.v + GRAVITY * dt**2 * n * (n + 1) / 2
+
+
+def crossing_time(y0: float, vy: float, y_plane: float = 0.0) -> float:
+    """T_cross = (y_plane - y0) / vy, the time at which y0 + vy t reaches the plane.
+
+    Raises NoCrossing when vy = 0 or when the ball moves away from the plane."""
+    gap = y_plane - y0
+    if not (math.isfinite(y0) and math.isfinite(vy)):
+        raise NoCrossing(f"the ball's y = {y0} and vy = {vy} must be finite")
+    if gap == 0.0:
+        return 0.0
+    if vy == 0.0:
+        raise NoCrossing(f"vy = 0: the ball flies parallel to the arm's plane, {abs(gap):.3f} m from it")
+    t = gap / vy
+    if t < 0:
+        raise NoCrossing(f"the ball moves away from the arm's plane (y = {y0:.3f} m, vy = {vy:.3f} m/s)")
+    return t
+
+
+def plane_crossing(ball: BallState, y_plane: float = 0.0) -> PlaneCrossing:
+    """Continuous-model crossing of the plane y = y_plane."""
+    t = crossing_time(ball.p[1], ball.v[1], y_plane)
+    return PlaneCrossing(t, propagate(ball, t))
+
+
+def discrete_plane_crossing(ball: BallState, y_plane: float = 0.0, dt: float = PHYSICS_DT) -> PlaneCrossing:
+    """Crossing as the simulator produces it: y moves by vy dt each step exactly (gravity
+    is along z), so the crossing falls at the same T_cross, while x and z follow the
+    stepped trajectory, linearly interpolated between the two steps that bracket it."""
+    t = crossing_time(ball.p[1], ball.v[1], y_plane)
+    n = math.floor(t / dt)
+    a, b = propagate_discrete(ball, n, dt), propagate_discrete(ball, n + 1, dt)
+    s = t / dt - n
+    return PlaneCrossing(t, a + s * (b - a))

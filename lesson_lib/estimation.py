@@ -1,0 +1,139 @@
+"""Least-squares fit of noisy ball observations and the crossing it predicts.  Lesson 03.
+
+Three independent models, fitted by least squares to observations (t_i, p_i):
+
+    x(t) = x0 + vx t
+    y(t) = y0 + vy t
+    z(t) = z0 + vz t + a t^2 / 2        (a should come out near -9.81 m/s^2)
+
+The predicted crossing of the plane y = y_plane is T_cross = (y_plane - y0) / vy, and the
+crossing point is (x(T_cross), z(T_cross)).
+
+With a short window the quadratic term a is poorly determined (lesson 03 measures it: after
+0.15 s of 5 mm noise the crossing height is off by a quarter of a metre at the median).
+We know roughly what a must be, so ``fit_trajectory`` can add that knowledge as one more
+least-squares row, a prior a ~ N(-9.81, gravity_prior_std^2):
+
+    minimise  sum_i (z_i - z(t_i))^2 / sigma^2  +  (a + 9.81)^2 / gravity_prior_std^2
+
+(gravity_prior_std = None gives the write-up's plain fit).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ballistics import NoCrossing, crossing_time
+
+MIN_OBSERVATIONS = 5
+STANDARD_GRAVITY = 9.81
+OBSERVATION_SIGMA = 0.005
+
+
+class EstimationError(ValueError):
+    """The observations cannot be fitted (too few, not finite, or degenerate in time)."""
+
+
+@dataclass(frozen=True)
+class TrajectoryFit:
+    """Fitted coefficients: x = cx[0] + cx[1] t, y = cy[0] + cy[1] t,
+    z = cz[0] + cz[1] t + cz[2] t^2 / 2, with t in simulation seconds.  ``residual_rms``
+    is the RMS of the fit residuals (m), ``n`` the number of observations used and
+    ``t_last`` the time of the newest one."""
+
+    cx: np.ndarray
+    cy: np.ndarray
+    cz: np.ndarray
+    residual_rms: float
+    n: int
+    t_last: float
+
+    def position(self, t: float | np.ndarray) -> np.ndarray:
+        """Predicted ball position at time(s) t; shape (..., 3)."""
+        t = np.asarray(t, dtype=float)
+        x = self.cx[0] + self.cx[1] * t
+        y = self.cy[0] + self.cy[1] * t
+        z = self.cz[0] + self.cz[1] * t + 0.5 * self.cz[2] * t**2
+        return np.stack([x, y, z], axis=-1)
+
+    def velocity(self, t: float) -> np.ndarray:
+        return np.array([self.cx[1], self.cy[1], self.cz[1] + self.cz[2] * t])
+
+    @property
+    def gravity(self) -> float:
+        """The fitted vertical acceleration a (m/s^2)."""
+        return float(self.cz[2])
+
+
+@dataclass(frozen=True)
+class PredictedCrossing:
+    """Predicted crossing: absolute simulation time ``t_cross`` (s) and world ``point``."""
+
+    t_cross: float
+    point: np.ndarray
+
+    @property
+    def xz(self) -> np.ndarray:
+        return self.point[[0, 2]]
+
+
+def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Check shapes, finiteness and count; return float arrays t (n,) and p (n, 3)."""
+    t = np.asarray(t, dtype=float).reshape(-1)
+    p = np.asarray(p, dtype=float)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != t.shape[0]:
+        raise EstimationError(f"expected times (n,) and positions (n, 3), got {t.shape} and {p.shape}")
+    if t.shape[0] < MIN_OBSERVATIONS:
+        raise EstimationError(f"need at least {MIN_OBSERVATIONS} observations to fit the ball's "
+                              f"trajectory, got {t.shape[0]}")
+    bad = ~np.isfinite(t) | ~np.all(np.isfinite(p), axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise EstimationError(f"{int(bad.sum())} observation(s) are not finite, the first is #{i}: "
+                              f"t = {t[i]}, p = {p[i]}")
+    if np.ptp(t) <= 0.0:
+        raise EstimationError("all observations carry the same time stamp: no velocity can be fitted")
+    return t, p
+
+
+def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None,
+                   sigma: float = OBSERVATION_SIGMA) -> TrajectoryFit:
+    """Least-squares fit of x, y (linear in t) and z (quadratic in t) to observations,
+    optionally with the prior a ~ N(-9.81, gravity_prior_std^2) on z's quadratic term
+    (observations weighted by 1 / sigma)."""
+    t, p = validate_observations(t, p)
+    t_ref = t[-1]  # centre times on the newest sample: better conditioned normal equations
+    s = t - t_ref
+    linear = np.column_stack([np.ones_like(s), s])
+    quadratic = np.column_stack([np.ones_like(s), s, 0.5 * s**2])
+    bx = np.linalg.lstsq(linear, p[:, 0], rcond=None)[0]
+    by = np.linalg.lstsq(linear, p[:, 1], rcond=None)[0]
+    if gravity_prior_std is None:
+        bz = np.linalg.lstsq(quadratic, p[:, 2], rcond=None)[0]
+    else:
+        if not gravity_prior_std > 0:
+            raise EstimationError(f"gravity_prior_std must be positive, got {gravity_prior_std}")
+        rows = np.vstack([quadratic / sigma, [0.0, 0.0, 1.0 / gravity_prior_std]])
+        rhs = np.append(p[:, 2] / sigma, -STANDARD_GRAVITY / gravity_prior_std)
+        bz = np.linalg.lstsq(rows, rhs, rcond=None)[0]
+    residuals = np.concatenate([p[:, 0] - linear @ bx, p[:, 1] - linear @ by, p[:, 2] - quadratic @ bz])
+    # shift the coefficients from time origin t_ref back to t = 0
+    cx = np.array([bx[0] - bx[1] * t_ref, bx[1]])
+    cy = np.array([by[0] - by[1] * t_ref, by[1]])
+    cz = np.array([bz[0] - bz[1] * t_ref + 0.5 * bz[2] * t_ref**2, bz[1] - bz[2] * t_ref, bz[2]])
+    return TrajectoryFit(cx, cy, cz, float(np.sqrt(np.mean(residuals**2))), int(t.shape[0]), float(t[-1]))
+
+
+def predict_crossing(fit: TrajectoryFit, y_plane: float = 0.0) -> PredictedCrossing:
+    """T_cross = (y_plane - y0) / vy from the fit, and the fitted position then.
+
+    The time is absolute (simulation seconds).  Raises NoCrossing when the fitted ball
+    moves parallel to or away from the plane at the newest observation."""
+    y_now = float(fit.position(fit.t_last)[1])
+    t_cross = fit.t_last + crossing_time(y_now, float(fit.cy[1]), y_plane)
+    return PredictedCrossing(t_cross, fit.position(t_cross))
+
+
+__all__ = ["EstimationError", "NoCrossing", "TrajectoryFit", "PredictedCrossing", "fit_trajectory",
+           "predict_crossing", "validate_observations", "MIN_OBSERVATIONS", "OBSERVATION_SIGMA"]

@@ -1,0 +1,319 @@
+"""The PRR arm: its parameters (read from the URDF), forward kinematics, Jacobian, inverse
+kinematics and reachable set.  Lesson 01.
+
+The arm moves in the world XZ plane.  With slider position q0, shoulder angle q1 and elbow
+angle q2 the end effector is at
+
+    x = x_base + q0 + l1 cos(q1) + l2 cos(q1 + q2)
+    z = z_base +      l1 sin(q1) + l2 sin(q1 + q2)
+
+and y = y_plane (zero for the URDF of the course).  The same function ``planar_fk`` gives
+this in NumPy and in CasADi, so the simulator check, the plots and the MPC constraint all
+use one definition.
+"""
+from __future__ import annotations
+
+import math
+import xml.etree.ElementTree as ET
+from dataclasses import dataclass, field
+from functools import lru_cache
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+ARM_URDF = "prr_arm.urdf"
+BALL_URDF = "ball.urdf"
+JOINT_NAMES = ("slider", "shoulder", "elbow")
+END_EFFECTOR_LINK = "end_effector"
+
+
+def urdf_path(name: str = ARM_URDF) -> Path:
+    """Absolute path of a URDF shipped with lesson_lib (works from any working directory)."""
+    path = Path(str(resources.files("lesson_lib.urdf").joinpath(name)))
+    if not path.is_file():
+        raise FileNotFoundError(f"lesson_lib ships no URDF named {name!r} (looked in {path.parent})")
+    return path
+
+
+class URDFError(ValueError):
+    """The URDF does not describe the planar PRR arm that the lessons assume."""
+
+
+@dataclass(frozen=True)
+class JointLimits:
+    """Box limits of one joint: position [lower, upper], |velocity| <= velocity,
+    |acceleration| <= acceleration."""
+
+    lower: float
+    upper: float
+    velocity: float
+    acceleration: float
+
+
+@dataclass(frozen=True)
+class ArmModel:
+    """Everything the lessons need to know about the arm, as read from its URDF.
+
+    ``x_base``, ``z_base`` place the shoulder (at q0 = 0) in the world; ``y_plane`` is the
+    world Y of the arm's plane.  ``limits`` holds one JointLimits per joint, in the order
+    slider, shoulder, elbow.
+    """
+
+    l1: float
+    l2: float
+    x_base: float
+    z_base: float
+    y_plane: float
+    limits: tuple[JointLimits, JointLimits, JointLimits]
+    urdf: Path = field(compare=False)
+
+    @property
+    def q_lower(self) -> np.ndarray:
+        return np.array([lim.lower for lim in self.limits])
+
+    @property
+    def q_upper(self) -> np.ndarray:
+        return np.array([lim.upper for lim in self.limits])
+
+    @property
+    def qdot_max(self) -> np.ndarray:
+        return np.array([lim.velocity for lim in self.limits])
+
+    @property
+    def qddot_max(self) -> np.ndarray:
+        return np.array([lim.acceleration for lim in self.limits])
+
+    def within_limits(self, q: np.ndarray, tol: float = 1e-9) -> bool:
+        """True when every joint of q lies inside its position limits."""
+        q = np.asarray(q, dtype=float)
+        return bool(np.all(q >= self.q_lower - tol) and np.all(q <= self.q_upper + tol))
+
+    # ------------------------------------------------------------------ kinematics
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        """End-effector (x, z) in the world for joint vector(s) q of shape (3,) or (n, 3)."""
+        q = np.asarray(q, dtype=float)
+        x, z = planar_fk(q[..., 0], q[..., 1], q[..., 2], self, np.cos, np.sin)
+        return np.stack([x, z], axis=-1)
+
+    def fk_world(self, q: np.ndarray) -> np.ndarray:
+        """End-effector (x, y, z) in the world; y is the arm's plane."""
+        xz = self.fk(q)
+        y = np.full(xz.shape[:-1], self.y_plane)
+        return np.stack([xz[..., 0], y, xz[..., 1]], axis=-1)
+
+    def fk_casadi(self, q: Any) -> Any:
+        """The same FK on a CasADi 3-vector: returns a 2x1 expression (x, z)."""
+        import casadi as ca
+
+        x, z = planar_fk(q[0], q[1], q[2], self, ca.cos, ca.sin)
+        return ca.vertcat(x, z)
+
+    def elbow_position(self, q: np.ndarray) -> np.ndarray:
+        """World (x, z) of the elbow: the shoulder plus l1 along the upper arm."""
+        q = np.asarray(q, dtype=float)
+        x = self.x_base + q[..., 0] + self.l1 * np.cos(q[..., 1])
+        z = self.z_base + self.l1 * np.sin(q[..., 1])
+        return np.stack([x, z], axis=-1)
+
+    def shoulder_position(self, q: np.ndarray) -> np.ndarray:
+        """World (x, z) of the shoulder, which rides on the carriage."""
+        q = np.asarray(q, dtype=float)
+        return np.stack([self.x_base + q[..., 0], np.full(q.shape[:-1], self.z_base)], axis=-1)
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray:
+        """d(x, z)/dq, a 2x3 matrix:
+
+            [[1, -l1 s1 - l2 s12, -l2 s12],
+             [0,  l1 c1 + l2 c12,  l2 c12]]
+        """
+        _, q1, q2 = np.asarray(q, dtype=float)
+        s1, c1 = math.sin(q1), math.cos(q1)
+        s12, c12 = math.sin(q1 + q2), math.cos(q1 + q2)
+        return np.array(
+            [
+                [1.0, -self.l1 * s1 - self.l2 * s12, -self.l2 * s12],
+                [0.0, self.l1 * c1 + self.l2 * c12, self.l2 * c12],
+            ]
+        )
+
+    def ik(self, target_xz: np.ndarray, q0: float) -> "IKResult":
+        """Shoulder and elbow angles that put the end effector on target_xz with the slider
+        at q0, elbow up (q2 < 0).  Two-link IK: with (dx, dz) from the shoulder to the target,
+
+            cos q2 = (dx^2 + dz^2 - l1^2 - l2^2) / (2 l1 l2),   q2 = -acos(cos q2)
+            q1 = atan2(dz, dx) - atan2(l2 sin q2, l1 + l2 cos q2)
+        """
+        x, z = (float(v) for v in np.asarray(target_xz, dtype=float).reshape(2))
+        q = np.array([q0, np.nan, np.nan])
+        if not (math.isfinite(x) and math.isfinite(z) and math.isfinite(q0)):
+            return IKResult(q, False, f"target ({x}, {z}) or slider {q0} is not finite")
+        dx, dz = x - self.x_base - q0, z - self.z_base
+        c2 = (dx * dx + dz * dz - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
+        if abs(c2) > 1.0:
+            return IKResult(q, False, f"target is {math.hypot(dx, dz):.3f} m from the shoulder, "
+                            f"outside the annulus [{abs(self.l1 - self.l2):.3f}, {self.l1 + self.l2:.3f}] m")
+        q2 = -math.acos(c2)
+        q1 = math.atan2(dz, dx) - math.atan2(self.l2 * math.sin(q2), self.l1 + self.l2 * math.cos(q2))
+        q = np.array([q0, q1, q2])
+        if not self.within_limits(q):
+            return IKResult(q, False, _limit_violation(self, q))
+        return IKResult(q, True, "")
+
+    def ik_batch(self, target_xz: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``ik`` for many slider positions at once: joint vectors (n, 3), NaN where the
+        target is out of the links' reach, and a mask of those within all joint limits."""
+        x, z = np.asarray(target_xz, dtype=float).reshape(2)
+        q0 = np.asarray(q0, dtype=float).reshape(-1)
+        dx, dz = x - self.x_base - q0, z - self.z_base
+        c2 = (dx * dx + dz * dz - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
+        with np.errstate(invalid="ignore"):
+            q2 = -np.arccos(np.where(np.abs(c2) <= 1.0, c2, np.nan))
+        q1 = np.arctan2(dz, dx) - np.arctan2(self.l2 * np.sin(q2), self.l1 + self.l2 * np.cos(q2))
+        q = np.stack([q0, q1, q2], axis=-1)
+        with np.errstate(invalid="ignore"):
+            ok = np.all((q >= self.q_lower - 1e-9) & (q <= self.q_upper + 1e-9), axis=-1)
+        return q, ok
+
+    def ik_nearest(self, target_xz: np.ndarray, q_slider_preferred: float = 0.0,
+                   n_slider: int = 4001) -> "IKResult":
+        """IK with the slider chosen too: the reachable solution whose slider position is
+        closest to ``q_slider_preferred`` (slider candidates on a grid over the rails,
+        each solved exactly by two-link IK)."""
+        candidates = slider_candidates(self, q_slider_preferred, n_slider)
+        q, ok = self.ik_batch(target_xz, candidates)
+        if ok.any():
+            return IKResult(q[int(np.argmax(ok))], True, "")
+        x, z = np.asarray(target_xz, dtype=float).reshape(2)
+        return IKResult(np.full(3, np.nan), False,
+                        f"no slider position in [{self.q_lower[0]}, {self.q_upper[0]}] m puts the end "
+                        f"effector on ({x:.3f}, {z:.3f}) m within the joint limits")
+
+    def is_reachable(self, target_xz: np.ndarray) -> bool:
+        """True when some joint vector within the limits puts the end effector on target_xz."""
+        return self.ik_nearest(target_xz).reachable
+
+    def sample_workspace(self, n: int, rng: np.random.Generator) -> np.ndarray:
+        """n end-effector points (x, z) for joint vectors drawn uniformly within the limits."""
+        q = rng.uniform(self.q_lower, self.q_upper, size=(n, 3))
+        return self.fk(q)
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """Joint vector q (NaN where undefined), whether it is reachable, and why not."""
+
+    q: np.ndarray
+    reachable: bool
+    reason: str
+
+
+def planar_fk(q0: Any, q1: Any, q2: Any, arm: ArmModel, cos: Any, sin: Any) -> tuple[Any, Any]:
+    """x = x_base + q0 + l1 cos q1 + l2 cos(q1 + q2),  z = z_base + l1 sin q1 + l2 sin(q1 + q2).
+
+    ``cos`` and ``sin`` come from the library the caller computes with (NumPy or CasADi)."""
+    x = arm.x_base + q0 + arm.l1 * cos(q1) + arm.l2 * cos(q1 + q2)
+    z = arm.z_base + arm.l1 * sin(q1) + arm.l2 * sin(q1 + q2)
+    return x, z
+
+
+def slider_candidates(arm: ArmModel, preferred: float, n: int) -> np.ndarray:
+    """Slider positions over the rails, nearest to ``preferred`` first."""
+    grid = np.linspace(arm.q_lower[0], arm.q_upper[0], n)
+    grid = np.append(grid, np.clip(preferred, arm.q_lower[0], arm.q_upper[0]))
+    return grid[np.argsort(np.abs(grid - preferred), kind="stable")]
+
+
+def _limit_violation(arm: ArmModel, q: np.ndarray) -> str:
+    for name, value, lim in zip(JOINT_NAMES, q, arm.limits):
+        if not lim.lower - 1e-9 <= value <= lim.upper + 1e-9:
+            return f"{name} would be at {value:.3f}, outside its limits [{lim.lower}, {lim.upper}]"
+    return ""
+
+
+# ---------------------------------------------------------------------- URDF reading
+def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
+    if text is None:
+        return np.full(n, default)
+    values = np.array([float(v) for v in text.split()])
+    if values.shape != (n,):
+        raise URDFError(f"expected {n} numbers, got {text!r}")
+    return values
+
+
+def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
+    """URDF rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
+    r, p, y = rpy
+    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return rz @ ry @ rx
+
+
+def _joint(root: ET.Element, name: str) -> ET.Element:
+    joint = root.find(f"joint[@name='{name}']")
+    if joint is None:
+        raise URDFError(f"the URDF has no joint named {name!r}")
+    return joint
+
+
+def _origin(joint: ET.Element) -> tuple[np.ndarray, np.ndarray]:
+    origin = joint.find("origin")
+    if origin is None:
+        return np.zeros(3), np.zeros(3)
+    return _floats(origin.get("xyz"), 3), _floats(origin.get("rpy"), 3)
+
+
+def _limits(joint: ET.Element) -> JointLimits:
+    lim, acc = joint.find("limit"), joint.find("acceleration")
+    if lim is None or acc is None:
+        raise URDFError(f"joint {joint.get('name')!r} needs <limit> and <acceleration limit=...>")
+    return JointLimits(float(lim.get("lower")), float(lim.get("upper")),
+                       float(lim.get("velocity")), float(acc.get("limit")))
+
+
+def _root_joint(root: ET.Element) -> ET.Element:
+    """The fixed joint from the root link to the rails."""
+    slider_parent = _joint(root, "slider").find("parent").get("link")
+    for joint in root.findall("joint"):
+        if joint.find("child").get("link") == slider_parent:
+            return joint
+    raise URDFError("the rails link must hang from the root link by a fixed joint")
+
+
+def _check_axes(root: ET.Element) -> None:
+    expected = {"slider": (1, 0, 0), "shoulder": (0, 0, 1), "elbow": (0, 0, 1)}
+    for name, axis in expected.items():
+        found = _floats(_joint(root, name).find("axis").get("xyz"), 3)
+        if not np.allclose(found, axis):
+            raise URDFError(f"joint {name!r} has axis {found}, the planar model needs {axis}")
+    for name in ("slider", "shoulder", "elbow", "end_effector_mount"):
+        xyz, rpy = _origin(_joint(root, name))
+        if abs(xyz[2]) > 1e-12 or np.any(np.abs(rpy) > 1e-12):
+            raise URDFError(f"joint {name!r} leaves the arm's plane (local z {xyz[2]}, rpy {rpy})")
+
+
+@lru_cache(maxsize=8)
+def load_arm(path: str | Path | None = None) -> ArmModel:
+    """Read the arm's link lengths, joint limits and base pose from its URDF."""
+    path = Path(path) if path is not None else urdf_path(ARM_URDF)
+    root = ET.parse(path).getroot()
+    _check_axes(root)
+    base_xyz, base_rpy = _origin(_root_joint(root))
+    rotation = _rpy_matrix(base_rpy)
+    # the arm's local x must stay world x and its local y must become world z
+    if not (np.allclose(rotation[:, 0], [1, 0, 0]) and np.allclose(rotation[:, 1], [0, 0, 1])):
+        raise URDFError(f"the root joint's rpy {base_rpy} does not turn the arm's XY plane into world XZ")
+    slider_xyz, _ = _origin(_joint(root, "slider"))
+    shoulder_xyz, _ = _origin(_joint(root, "shoulder"))
+    elbow_xyz, _ = _origin(_joint(root, "elbow"))
+    ee_xyz, _ = _origin(_joint(root, "end_effector_mount"))
+    if abs(elbow_xyz[1]) > 1e-12 or abs(ee_xyz[1]) > 1e-12:
+        raise URDFError("both links must lie along their local x axis")
+    shoulder_world = base_xyz + rotation @ (slider_xyz + shoulder_xyz)
+    shoulder_world[np.abs(shoulder_world) < 1e-12] = 0.0  # cos(pi/2) in floating point
+    limits = tuple(_limits(_joint(root, name)) for name in JOINT_NAMES)
+    return ArmModel(l1=float(elbow_xyz[0]), l2=float(ee_xyz[0]), x_base=float(shoulder_world[0]),
+                    z_base=float(shoulder_world[2]), y_plane=float(shoulder_world[1]),
+                    limits=limits, urdf=path)  # type: ignore[arg-type]

@@ -1,0 +1,141 @@
+"""The PyBullet world: the arm, the ball, stepping, state reads and motor commands.
+Lesson 06.
+
+Two of PyBullet's defaults matter here (DESIGN.md, known facts 1 and 2):
+* every body is damped (linear and angular damping 0.04); the ball's damping is set to zero
+  so that it flies ballistically, as lesson 02 measures;
+* the integrator is semi-implicit Euler at dt = 1/240 s, which ``ballistics`` models.
+The ball's collisions are off, so it flies through the arm and the miss can be measured.
+"""
+from __future__ import annotations
+
+import contextlib
+import os
+import sys
+from typing import Iterator
+
+import numpy as np
+
+from .ballistics import GRAVITY, PHYSICS_DT, BallState
+from .robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_path
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Silence file descriptor 2 (PyBullet prints its build banner from C, which
+    ``sys.stderr`` redirection cannot catch)."""
+    try:
+        fd = sys.stderr.fileno()
+    except (AttributeError, ValueError, OSError):
+        fd = 2
+    try:
+        saved = os.dup(fd)
+    except OSError:  # no real descriptor 2: nothing to silence
+        yield
+        return
+    try:
+        with open(os.devnull, "w") as devnull:
+            sys.stderr.flush()
+            os.dup2(devnull.fileno(), fd)
+            yield
+    finally:
+        os.dup2(saved, fd)
+        os.close(saved)
+
+
+with _quiet_stderr():
+    import pybullet as pb
+
+
+class World:
+    """One PyBullet DIRECT simulation with the arm and the ball."""
+
+    def __init__(self, arm: ArmModel, dt: float = PHYSICS_DT, max_force: float = 500.0):
+        self.arm, self.dt, self.max_force = arm, dt, max_force
+        with _quiet_stderr():
+            self.client = pb.connect(pb.DIRECT)
+        c = self.client
+        pb.setGravity(*GRAVITY, physicsClientId=c)
+        pb.setTimeStep(dt, physicsClientId=c)
+        self.robot = pb.loadURDF(str(arm.urdf), useFixedBase=True, physicsClientId=c)
+        names = {pb.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j
+                 for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
+        links = {pb.getJointInfo(self.robot, j, physicsClientId=c)[12].decode(): j
+                 for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
+        self.joints = [names[n] for n in JOINT_NAMES]
+        self.ee_link = links[END_EFFECTOR_LINK]
+        for j in range(-1, pb.getNumJoints(self.robot, physicsClientId=c)):
+            pb.changeDynamics(self.robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
+                              physicsClientId=c)
+        self.ball = pb.loadURDF(str(urdf_path(BALL_URDF)), basePosition=[0, 5, 1], physicsClientId=c)
+        pb.changeDynamics(self.ball, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
+        pb.setCollisionFilterGroupMask(self.ball, -1, 0, 0, physicsClientId=c)
+        self.time = 0.0
+        self.steps = 0
+
+    # --------------------------------------------------------------- set-up
+    def reset(self, q: np.ndarray, ball: BallState, qdot: np.ndarray | None = None) -> None:
+        """Put the arm at q (at rest unless qdot is given) and the ball at its state; t = 0."""
+        qdot = np.zeros(3) if qdot is None else qdot
+        c = self.client
+        for j, qj, vj in zip(self.joints, q, qdot):
+            pb.resetJointState(self.robot, j, float(qj), float(vj), physicsClientId=c)
+        pb.resetBasePositionAndOrientation(self.ball, ball.p.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        pb.resetBaseVelocity(self.ball, ball.v.tolist(), [0, 0, 0], physicsClientId=c)
+        self.command(qdot)
+        self.time, self.steps = 0.0, 0
+
+    # --------------------------------------------------------------- stepping
+    def step(self) -> None:
+        pb.stepSimulation(physicsClientId=self.client)
+        self.steps += 1
+        self.time = self.steps * self.dt
+
+    # --------------------------------------------------------------- reads
+    def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Joint positions and velocities (q, qdot) as the simulator has them."""
+        states = pb.getJointStates(self.robot, self.joints, physicsClientId=self.client)
+        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+
+    def ball_state(self) -> BallState:
+        """The ball's true state (the controller never sees this; observations do)."""
+        p, _ = pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)
+        v, _ = pb.getBaseVelocity(self.ball, physicsClientId=self.client)
+        return BallState(np.array(p), np.array(v))
+
+    def ee_position(self) -> np.ndarray:
+        """World position of the end-effector link frame, by the simulator's kinematics."""
+        state = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=True,
+                                physicsClientId=self.client)
+        return np.array(state[4])
+
+    # --------------------------------------------------------------- motors
+    def command(self, qdot_target: np.ndarray) -> None:
+        """Velocity control: each joint motor drives its velocity to qdot_target during the
+        next step (within ``max_force``), so the joint moves by qdot_target dt."""
+        pb.setJointMotorControlArray(self.robot, self.joints, pb.VELOCITY_CONTROL,
+                                     targetVelocities=[float(v) for v in qdot_target],
+                                     forces=[self.max_force] * 3, physicsClientId=self.client)
+
+    def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
+        """The velocity that lands each joint on q_next at the end of the next step:
+        qdot = (q_next - q) / dt, from the measured q."""
+        q, _ = self.joint_state()
+        return (np.asarray(q_next, dtype=float) - q) / self.dt
+
+    def close(self) -> None:
+        if self.client is not None and pb.isConnected(self.client):
+            pb.disconnect(self.client)
+        self.client = None
+
+    def __enter__(self) -> "World":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass

@@ -1,0 +1,12 @@
+<?xml version="1.0"?>
+<!-- The thrown ball: a 3 cm sphere.  lesson_lib sets its damping to zero after loading
+     (PyBullet damps every body by default) and turns its collisions off so that the
+     miss can be measured rather than bounced off. -->
+<robot name="ball">
+  <material name="ball_green"><color rgba="0.1 0.75 0.2 1"/></material>
+  <link name="ball">
+    <visual><geometry><sphere radius="0.03"/></geometry><material name="ball_green"/></visual>
+    <collision><geometry><sphere radius="0.03"/></geometry></collision>
+    <inertial><mass value="0.057"/><inertia ixx="2.05e-5" ixy="0" ixz="0" iyy="2.05e-5" iyz="0" izz="2.05e-5"/></inertial>
+  </link>
+</robot>
