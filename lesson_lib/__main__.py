@@ -72,6 +72,11 @@ def _bench(args: argparse.Namespace) -> int:
     return bench_main(args)
 
 
+def _grade(args: argparse.Namespace) -> int:
+    from .grading import cli as grading_cli
+    return int(grading_cli(args))
+
+
 def build_parser() -> argparse.ArgumentParser:
     from .mpc import BACKENDS, DEFAULT_BACKEND
 
@@ -104,6 +109,13 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--episodes", type=int, default=12, help="episodes whose MPC problems are replayed")
     bench.add_argument("--throws", type=int, default=200, help="throws for the throughput measurement")
     bench.set_defaults(func=_bench)
+
+    grade = sub.add_parser("grade", help="grade a folder of submitted exercise notebooks into a CSV")
+    grade.add_argument("submissions", help="folder of submitted .ipynb files")
+    grade.add_argument("--exercise", help="grade only this exercise (default: infer from each file name)")
+    grade.add_argument("--csv", default="grades.csv", help="output CSV (default grades.csv)")
+    grade.add_argument("--timeout", type=float, default=300.0, help="seconds allowed per submission")
+    grade.set_defaults(func=_grade)
     return parser
 
 
