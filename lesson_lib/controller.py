@@ -254,7 +254,7 @@ class _Run:
             t_now = world.time
             q, qdot = world.joint_state()
             self._observe(t_now)
-            if not self.decided and len(ep.obs_t) >= cfg.window_samples:
+            if not self.decided and step >= cfg.window_samples - 1:  # the window has closed
                 window_done_at = step
                 self._decide(t_now, q, qdot)
             if (self.active and ep.frozen_at is None and window_done_at is not None
@@ -368,7 +368,9 @@ class _Run:
         ep = self.ep
         if ep.crossing is not None:
             return ep.t[-1] >= ep.crossing.t + self.cfg.hold_after_s
-        return ep.ball[-1][2] < -5.0  # long past the ground, never coming back
+        gap = self.arm.y_plane - ep.ball[-1][1]
+        receding = gap * (ep.ball[-1][1] - ep.ball[-2][1]) <= 0.0
+        return receding and ep.ball[-1][2] < -5.0  # never reaching the plane, long past the ground
 
     def _conclude(self) -> None:
         ep = self.ep

@@ -82,11 +82,11 @@ def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
     """Check shapes, finiteness and count; return float arrays t (n,) and p (n, 3)."""
     t = np.asarray(t, dtype=float).reshape(-1)
     p = np.asarray(p, dtype=float)
-    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != t.shape[0]:
-        raise EstimationError(f"expected times (n,) and positions (n, 3), got {t.shape} and {p.shape}")
     if t.shape[0] < MIN_OBSERVATIONS:
         raise EstimationError(f"need at least {MIN_OBSERVATIONS} observations to fit the ball's "
                               f"trajectory, got {t.shape[0]}")
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != t.shape[0]:
+        raise EstimationError(f"expected times (n,) and positions (n, 3), got {t.shape} and {p.shape}")
     bad = ~np.isfinite(t) | ~np.all(np.isfinite(p), axis=1)
     if bad.any():
         i = int(np.argmax(bad))

@@ -114,8 +114,11 @@ def unpack(w: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
     return X, body[:, NX:].copy()
 
 
-def straight_line_guess(x0: np.ndarray, q_goal: np.ndarray, T: float, N: int) -> np.ndarray:
-    """A cold-start guess: joints move at constant speed from x0's q to q_goal in time T."""
+def straight_line_guess(x0: np.ndarray, q_goal: np.ndarray | None, T: float, N: int) -> np.ndarray:
+    """A cold-start guess: joints move at constant speed from x0's q to q_goal in time T
+    (or stay where they are when there is no usable q_goal)."""
+    if q_goal is None or not np.all(np.isfinite(q_goal)):
+        q_goal = x0[:3]
     s = np.linspace(0.0, 1.0, N + 1)[:, None]
     q = x0[:3] + s * (q_goal - x0[:3])
     qdot = np.repeat(((q_goal - x0[:3]) / max(T, 1e-6))[None, :], N + 1, axis=0)
@@ -285,7 +288,7 @@ class FixedTimeMPC:
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(target_xz)) and math.isfinite(T)) or T <= 0:
             return self._failed(f"invalid problem data: x0 {x0}, target {target_xz}, T {T}", T)
         if warm_start is None:
-            warm_start = straight_line_guess(x0, x0[:3] if q_goal is None else q_goal, T, N)
+            warm_start = straight_line_guess(x0, q_goal, T, N)
         p = np.concatenate([x0, target_xz, [T]])
         lam_g = previous.lam_g if previous is not None else None
         lam_x = previous.lam_x if previous is not None else None
@@ -353,7 +356,7 @@ class FreeTimeMPC:
         z = c4 + c5 t + c6 t^2 / 2 (t from now), starting the search at T_guess."""
         x0 = np.asarray(x0, dtype=float).reshape(NX)
         N = self.config.N
-        guess = np.append(straight_line_guess(x0, x0[:3] if q_goal is None else q_goal, T_guess, N), T_guess)
+        guess = np.append(straight_line_guess(x0, q_goal, T_guess, N), T_guess)
         p = np.concatenate([x0, np.asarray(ball_coefficients, dtype=float)])
         out, stats, elapsed = self._nlp.solve(p, guess, self.lbw, self.ubw, None, None)
         success, status, iterations = _status(stats)

@@ -1,0 +1,33 @@
+"""Shared fixtures: the arm model, one PyBullet world and one interception loop per session."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import lesson_lib.sim  # noqa: F401  (imports pybullet quietly before anything else does)
+from lesson_lib import load_arm
+from lesson_lib.controller import InterceptionLoop
+
+
+@pytest.fixture(scope="session")
+def arm():
+    return load_arm()
+
+
+@pytest.fixture(scope="session")
+def world(arm):
+    from lesson_lib.sim import World
+    w = World(arm)
+    yield w
+    w.close()
+
+
+@pytest.fixture(scope="session")
+def loop(arm):
+    with InterceptionLoop(arm) as lp:
+        yield lp
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(1234)

@@ -1,0 +1,110 @@
+"""Campaigns: the acceptance figures on a sample, honest skips, determinism, the JSON."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from lesson_lib.ballistics import PHYSICS_DT
+from lesson_lib.campaign import make_jobs, run_campaign, summarize
+from lesson_lib.controller import LoopConfig
+from lesson_lib.feasibility import BALL_RADIUS
+from lesson_lib.mpc import FixedTimeMPC, MPCConfig
+
+N_THROWS = 100
+
+
+@pytest.fixture(scope="module")
+def campaign():
+    return run_campaign(N_THROWS, seed=0)
+
+
+def test_every_throw_predicted_feasible_is_intercepted(campaign):
+    attempted = [r for r in campaign.records if r["predicted_feasible"]]
+    assert len(attempted) >= 20
+    misses = np.array([r["miss_m"] for r in attempted])
+    bad = [(r["index"], r["outcome"], r["message"]) for r in attempted if r["outcome"] != "intercepted"]
+    assert not bad
+    assert misses.max() < 0.010 and np.median(misses) < 0.003 and np.percentile(misses, 95) < 0.008
+
+
+def test_skipped_throws_cannot_be_done_even_knowing_the_truth(arm, campaign):
+    """The check is not a way to dodge hard throws.  For each throw skipped as out of reach
+    or not in time, a cold solve from the same moment, told the ball's true crossing and
+    given 3000 iterations, fails too; each throw skipped as below the ground really crosses
+    the plane lower than the ball's radius."""
+    config = LoopConfig()
+    t_decide = (config.window_samples - 1) * PHYSICS_DT
+    oracle = FixedTimeMPC(arm, MPCConfig(max_iter=3000, max_time_s=60.0))
+    x_start = np.concatenate([config.q_start, np.zeros(3)])
+    checked = {"out_of_reach": 0, "not_in_time": 0, "below_ground": 0}
+    for r in campaign.records:
+        if r["outcome"] != "skipped" or r["reason"] not in checked:
+            continue
+        checked[r["reason"]] += 1
+        ball = np.array(r["ball_at_crossing"])
+        if r["reason"] == "below_ground":
+            assert ball[2] < BALL_RADIUS + 0.05, (r["index"], ball)
+            continue
+        T = r["t_cross_true"] - t_decide
+        guess = arm.ik_nearest(ball[[0, 2]]).q
+        result = oracle.solve(x_start, ball[[0, 2]], T, q_goal=guess)
+        assert not result.success, f"throw {r['index']} ({r['reason']}) was solvable: {r['message']}"
+    assert all(n > 0 for n in checked.values()), checked
+
+
+def _without_timing(records):
+    return [{k: v for k, v in r.items() if k != "solve_ms"} for r in records]
+
+
+def test_same_seed_same_records(campaign):
+    again = run_campaign(10, seed=0)
+    assert _without_timing(again.records) == _without_timing(campaign.records[:10])
+    other = run_campaign(10, seed=1)
+    assert _without_timing(other.records) != _without_timing(campaign.records[:10])
+
+
+def test_throws_follow_the_writeups_distribution():
+    jobs = make_jobs(500, seed=5)
+    p = np.array([j.throw.p for j in jobs])
+    v = np.array([j.throw.v for j in jobs])
+    assert p.min(0).round(1).tolist() >= [3.5, 2.0, 1.0] and np.all(p.max(0) <= [5.0, 4.0, 2.0])
+    assert np.all(v.min(0) >= [-5.0, -4.0, 3.0]) and np.all(v.max(0) <= [-3.0, -2.0, 6.0])
+    assert len({j.seed for j in jobs}) == 500
+
+
+def test_summary_counts_add_up(campaign):
+    s = summarize(campaign.records)
+    assert sum(s["outcomes"].values()) == N_THROWS == sum(s["reasons"].values())
+    assert s["solve_ms"]["n"] == sum(r["n_solves"] for r in campaign.records)
+
+
+def test_cli_campaign_writes_the_json(tmp_path):
+    out = tmp_path / "c.json"
+    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "campaign", "--n", "6", "--seed", "2",
+                           "--json", str(out), "--quiet"], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "outcome:reason" in proc.stdout and "solve time (ms)" in proc.stdout
+    data = json.loads(out.read_text())
+    assert len(data["records"]) == 6 and "summary" in data
+    for key in ("p0", "v0", "predicted_feasible", "reason", "outcome", "miss_m", "t_cross_true",
+                "ball_at_crossing", "ee_at_crossing", "q_at_crossing", "n_solves", "solve_ms"):
+        assert key in data["records"][0]
+
+
+def test_cli_demo_reports(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "demo"], capture_output=True, text=True,
+                          cwd=tmp_path, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    for words in ("predicted crossing", "true crossing", "outcome: intercepted", "miss:", "MPC solves"):
+        assert words in proc.stdout
+    assert "pybullet build time" not in proc.stderr
+
+
+def test_cli_rejects_a_bad_count(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "campaign", "--n", "0"], capture_output=True,
+                          text=True, cwd=tmp_path, timeout=120)
+    assert proc.returncode == 2 and "--n must be at least 1" in proc.stderr

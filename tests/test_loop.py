@@ -1,0 +1,125 @@
+"""The closed loop in PyBullet: an honest miss, estimate-only targets, bad throws handled."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lesson_lib.ballistics import PHYSICS_DT, BallState
+from lesson_lib.controller import InterceptionLoop, LoopConfig, Outcome, gaussian_observer
+from lesson_lib.estimation import fit_trajectory, predict_crossing
+
+DEMO = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
+
+
+@pytest.fixture(scope="module")
+def demo_episode(loop):
+    return loop.run(DEMO, seed=0)
+
+
+def test_demo_throw_is_intercepted(demo_episode):
+    ep = demo_episode
+    assert ep.outcome is Outcome.INTERCEPTED, ep.message
+    assert ep.miss_m < 0.010
+    assert 8 <= len(ep.solves) <= 25 and all(s.success for s in ep.solves)
+    assert ep.frozen_at is not None and ep.crossing.t - ep.frozen_at <= 0.1 + PHYSICS_DT
+
+
+def test_miss_is_measured_at_the_true_crossing(demo_episode):
+    """Recompute the miss from the recorded time series, independently of the loop."""
+    a = demo_episode.arrays()
+    y = a["ball"][:, 1]
+    k = int(np.flatnonzero((y[:-1] > 0) & (y[1:] <= 0))[0])
+    s = y[k] / (y[k] - y[k + 1])
+    ball = a["ball"][k] + s * (a["ball"][k + 1] - a["ball"][k])
+    ee = a["ee"][k] + s * (a["ee"][k + 1] - a["ee"][k])
+    assert abs(ball[1]) < 1e-12
+    miss = np.hypot(*(ee - ball)[[0, 2]])
+    assert demo_episode.miss_m == pytest.approx(miss, abs=1e-12)
+    assert demo_episode.crossing.t == pytest.approx(1.0, abs=1e-9)  # y0 / vy exactly, stepped
+
+
+def test_targets_come_from_the_estimate_not_the_simulator(demo_episode):
+    ep = demo_episode
+    obs_t, obs_p = np.array(ep.obs_t), np.array(ep.obs_p)
+    truth = ep.crossing.ball[[0, 2]]
+    for s in ep.solves:
+        used = obs_t <= s.t + 1e-12
+        c = predict_crossing(fit_trajectory(obs_t[used], obs_p[used], ep.config.gravity_prior_std))
+        np.testing.assert_allclose(s.target_xz, c.xz, atol=1e-12)
+    assert np.linalg.norm(ep.solves[0].target_xz - truth) > 1e-4, "the first estimate is not the truth"
+
+
+def test_a_biased_sensor_biases_the_interception(arm):
+    biased = lambda p, rng: p + np.array([0.0, 0.0, 0.05]) + rng.normal(0, 0.005, 3)  # noqa: E731
+    with InterceptionLoop(arm, observer=biased) as lp:
+        ep = lp.run(DEMO, seed=0)
+    assert ep.miss_m == pytest.approx(0.05, abs=0.01), "the arm goes where the sensor says"
+
+
+def test_same_seed_same_numbers(loop, demo_episode):
+    again = loop.run(DEMO, seed=0)
+    assert again.to_record()["miss_m"] == demo_episode.to_record()["miss_m"]
+    assert np.array_equal(np.array(again.q), np.array(demo_episode.q))
+    other = loop.run(DEMO, seed=1)
+    assert other.miss_m != demo_episode.miss_m
+
+
+@pytest.mark.parametrize("p0, v0, outcome, reason, words", [
+    ([4, 3, 1.5], [-4, 0.0, 5], "skipped", "no_crossing", "does not approach"),
+    ([4, 3, 1.5], [-4, 2.0, 5], "skipped", "no_crossing", "does not approach"),
+    ([4, 0.2, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "during the observation window"),
+    ([4, 0.5, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "under the 0.1 s"),
+    ([4, 3, 1.5], [-4, -3.0, 1], "skipped", "below_ground", "hit the ground"),
+    ([4, 3, 1.5], [-4, -3.0, 9], "skipped", "out_of_reach", "out of reach"),
+    ([6, 3, 1.5], [-0.5, -3.0, 5], "skipped", "out_of_reach", "out of reach"),
+    ([3.82, 2.12, 1.02], [-4.01, -3.92, 4.17], "skipped", "not_in_time", "within reach but not in"),
+])
+def test_bad_throws_are_skipped_with_their_reason(loop, p0, v0, outcome, reason, words):
+    ep = loop.run(BallState(np.array(p0, float), np.array(v0, float)), seed=3)
+    assert (ep.outcome.value, ep.reason) == (outcome, reason), ep.message
+    assert words in ep.message
+    assert not ep.solves, "nothing is solved for a skipped throw"
+    np.testing.assert_allclose(ep.q[-1], ep.config.q_start, atol=1e-6), "the arm did not move"
+
+
+def test_dropped_observations_are_survived(arm):
+    def flaky(p, rng):
+        return np.full(3, np.nan) if rng.random() < 0.3 else p + rng.normal(0, 0.005, 3)
+    with InterceptionLoop(arm, observer=flaky) as lp:
+        ep = lp.run(DEMO, seed=0)
+    assert ep.n_dropped_observations > 50
+    assert ep.outcome is Outcome.INTERCEPTED, ep.message
+
+
+def test_a_blind_sensor_is_an_estimation_failure(arm):
+    blind = lambda p, rng: np.array([np.nan, np.inf, 0.0])  # noqa: E731
+    with InterceptionLoop(arm, observer=blind) as lp:
+        ep = lp.run(DEMO, seed=0)
+    assert (ep.outcome, ep.reason) == (Outcome.SKIPPED, "estimation_failed")
+    assert "at least 5 observations" in ep.message
+
+
+def test_an_error_inside_one_throw_is_recorded_and_the_loop_goes_on(arm):
+    calls = {"n": 0}
+
+    def breaks_once(p, rng):
+        calls["n"] += 1
+        if calls["n"] == 50:
+            raise RuntimeError("sensor cable pulled")
+        return p + rng.normal(0, 0.005, 3)
+
+    with InterceptionLoop(arm, observer=breaks_once) as lp:
+        broken = lp.run(DEMO, seed=0)
+        fine = lp.run(DEMO, seed=0)
+    assert broken.outcome is Outcome.ERROR and "sensor cable pulled" in broken.message
+    assert fine.outcome is Outcome.INTERCEPTED
+
+
+def test_record_has_the_documented_fields(demo_episode):
+    rec = demo_episode.to_record()
+    for key in ("p0", "v0", "predicted_feasible", "reason", "outcome", "miss_m", "t_cross_true",
+                "ball_at_crossing", "ee_at_crossing", "q_at_crossing", "n_solves", "solve_ms"):
+        assert key in rec
+    assert len(rec["solve_ms"]) == rec["n_solves"] and rec["predicted_feasible"] is True
+    np.testing.assert_allclose(np.hypot(*(np.array(rec["ee_at_crossing"]) - rec["ball_at_crossing"])[[0, 2]]),
+                               rec["miss_m"], atol=1e-12)

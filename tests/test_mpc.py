@@ -1,0 +1,105 @@
+"""The fixed-time MPC: the plan meets its constraints; warm starts help; failures are clean."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lesson_lib.mpc import (BACKENDS, FixedTimeMPC, FreeTimeMPC, MPCConfig, double_integrator_step,
+                            shifted_guess)
+
+X0 = np.array([0.0, 1.2, -1.8, 0.0, 0.0, 0.0])
+TARGET = np.array([1.2, 1.4])
+
+
+@pytest.fixture(scope="module")
+def mpc(arm):
+    return FixedTimeMPC(arm)
+
+
+@pytest.fixture(scope="module")
+def plan(arm, mpc):
+    result = mpc.solve(X0, TARGET, 0.8, q_goal=arm.ik_nearest(TARGET).q)
+    assert result.success, result.status
+    return result
+
+
+def test_plan_reaches_the_target_in_time(arm, plan):
+    np.testing.assert_allclose(arm.fk(plan.X[-1, :3]), TARGET, atol=1e-6)
+    np.testing.assert_allclose(plan.X[0], X0, atol=1e-9)
+    assert plan.T == 0.8 and plan.U.shape == (20, 3) and plan.X.shape == (21, 6)
+
+
+def test_plan_follows_the_double_integrator(plan):
+    for k in range(plan.N):
+        q, qdot = double_integrator_step(plan.X[k, :3], plan.X[k, 3:], plan.U[k], plan.dt)
+        np.testing.assert_allclose(plan.X[k + 1], np.concatenate([q, qdot]), atol=1e-8)
+
+
+def test_plan_respects_the_boxes(arm, plan):
+    tol = 1e-6
+    assert np.all(plan.X[:, :3] >= arm.q_lower - tol) and np.all(plan.X[:, :3] <= arm.q_upper + tol)
+    assert np.all(np.abs(plan.X[:, 3:]) <= arm.qdot_max + tol)
+    assert np.all(np.abs(plan.U) <= arm.qddot_max + tol)
+
+
+def test_cost_is_the_writeups(plan):
+    W = np.diag([0.01, 1.0, 1.0])
+    expected = sum(u @ W @ u for u in plan.U) + 10 * plan.X[-1, 3:] @ plan.X[-1, 3:]
+    assert plan.cost == pytest.approx(expected, rel=1e-9)
+
+
+def test_slider_is_cheap(arm):
+    """With W = diag(0.01, 1, 1) the slider does more of the work than with equal weights."""
+    cheap = FixedTimeMPC(arm).solve(X0, TARGET, 0.8, q_goal=arm.ik_nearest(TARGET).q)
+    equal = FixedTimeMPC(arm, MPCConfig(W=(1.0, 1.0, 1.0))).solve(X0, TARGET, 0.8, q_goal=arm.ik_nearest(TARGET).q)
+    assert cheap.success and equal.success
+    assert abs(cheap.X[-1, 0]) > abs(equal.X[-1, 0]) + 0.05
+
+
+def test_state_at_interpolates_exactly(plan):
+    np.testing.assert_allclose(plan.state_at(plan.node_times), plan.X, atol=1e-9)
+    mid = plan.state_at(0.5 * plan.dt)
+    q, qdot = double_integrator_step(plan.X[0, :3], plan.X[0, 3:], plan.U[0], 0.5 * plan.dt)
+    np.testing.assert_allclose(mid, np.concatenate([q, qdot]), atol=1e-12)
+    np.testing.assert_allclose(plan.state_at(plan.T + 1.0), plan.X[-1])
+
+
+def test_warm_start_needs_fewer_iterations(arm, mpc, plan):
+    elapsed = 0.05
+    x_now = plan.state_at(elapsed)
+    warm = mpc.solve(x_now, TARGET + 0.01, plan.T - elapsed, warm_start=shifted_guess(plan, elapsed, x_now, plan.T - elapsed))
+    cold = mpc.solve(x_now, TARGET + 0.01, plan.T - elapsed)
+    assert warm.success and cold.success
+    assert warm.iterations < cold.iterations
+
+
+def test_unreachable_target_fails_within_the_caps(arm):
+    capped = FixedTimeMPC(arm, MPCConfig(max_iter=30))
+    result = capped.solve(X0, np.array([0.0, 3.5]), 0.5)
+    assert not result.success
+    assert result.iterations <= 30
+
+
+def test_invalid_data_gives_a_failed_result(mpc):
+    x0_inf = X0.copy()
+    x0_inf[3] = np.inf
+    for args in [(X0, np.array([np.nan, 1.0]), 0.5), (X0, TARGET, -1.0), (x0_inf, TARGET, 0.5)]:
+        result = mpc.solve(*args)
+        assert not result.success and "invalid problem data" in result.status
+
+
+def test_unknown_backend_is_a_clear_error(arm):
+    with pytest.raises(ValueError, match="unknown MPC back-end"):
+        FixedTimeMPC(arm, backend="nope")
+    assert "ipopt" in BACKENDS
+
+
+def test_free_time_mpc_handles_an_in_plane_throw(arm):
+    # a ball flying in the arm's plane: y = 0 always, x from 3 towards the arm, z a parabola
+    coeffs = [3.0, -3.0, 0.0, 0.0, 1.0, 3.0, -9.81]
+    free = FreeTimeMPC(arm)
+    out = free.solve(X0, coeffs, T_guess=0.6, q_goal=arm.ik_nearest(np.array([1.2, 1.04])).q)
+    assert out.result.success, out.result.status
+    T = out.T
+    ball_xz = np.array([3.0 - 3.0 * T, 1.0 + 3.0 * T - 0.5 * 9.81 * T**2])
+    np.testing.assert_allclose(arm.fk(out.result.X[-1, :3]), ball_xz, atol=1e-5)
