@@ -31,10 +31,13 @@ class ThrowDistribution:
     v_high: tuple[float, float, float] = (-3.0, -2.0, 6.0)
 
     def sample(self, n: int, seed: int) -> list[BallState]:
-        rng = np.random.default_rng(np.random.SeedSequence([seed, 0xB411]))
-        p = rng.uniform(self.p_low, self.p_high, size=(n, 3))
-        v = rng.uniform(self.v_low, self.v_high, size=(n, 3))
-        return [BallState(p[i], v[i]) for i in range(n)]
+        """n throws; throw i depends only on (seed, i), so a longer campaign extends a
+        shorter one with the same seed."""
+        return [self.throw(seed, i) for i in range(n)]
+
+    def throw(self, seed: int, index: int) -> BallState:
+        rng = np.random.default_rng(np.random.SeedSequence([seed, index, 0xB411]))
+        return BallState(rng.uniform(self.p_low, self.p_high), rng.uniform(self.v_low, self.v_high))
 
 
 WRITE_UP_THROWS = ThrowDistribution()

@@ -55,7 +55,7 @@ class LoopConfig:
     solve_rate_hz: float = 20.0
     failsafe_time_s: float = FAILSAFE_TIME
     noise_sigma: float = OBSERVATION_SIGMA
-    gravity_prior_std: float | None = 0.1
+    gravity_prior_std: float | None = 0.05
     q_start: tuple[float, float, float] = (0.0, 1.2, -1.8)
     hit_radius: float = BALL_RADIUS
     hold_after_s: float = 0.1

@@ -246,8 +246,8 @@ def camera_pose(arm: ArmModel, view: str = "side") -> tuple[np.ndarray, np.ndarr
     """World points the camera looks at and sits at: from the side the arm faces away from
     the thrower ("side": in front of the plane, to the right and a little above), or square
     on to the plane ("front")."""
-    target = np.array([0.3, arm.y_plane, 1.1])
-    offsets = {"side": np.array([1.6, -4.2, 1.3]), "front": np.array([0.0, -5.5, 0.4])}
+    target = np.array([0.4, arm.y_plane, 1.0])
+    offsets = {"side": np.array([1.4, -3.7, 1.1]), "front": np.array([0.0, -5.5, 0.4])}
     if view not in offsets:
         raise ValueError(f"unknown camera view {view!r}; choose one of {sorted(offsets)}")
     return target, target + offsets[view]
