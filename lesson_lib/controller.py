@@ -62,6 +62,7 @@ class LoopConfig:
     t_max_s: float = 4.0
     mpc: MPCConfig = MPCConfig()
     backend: str = DEFAULT_BACKEND
+    fallback_backend: str | None = "ipopt"
 
     @property
     def steps_per_solve(self) -> int:
@@ -208,8 +209,8 @@ class InterceptionLoop:
         self.config = config
         self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
         self.world = World(self.arm)
-        self.mpc = FixedTimeMPC(self.arm, config.mpc, config.backend)
-        self.closest_mpc = FixedTimeMPC(self.arm, config.mpc, config.backend, closest_approach=True)
+        self.mpc = FixedTimeMPC(self.arm, config.mpc, config.backend, fallback=config.fallback_backend)
+        self.closest_mpc = FixedTimeMPC(self.arm, config.mpc, "ipopt", closest_approach=True)
 
     def close(self) -> None:
         self.world.close()
@@ -252,8 +253,8 @@ class _Run:
         window_done_at: int | None = None
         for step in range(n_max):
             t_now = world.time
-            q, qdot = world.joint_state()
-            self._observe(t_now)
+            q, qdot = ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
+            self._observe(t_now, ep.ball[-1])
             if not self.decided and step >= cfg.window_samples - 1:  # the window has closed
                 window_done_at = step
                 self._decide(t_now, q, qdot)
@@ -268,8 +269,8 @@ class _Run:
                 break
         self._conclude()
 
-    def _observe(self, t_now: float) -> None:
-        p = np.asarray(self.loop.observer(self.world.ball_state().p, self.rng), dtype=float)
+    def _observe(self, t_now: float, ball_true: np.ndarray) -> None:
+        p = np.asarray(self.loop.observer(ball_true.copy(), self.rng), dtype=float)
         if p.shape == (3,) and np.all(np.isfinite(p)):
             self.ep.obs_t.append(t_now)
             self.ep.obs_p.append(p)
@@ -345,7 +346,7 @@ class _Run:
 
     def _command(self, t_now: float, q: np.ndarray) -> np.ndarray:
         if self.plan is not None:
-            q_next = self.plan.state_at(t_now + self.world.dt - self.plan_t0)[:3]
+            q_next = self.plan.position_at(t_now + self.world.dt - self.plan_t0)
         else:
             q_next = self.q_hold
         qdot_cmd = (q_next - q) / self.world.dt
@@ -360,7 +361,7 @@ class _Run:
         ep.qdot.append(qdot)
         ep.qdot_cmd.append(qdot_cmd)
         ep.ee.append(world.ee_position())
-        ep.ball.append(world.ball_state().p)
+        ep.ball.append(world.ball_position())
         if ep.crossing is None and len(ep.ball) >= 2:
             ep.crossing = _bracketed_crossing(ep, self.arm.y_plane)
 

@@ -62,9 +62,9 @@ def reachable_interval(q: float, qdot: float, lower: float, upper: float, v_max:
     dt = T / N
 
     def furthest(sign: float) -> float:
-        p, v = q * sign, qdot * sign
+        p, v = float(q) * sign, float(qdot) * sign
         for _ in range(N):
-            u = float(np.clip((v_max - v) / dt, -a_max, a_max))
+            u = min(max((v_max - v) / dt, -a_max), a_max)
             p, v = double_integrator_step(p, v, u, dt)
         return p * sign
 
@@ -92,7 +92,7 @@ def check_interception(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz
     if T < failsafe_time:
         return Feasibility(Reason.TOO_SOON, f"only {T:.3f} s left before the crossing, under the "
                            f"{failsafe_time} s needed to plan and move")
-    reach = arm.ik_nearest(target_xz, float(q[0]), n_slider)
+    reach = arm.ik_nearest(target_xz, float(q[0]), n_slider // 2)
     if not reach.reachable:
         return Feasibility(Reason.OUT_OF_REACH, f"the crossing ({x:.3f}, {z:.3f}) m is out of reach: {reach.reason}")
     box = reachable_box(arm, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), T, config.N)

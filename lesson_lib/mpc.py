@@ -95,6 +95,13 @@ class MPCResult:
         q_t, qdot_t = double_integrator_step(q, qdot, u, tau)
         return np.concatenate([q_t, qdot_t], axis=-1)
 
+    def position_at(self, t: float) -> np.ndarray:
+        """The planned q at one time t (the loop's per-step query of ``state_at``)."""
+        t = min(max(t, 0.0), self.T)
+        k = min(int(t / self.dt), self.N - 1)
+        tau = t - k * self.dt
+        return self.X[k, :3] + self.X[k, 3:] * tau + 0.5 * self.U[k] * tau * tau
+
     def control_at(self, t: float | np.ndarray) -> np.ndarray:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.T)
         k = np.minimum((t / self.dt).astype(int), self.N - 1)
@@ -144,26 +151,35 @@ def shifted_guess(previous: MPCResult, elapsed: float, x0: np.ndarray, T: float)
 # ------------------------------------------------------------------- solver back-ends
 @dataclass(frozen=True)
 class Backend:
-    """How an NLP gets solved: a CasADi plugin, its options, and whether the next solve
-    should reuse the duals (``dual_warm_start``)."""
+    """How an NLP gets solved: a CasADi plugin and its options; whether the next solve
+    reuses the duals (``dual_warm_start``); whether it goes through ``casadi.Opti``
+    (the write-up's way, kept as the measured baseline) rather than a prebuilt nlpsol
+    Function; and whether the time cap needs the deadline callback (plugins without a
+    time option of their own)."""
 
     name: str
     plugin: str
     options: Callable[[MPCConfig], dict]
     dual_warm_start: bool = False
+    via_opti: bool = False
+    deadline_callback: bool = False
     description: str = ""
 
 
-def _ipopt_options(cfg: MPCConfig) -> dict:
-    return {"expand": True, "print_time": False, "error_on_fail": False,
+def _ipopt_options(cfg: MPCConfig, expand: bool = True) -> dict:
+    return {"expand": expand, "print_time": False, "error_on_fail": False,
             "ipopt": {"print_level": 0, "sb": "yes", "max_iter": cfg.max_iter,
                       "max_wall_time": cfg.max_time_s, "tol": 1e-8, "constr_viol_tol": 1e-8}}
 
 
+def _opti_ipopt_options(cfg: MPCConfig) -> dict:
+    return _ipopt_options(cfg, expand=False)
+
+
 def _sqp_options(cfg: MPCConfig) -> dict:
     return {"expand": True, "print_time": False, "error_on_fail": False, "print_header": False,
-            "print_iteration": False, "print_status": False, "max_iter": cfg.max_iter,
-            "qpsol": "qrqp", "convexify_strategy": "regularize", "tol_pr": 1e-9, "tol_du": 1e-9,
+            "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, 50),
+            "qpsol": "qrqp", "convexify_strategy": "regularize", "tol_pr": 1e-6, "tol_du": 1e-6,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
                               "error_on_fail": False}}
 
@@ -175,12 +191,14 @@ def _fatrop_options(cfg: MPCConfig) -> dict:
 
 
 BACKENDS: dict[str, Backend] = {
-    "ipopt": Backend("ipopt", "ipopt", _ipopt_options, False,
-                     "IPOPT on the expanded (SX) NLP, called as a prebuilt Function"),
-    "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, True,
-                        "SQP with the active-set QP solver qrqp, primal and dual warm start"),
-    "fatrop": Backend("fatrop", "fatrop", _fatrop_options, False,
-                      "fatrop, the structure-exploiting interior-point OCP solver"),
+    "opti-ipopt": Backend("opti-ipopt", "ipopt", _opti_ipopt_options, via_opti=True,
+                          description="the write-up's configuration: casadi.Opti, IPOPT, primal warm start"),
+    "ipopt": Backend("ipopt", "ipopt", _ipopt_options,
+                     description="IPOPT on the expanded (SX) NLP, called as a prebuilt Function"),
+    "fatrop": Backend("fatrop", "fatrop", _fatrop_options, deadline_callback=True,
+                      description="fatrop, the structure-exploiting interior-point OCP solver"),
+    "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True, deadline_callback=True,
+                        description="SQP with the active-set QP solver qrqp, primal and dual warm start"),
 }
 DEFAULT_BACKEND = "ipopt"
 
@@ -197,32 +215,109 @@ def node_bounds(arm: ArmModel, N: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(lo), np.concatenate(hi)
 
 
+class _Deadline(ca.Callback):
+    """An nlpsol iteration callback that stops the solver once a wall-clock deadline has
+    passed: the time cap for plugins that have no time option of their own."""
+
+    def __init__(self, n_w: int, n_g: int, n_p: int):
+        ca.Callback.__init__(self)
+        self.sizes = {"x": n_w, "lam_x": n_w, "g": n_g, "lam_g": n_g, "lam_p": n_p, "f": 1}
+        self.deadline = math.inf
+        self.construct("deadline", {"enable_fd": False})
+
+    def get_n_in(self) -> int:
+        return ca.nlpsol_n_out()
+
+    def get_n_out(self) -> int:
+        return 1
+
+    def get_name_in(self, i: int) -> str:
+        return ca.nlpsol_out(i)
+
+    def get_name_out(self, i: int) -> str:
+        return "stop"
+
+    def get_sparsity_in(self, i: int) -> ca.Sparsity:
+        return ca.Sparsity.dense(self.sizes.get(ca.nlpsol_out(i), 0), 1)
+
+    def eval(self, arg: Any) -> list[int]:
+        return [1 if time.perf_counter() > self.deadline else 0]
+
+
 class _ParametricNLP:
     """An NLP min f(w, p) s.t. lbw <= w <= ubw, lbg <= g(w, p) <= ubg, solved by a chosen
     back-end, with warm starts and caps.  Shared by the fixed-T and free-T problems."""
 
     def __init__(self, w: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, lbg: np.ndarray, ubg: np.ndarray,
-                 config: MPCConfig, backend: str):
+                 lbw: np.ndarray, ubw: np.ndarray, config: MPCConfig, backend: str):
         if backend not in BACKENDS:
             raise ValueError(f"unknown MPC back-end {backend!r}; choose one of {sorted(BACKENDS)}")
         self.config, self.backend = config, BACKENDS[backend]
-        self.lbg, self.ubg = lbg, ubg
+        self.lbg, self.ubg, self.lbw, self.ubw = lbg, ubg, lbw, ubw
+        self.n_w, self.n_g, self.n_p = w.numel(), g.numel(), p.numel()
         opts = self.backend.options(config)
         if self.backend.plugin == "fatrop":
             opts["equality"] = [bool(lo == hi) for lo, hi in zip(lbg, ubg)]
-        self.solver = ca.nlpsol("mpc_" + backend.replace("-", "_"), self.backend.plugin,
-                                {"x": w, "p": p, "f": f, "g": g}, opts)
-        self.n_w, self.n_g = w.numel(), g.numel()
+        self._deadline = None
+        if self.backend.deadline_callback:
+            self._deadline = _Deadline(self.n_w, self.n_g, self.n_p)
+            opts["iteration_callback"] = self._deadline
+        if self.backend.via_opti:
+            self._build_opti(w, p, f, g, opts)
+        else:
+            self.solver = ca.nlpsol("mpc_" + backend.replace("-", "_"), self.backend.plugin,
+                                    {"x": w, "p": p, "f": f, "g": g}, opts)
 
-    def solve(self, p: np.ndarray, w0: np.ndarray, lbw: np.ndarray, ubw: np.ndarray,
-              lam_g0: np.ndarray | None, lam_x0: np.ndarray | None) -> tuple[dict, dict, float]:
-        args: dict[str, Any] = {"x0": w0, "p": p, "lbx": lbw, "ubx": ubw, "lbg": self.lbg, "ubg": self.ubg}
-        if self.backend.dual_warm_start and lam_g0 is not None:
+    def _build_opti(self, w: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, opts: dict) -> None:
+        """The same NLP written the Opti way: variables, parameters, subject_to."""
+        fg = ca.Function("fg", [w, p], [f, g])
+        opti = ca.Opti()
+        self._w, self._p = opti.variable(self.n_w), opti.parameter(self.n_p)
+        f_o, g_o = fg(self._w, self._p)
+        opti.minimize(f_o)
+        opti.subject_to(g_o == 0) if np.all(self.lbg == self.ubg) else opti.subject_to(
+            opti.bounded(self.lbg, g_o, self.ubg))
+        finite = np.flatnonzero(np.isfinite(self.lbw) | np.isfinite(self.ubw))
+        opti.subject_to(opti.bounded(self.lbw[finite], self._w[finite.tolist()], self.ubw[finite]))
+        opti.solver(self.backend.plugin, {k: v for k, v in opts.items() if k != "ipopt"}, opts["ipopt"])
+        self.opti = opti
+
+    def solve(self, p: np.ndarray, w0: np.ndarray, lam_g0: np.ndarray | None,
+              lam_x0: np.ndarray | None) -> tuple[dict, dict, float]:
+        if self.backend.via_opti:
+            return self._solve_opti(p, w0)
+        args: dict[str, Any] = {"x0": w0, "p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg}
+        if self.backend.dual_warm_start and lam_g0 is not None and lam_g0.shape == (self.n_g,):
             args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
         start = time.perf_counter()
+        if self._deadline is not None:
+            self._deadline.deadline = start + self.config.max_time_s
         out = self.solver(**args)
         elapsed = time.perf_counter() - start
-        return out, self.solver.stats(), elapsed
+        return out, self._capped(self.solver.stats(), elapsed), elapsed
+
+    def _capped(self, stats: dict, elapsed: float) -> dict:
+        """A plan that arrives after its deadline is not used, whichever back-end made it
+        (fatrop has no time option, and the deadline callback is checked per iteration)."""
+        status = str(stats.get("return_status", ""))
+        if elapsed > self.config.max_time_s or status == "User_Requested_Stop" or "callback" in status.lower():
+            return {**stats, "return_status": f"time cap of {self.config.max_time_s} s reached "
+                    f"({elapsed:.3f} s)", "success": False}
+        return stats
+
+    def _solve_opti(self, p: np.ndarray, w0: np.ndarray) -> tuple[dict, dict, float]:
+        opti = self.opti
+        start = time.perf_counter()
+        opti.set_value(self._p, p)
+        opti.set_initial(self._w, w0)
+        try:
+            opti.solve_limited()
+        except RuntimeError:  # solve_limited raises only on errors inside CasADi itself
+            pass
+        out = {"x": opti.debug.value(self._w), "lam_g": opti.debug.value(opti.lam_g),
+               "lam_x": np.zeros(self.n_w), "f": opti.debug.value(opti.f)}
+        elapsed = time.perf_counter() - start
+        return out, self._capped(opti.stats(), elapsed), elapsed
 
 
 def _status(stats: dict) -> tuple[bool, str, int]:
@@ -244,8 +339,9 @@ class FixedTimeMPC:
     when the exact interception has become impossible)."""
 
     def __init__(self, arm: ArmModel, config: MPCConfig = MPCConfig(), backend: str = DEFAULT_BACKEND,
-                 closest_approach: bool = False):
+                 closest_approach: bool = False, fallback: str | None = None):
         self.arm, self.config, self.closest_approach = arm, config, closest_approach
+        self.fallback = FixedTimeMPC(arm, config, fallback, closest_approach) if fallback not in (None, backend) else None
         N = config.N
         x0, target, T = ca.MX.sym("x0", NX), ca.MX.sym("target", 2), ca.MX.sym("T")
         dt = T / N
@@ -266,9 +362,9 @@ class FixedTimeMPC:
             g.append(terminal_gap)
         w = ca.vertcat(*[v for k in range(N) for v in (Xs[k], Us[k])], Xs[N])
         n_g = NX * (N + 1) + (0 if closest_approach else 2)
-        self._nlp = _ParametricNLP(w, ca.vertcat(x0, target, T), cost, ca.vertcat(*g),
-                                   np.zeros(n_g), np.zeros(n_g), config, backend)
         self.lbw, self.ubw = node_bounds(arm, N)
+        self._nlp = _ParametricNLP(w, ca.vertcat(x0, target, T), cost, ca.vertcat(*g),
+                                   np.zeros(n_g), np.zeros(n_g), self.lbw, self.ubw, config, backend)
 
     @property
     def backend(self) -> str:
@@ -290,10 +386,17 @@ class FixedTimeMPC:
         if warm_start is None:
             warm_start = straight_line_guess(x0, q_goal, T, N)
         p = np.concatenate([x0, target_xz, [T]])
-        lam_g = previous.lam_g if previous is not None else None
-        lam_x = previous.lam_x if previous is not None else None
-        out, stats, elapsed = self._nlp.solve(p, warm_start, self.lbw, self.ubw, lam_g, lam_x)
+        same = previous is not None and previous.backend == self.backend  # duals from this solver only
+        lam_g = previous.lam_g if same else None
+        lam_x = previous.lam_x if same else None
+        out, stats, elapsed = self._nlp.solve(p, warm_start, lam_g, lam_x)
         success, status, iterations = _status(stats)
+        if not success and self.fallback is not None:  # try the other back-end, same guess
+            second = self.fallback.solve(x0, target_xz, T, warm_start=warm_start)
+            second.solve_time_s += elapsed
+            second.iterations += iterations
+            second.status = f"{self.backend}: {status}; fell back to {second.status}"
+            return second
         w = np.asarray(out["x"]).reshape(-1)
         X, U = unpack(w, N)
         terminal_error = float(np.linalg.norm(self.arm.fk(X[-1, :3]) - target_xz))
@@ -344,11 +447,11 @@ class FreeTimeMPC:
         g.append(ball[1] - arm.y_plane)
         w = ca.vertcat(*[v for k in range(N) for v in (Xs[k], Us[k])], Xs[N], T)
         n_g = NX * (N + 1) + 3
-        self._nlp = _ParametricNLP(w, ca.vertcat(x0, coeffs), cost, ca.vertcat(*g),
-                                   np.zeros(n_g), np.zeros(n_g), config, backend)
         lbw, ubw = node_bounds(arm, N)
         self.lbw = np.append(lbw, T_bounds[0])
         self.ubw = np.append(ubw, T_bounds[1])
+        self._nlp = _ParametricNLP(w, ca.vertcat(x0, coeffs), cost, ca.vertcat(*g),
+                                   np.zeros(n_g), np.zeros(n_g), self.lbw, self.ubw, config, backend)
 
     def solve(self, x0: np.ndarray, ball_coefficients: Sequence[float], T_guess: float,
               q_goal: np.ndarray | None = None) -> FreeTimeResult:
@@ -358,7 +461,7 @@ class FreeTimeMPC:
         N = self.config.N
         guess = np.append(straight_line_guess(x0, q_goal, T_guess, N), T_guess)
         p = np.concatenate([x0, np.asarray(ball_coefficients, dtype=float)])
-        out, stats, elapsed = self._nlp.solve(p, guess, self.lbw, self.ubw, None, None)
+        out, stats, elapsed = self._nlp.solve(p, guess, None, None)
         success, status, iterations = _status(stats)
         w = np.asarray(out["x"]).reshape(-1)
         T = float(w[-1])

@@ -103,6 +103,10 @@ class World:
         v, _ = pb.getBaseVelocity(self.ball, physicsClientId=self.client)
         return BallState(np.array(p), np.array(v))
 
+    def ball_position(self) -> np.ndarray:
+        """The ball's true position (a cheaper ``ball_state().p``)."""
+        return np.array(pb.getBasePositionAndOrientation(self.ball, physicsClientId=self.client)[0])
+
     def ee_position(self) -> np.ndarray:
         """World position of the end-effector link frame, by the simulator's kinematics."""
         state = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=True,

@@ -108,3 +108,25 @@ def test_cli_rejects_a_bad_count(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "lesson_lib", "campaign", "--n", "0"], capture_output=True,
                           text=True, cwd=tmp_path, timeout=120)
     assert proc.returncode == 2 and "--n must be at least 1" in proc.stderr
+
+
+def test_process_pool_gives_the_serial_records(campaign):
+    parallel = run_campaign(12, seed=0, workers=2)
+    assert _without_timing(parallel.records) == _without_timing(campaign.records[:12])
+
+
+def test_dask_cluster_gives_the_serial_records(campaign):
+    distributed = pytest.importorskip("dask.distributed")
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        result = run_campaign(8, seed=0, scheduler=cluster.scheduler_address)
+    assert _without_timing(result.records) == _without_timing(campaign.records[:8])
+
+
+@pytest.mark.parametrize("backend", ["opti-ipopt", "fatrop", "sqp-qrqp"])
+def test_every_backend_gives_the_same_answers(campaign, backend):
+    """Same outcomes, misses within 0.5 mm, whichever back-end solves (on a small campaign)."""
+    other = run_campaign(8, seed=0, config=LoopConfig(backend=backend))
+    for a, b in zip(campaign.records[:8], other.records):
+        assert a["outcome"] == b["outcome"], (a["index"], a["message"], b["message"])
+        if a["miss_m"] is not None and a["predicted_feasible"]:
+            assert abs(a["miss_m"] - b["miss_m"]) < 5e-4

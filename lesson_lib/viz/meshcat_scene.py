@@ -446,10 +446,14 @@ def write_episode_html(episode: Any, path: Path) -> Path:
 def iframe(page: str, height: int = 420) -> Any:
     """A page shown inside a notebook: an iframe whose ``srcdoc`` holds the whole page, so
     the notebook needs no server and the output names no port or path."""
+    import warnings
+
     from IPython.display import HTML
 
-    return HTML(f'<iframe srcdoc="{html_lib.escape(page, quote=True)}" '
-                f'style="width: 100%; height: {height}px; border: none"></iframe>')
+    with warnings.catch_warnings():  # IPython suggests IFrame, which needs a URL: srcdoc is the point here
+        warnings.simplefilter("ignore", UserWarning)
+        return HTML(f'<iframe srcdoc="{html_lib.escape(page, quote=True)}" '
+                    f'style="width: 100%; height: {height}px; border: none"></iframe>')
 
 
 def show_episode(episode: Any, height: int = 420, camera: str = "side") -> Any:

@@ -1,0 +1,173 @@
+"""``python -m lesson_lib bench``: how fast the MPC back-ends, the loop and campaigns run.
+
+Everything is measured in one process, in one run, so that the machine's noise hits all
+configurations alike:
+
+1. MPC back-ends.  Closed-loop episodes are run once with the default back-end and every
+   MPC problem they posed is recorded (measured state, target, horizon; the final cycles
+   near T_remain = 0.1 s included).  Each back-end then re-solves the same sequences the
+   way the loop would (warm-started from its own previous plan), the back-ends taking
+   turns problem by problem.  Reported: median, p90, p99 and max solve time, iterations,
+   success rate and each back-end's median time as a ratio to the baseline.
+2. The loop: simulated seconds per wall-clock second with the default back-end.
+3. Campaigns: throws per minute with 1 and with 2 worker processes, peak memory per worker.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+
+from .campaign import Job, _chunks, _run_job, _worker_init, make_jobs
+from . import campaign as _campaign
+from .controller import Episode, InterceptionLoop, LoopConfig
+from .ballistics import PHYSICS_DT
+from .robot import load_arm
+from .mpc import BACKENDS, DEFAULT_BACKEND, FixedTimeMPC, MPCConfig, MPCResult, shifted_guess, straight_line_guess
+
+BASELINE = "opti-ipopt"
+
+
+@dataclass(frozen=True)
+class RecordedProblem:
+    """One MPC cycle of a real episode: when, from which state, to which target, how long."""
+
+    t: float
+    x0: np.ndarray
+    target_xz: np.ndarray
+    T: float
+
+
+def record_problems(n_episodes: int, seed: int, config: LoopConfig) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], float]:
+    """Run throws until ``n_episodes`` were attempted; return each one's q_goal and MPC
+    problems, the episodes, and the wall time the attempted episodes took."""
+    sequences, episodes, wall = [], [], 0.0
+    with InterceptionLoop(config=config) as loop:
+        for job in make_jobs(20 * n_episodes, seed):
+            start = time.perf_counter()
+            ep = loop.run(job.throw, job.seed)
+            elapsed = time.perf_counter() - start
+            if not ep.solves:
+                continue
+            wall += elapsed
+            episodes.append(ep)
+            problems = []
+            for s in ep.solves:
+                k = round(s.t / PHYSICS_DT)  # ep.q[k] is the joint state the solve was given
+                problems.append(RecordedProblem(s.t, np.concatenate([ep.q[k], ep.qdot[k]]), s.target_xz, s.T_remain))
+            sequences.append((ep.decision.q_goal, problems))
+            if len(sequences) == n_episodes:
+                break
+    return sequences, episodes, wall
+
+
+def replay(sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]], backends: Sequence[str],
+           arm: Any, config: MPCConfig) -> dict[str, dict[str, list]]:
+    """Each back-end solves every recorded problem, warm-started from its own previous
+    plan in the sequence; back-ends take turns on each problem (order rotating)."""
+    solvers = {b: FixedTimeMPC(arm, config, b) for b in backends}
+    out: dict[str, dict[str, list]] = {b: {"ms": [], "iterations": [], "success": []} for b in backends}
+    turn = 0
+    for q_goal, problems in sequences:
+        previous: dict[str, tuple[float, MPCResult] | None] = {b: None for b in backends}
+        for prob in problems:
+            order = list(backends[turn % len(backends):]) + list(backends[:turn % len(backends)])
+            turn += 1
+            for b in order:
+                prev = previous[b]
+                if prev is not None:
+                    guess = shifted_guess(prev[1], prob.t - prev[0], prob.x0, prob.T)
+                else:
+                    guess = straight_line_guess(prob.x0, q_goal, prob.T, config.N)
+                result = solvers[b].solve(prob.x0, prob.target_xz, prob.T, warm_start=guess,
+                                          previous=prev[1] if prev else None)
+                out[b]["ms"].append(1e3 * result.solve_time_s)
+                out[b]["iterations"].append(result.iterations)
+                out[b]["success"].append(result.success)
+                if result.success:
+                    previous[b] = (prob.t, result)
+    return out
+
+
+def _stats(ms: Sequence[float]) -> dict[str, float]:
+    a = np.asarray(ms)
+    return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)),
+            "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+
+
+def _worker_run_rss(jobs: Sequence[Job]) -> tuple[list[dict[str, Any]], int, float]:
+    records = _campaign._worker_run(jobs)
+    return records, os.getpid(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+
+
+def campaign_throughput(n: int, workers: int, seed: int, config: LoopConfig) -> dict[str, Any]:
+    """Throws per minute on a pool of ``workers`` processes, and each worker's peak memory."""
+    jobs = make_jobs(n, seed)
+    peak: dict[int, float] = {}
+    max_solve = 0.0
+    start = time.perf_counter()
+    with ProcessPoolExecutor(workers, initializer=_worker_init, initargs=(config,)) as pool:
+        for records, pid, rss in pool.map(_worker_run_rss, _chunks(jobs, 8)):
+            peak[pid] = max(peak.get(pid, 0.0), rss)
+            max_solve = max([max_solve] + [t for r in records for t in r["solve_ms"]])
+    wall = time.perf_counter() - start
+    return {"workers": workers, "throws": n, "wall_s": wall, "throws_per_min": 60.0 * n / wall,
+            "peak_rss_mb_per_worker": sorted(peak.values()), "max_solve_ms": max_solve}
+
+
+def run_bench(n_episodes: int = 12, n_throws: int = 200, seed: int = 7,
+              backends: Sequence[str] = tuple(BACKENDS)) -> dict[str, Any]:
+    config = LoopConfig()
+    sequences, episodes, wall = record_problems(n_episodes, seed, config)
+    arm = load_arm()
+    replayed = replay(sequences, list(backends), arm, config.mpc)
+    base_median = float(np.median(replayed[BASELINE]["ms"])) if BASELINE in replayed else float("nan")
+    table = {}
+    for b, r in replayed.items():
+        st = _stats(r["ms"])
+        table[b] = {**st, "iterations_median": float(np.median(r["iterations"])),
+                    "success_rate": float(np.mean(r["success"])), "n": len(r["ms"]),
+                    "speedup_vs_baseline": base_median / st["median"]}
+    sim_s = sum(ep.t[-1] for ep in episodes)
+    loop_speed = {"episodes": len(episodes), "simulated_s": sim_s, "wall_s": wall, "realtime_factor": sim_s / wall,
+                  "backend": config.backend}
+    throughput = [campaign_throughput(n_throws, w, seed, config) for w in (1, 2)]
+    return {"cap_s": config.mpc.max_time_s, "problems": sum(len(p) for _, p in sequences),
+            "near_end_problems": sum(p.T < 0.15 for _, ps in sequences for p in ps),
+            "backends": table, "loop": loop_speed, "campaign": throughput, "default_backend": config.backend}
+
+
+def format_bench(result: dict[str, Any]) -> str:
+    lines = [f"MPC back-ends over {result['problems']} recorded closed-loop problems "
+             f"({result['near_end_problems']} with T_remain < 0.15 s), solve time in ms:",
+             f"{'back-end':<12} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'iters':>6} {'success':>8} {'speed-up':>9}"]
+    for b, r in result["backends"].items():
+        mark = " (default)" if b == result["default_backend"] else (" (baseline)" if b == BASELINE else "")
+        lines.append(f"{b:<12} {r['median']:>8.3f} {r['p90']:>8.3f} {r['p99']:>8.3f} {r['max']:>8.3f} "
+                     f"{r['iterations_median']:>6.0f} {100 * r['success_rate']:>7.1f}% {r['speedup_vs_baseline']:>8.1f}x{mark}")
+    lp = result["loop"]
+    lines += ["", f"closed loop ({lp['backend']}): {lp['simulated_s']:.1f} simulated s in {lp['wall_s']:.2f} wall s "
+              f"over {lp['episodes']} episodes = {lp['realtime_factor']:.0f}x real time"]
+    for c in result["campaign"]:
+        lines.append(f"campaign, {c['workers']} worker(s): {c['throws']} throws in {c['wall_s']:.1f} s = "
+                     f"{c['throws_per_min']:.0f} throws/min; peak memory per worker "
+                     + ", ".join(f"{m:.0f} MB" for m in c["peak_rss_mb_per_worker"])
+                     + f"; slowest solve {c['max_solve_ms']:.1f} ms (cap {1e3 * result['cap_s']:.0f} ms)")
+    return "\n".join(lines)
+
+
+def main(args: argparse.Namespace) -> int:
+    result = run_bench(n_episodes=args.episodes, n_throws=args.throws)
+    print(format_bench(result))
+    if args.json:
+        Path(args.json).write_text(json.dumps(result, indent=1))
+        print(f"measurements written to {args.json}")
+    return 0

@@ -1,0 +1,1347 @@
+"""The student exercises: their checks, the adapters that plug a student's code into the real
+pipeline, and the instructor's commands.  Built on otter-grader 7.
+
+Where things live
+-----------------
+* ``exercises/masters/NN_name.ipynb``: the instructor's masters (otter-assign format: solutions,
+  public and hidden checks).  The only place hidden checks are written down.
+* ``exercises/student/NN_name.ipynb``: what a student opens, generated from the masters by
+  ``python -m lesson_lib.grading assign`` (no solution, no hidden check).
+* autograder zips: made from the masters on demand (``otter assign``) whenever a folder of
+  submissions is graded, never committed.
+
+A check (the test cells of the masters) calls one of the ``check_*`` functions below.  Each
+raises ``AssertionError`` with a message in the lesson's terms (what went in, what was
+expected, what came back, and, for the usual mistakes, what the mistake probably is), and
+each calls the student's code under a time limit so that an endless loop fails one check
+instead of the whole notebook.
+
+Commands
+--------
+    python -m lesson_lib.grading assign            # regenerate exercises/student/ from the masters
+    python -m lesson_lib.grading autograder DIR    # write the autograder zips into DIR
+    python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]
+"""
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import dataclasses
+import functools
+import json
+import math
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterator, Sequence
+
+import numpy as np
+
+from .ballistics import PHYSICS_DT, BallState, NoCrossing
+from .robot import JOINT_NAMES, ArmModel, load_arm
+
+EXERCISES = (
+    "01_forward_kinematics",
+    "02_plane_crossing",
+    "03_estimator",
+    "04_ocp_dynamics_constraints",
+    "05_fixed_horizon_feasibility",
+    "06_receding_horizon",
+)
+DEMO_THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))  # the write-up's throw
+CALL_LIMIT_S = 20.0  # seconds one call of a student's function may take inside a check
+
+
+def exercises_dir() -> Path:
+    """The repository's exercises/ folder (``LESSON_LIB_EXERCISES`` overrides it)."""
+    env = os.environ.get("LESSON_LIB_EXERCISES")
+    return Path(env) if env else Path(__file__).resolve().parents[1] / "exercises"
+
+
+def master_path(name: str) -> Path:
+    return exercises_dir() / "masters" / f"{name}.ipynb"
+
+
+def student_path(name: str) -> Path:
+    return exercises_dir() / "student" / f"{name}.ipynb"
+
+
+# ============================================================ feedback helpers
+class StudentTimeout(Exception):
+    """A student's function ran past its time limit."""
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float, what: str) -> Iterator[None]:
+    """Raise AssertionError if the block runs longer than ``seconds`` (SIGALRM: main thread,
+    POSIX; elsewhere the block simply runs unlimited)."""
+    if seconds is None or threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def expire(signum: int, frame: Any) -> None:
+        raise StudentTimeout()
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    except StudentTimeout:
+        raise AssertionError(f"{what} did not return within {seconds:g} s: is there an endless loop?") from None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def call_student(fn: Any, *args: Any, what: str, seconds: float = CALL_LIMIT_S, **kwargs: Any) -> Any:
+    """Call the student's ``fn``; turn "not defined", exceptions and endless loops into
+    AssertionErrors that say which call it was."""
+    if not callable(fn):
+        raise AssertionError(f"{what}: the function is not defined (run its cell first)")
+    with time_limit(seconds, what):
+        try:
+            return fn(*args, **kwargs)
+        except AssertionError:
+            raise
+        except Exception as exc:
+            raise AssertionError(f"{what} raised {type(exc).__name__}: {exc}") from exc
+
+
+def fmt(v: Any, digits: int = 4) -> str:
+    """(a, b, c) with a fixed number of decimals; scalars as one number."""
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return f"{float(a):.{digits}f}"
+    return "(" + ", ".join(f"{x:.{digits}f}" for x in a.reshape(-1)) + ")"
+
+
+def fmt_q(q: Sequence[float]) -> str:
+    units = ("m", "rad", "rad")
+    return "(" + ", ".join(f"{n} {float(v):.3f} {u}" for n, v, u in zip(JOINT_NAMES, q, units)) + ")"
+
+
+def as_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``value`` as a float array of ``shape``, or an AssertionError that says what came."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise AssertionError(f"{what} must return numbers of shape {shape}; it returned {value!r} ({exc})") from None
+    if a.shape != shape and a.size == math.prod(shape):
+        a = a.reshape(shape)
+    if a.shape != shape:
+        raise AssertionError(f"{what} must return shape {shape}; it returned shape {a.shape}: {value!r}")
+    return a
+
+
+def as_pair(value: Any, what: str) -> tuple[Any, Any]:
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise AssertionError(f"{what} must return a pair (two values); it returned {value!r}")
+    return value[0], value[1]
+
+
+def _diagnose(got: np.ndarray, candidates: dict[str, np.ndarray], atol: float) -> str:
+    """The explanation of the first known mistake whose result matches ``got``."""
+    for hint, wrong in candidates.items():
+        if np.allclose(got, wrong, atol=atol, rtol=0):
+            return " Probably: " + hint
+    return ""
+
+
+# ============================================================ 01 forward kinematics
+def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
+    q0, q1, q2 = q
+    right = arm.fk(q)
+    c, s = math.cos, math.sin
+    return {
+        f"z is low by z_base = {arm.z_base:.3f} m: the shoulder sits z_base above the rails "
+        "(add arm.z_base to z).": right - [0.0, arm.z_base],
+        "x ignores the slider: the whole arm rides on the carriage, add q0 to x.": right - [q0, 0.0],
+        "the second link's angle is q1 + q2 (the elbow angle is relative to the upper arm), "
+        "not q2.": np.array([arm.x_base + q0 + arm.l1 * c(q1) + arm.l2 * c(q2),
+                             arm.z_base + arm.l1 * s(q1) + arm.l2 * s(q2)]),
+        "cos and sin are swapped: x uses cos, z uses sin.": np.array(
+            [arm.x_base + q0 + arm.l1 * s(q1) + arm.l2 * s(q1 + q2),
+             arm.z_base + arm.l1 * c(q1) + arm.l2 * c(q1 + q2)]),
+    }
+
+
+def random_joints(n: int, seed: int, arm: ArmModel | None = None) -> np.ndarray:
+    """n joint vectors drawn uniformly within the joint limits."""
+    arm = arm or load_arm()
+    return np.random.default_rng(seed).uniform(arm.q_lower, arm.q_upper, size=(n, 3))
+
+
+def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 1e-9) -> None:
+    """fk_numpy(q, arm) must give the end effector's world (x, z) for joint values q."""
+    arm = load_arm()
+    for q in random_joints(n, seed, arm):
+        got = as_array(call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,),
+                       "fk_numpy(q, arm)")
+        expected = arm.fk(q)
+        if not np.allclose(got, expected, atol=atol, rtol=0):
+            raise AssertionError(f"forward kinematics at joint values q = {fmt_q(q)}: expected the end effector "
+                                 f"at (x, z) = {fmt(expected)} m, fk_numpy returned {fmt(got)} m."
+                                 + _diagnose(got, _fk_mistakes(arm, q), 1e-6))
+
+
+def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float = 1e-9) -> None:
+    """fk_casadi(q, arm) must build a CasADi expression (x, z) from a symbolic 3-vector q
+    (SX and MX, as the MPC uses) that evaluates to the same point as the FK."""
+    import casadi as ca
+
+    arm = load_arm()
+    for sym in (ca.SX, ca.MX):
+        q_sym = sym.sym("q", 3)
+        expr = call_student(fk_casadi, q_sym, arm, what=f"fk_casadi(q, arm) with a symbolic {sym.__name__} q")
+        try:
+            if isinstance(expr, (list, tuple, np.ndarray)):
+                expr = ca.vertcat(*list(np.asarray(expr, dtype=object).reshape(-1)))
+            f = ca.Function("fk", [q_sym], [expr])
+        except Exception as exc:
+            raise AssertionError(f"fk_casadi must return a CasADi expression built from the symbolic q "
+                                 f"(use ca.cos, ca.sin and ca.vertcat); building a Function from what it "
+                                 f"returned ({expr!r}) failed: {exc}") from None
+        if f.size_out(0) not in ((2, 1), (1, 2)):
+            raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {f.size_out(0)} expression")
+        for q in random_joints(n, seed, arm):
+            got = np.asarray(f(q)).reshape(-1)
+            expected = arm.fk(q)
+            if not np.allclose(got, expected, atol=atol, rtol=0):
+                raise AssertionError(f"CasADi forward kinematics at joint values q = {fmt_q(q)}: expected "
+                                     f"(x, z) = {fmt(expected)} m, fk_casadi gave {fmt(got)} m."
+                                     + _diagnose(got, _fk_mistakes(arm, q), 1e-6))
+
+
+def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, atol: float = 1e-6) -> None:
+    """The student's FK must agree with PyBullet's getLinkState of the end-effector link."""
+    from .sim import World
+
+    arm = load_arm()
+    with World(arm) as world:
+        for q in random_joints(n, seed, arm):
+            world.reset(q, DEMO_THROW)
+            sim = world.ee_position()
+            got = as_array(call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,),
+                           "fk_numpy(q, arm)")
+            if not np.allclose(got, sim[[0, 2]], atol=atol, rtol=0):
+                raise AssertionError(f"at joint values q = {fmt_q(q)} PyBullet (getLinkState) puts the end "
+                                     f"effector at (x, z) = {fmt(sim[[0, 2]])} m, fk_numpy says {fmt(got)} m."
+                                     + _diagnose(got, _fk_mistakes(arm, q), 1e-5))
+
+
+@dataclass(frozen=True)
+class StudentFKArm(ArmModel):
+    """The course's arm with the student's FK in place of lesson_lib's: the MPC's terminal
+    constraint (``fk_casadi``) and its terminal-error check (``fk``) use the student's."""
+
+    fk_numpy_fn: Callable | None = field(default=None, compare=False, repr=False)
+    fk_casadi_fn: Callable | None = field(default=None, compare=False, repr=False)
+
+    def fk(self, q: np.ndarray) -> np.ndarray:
+        q = np.asarray(q, dtype=float)
+        if self.fk_numpy_fn is None:
+            return super().fk(q)
+        if q.ndim == 1:
+            return np.asarray(self.fk_numpy_fn(q, self), dtype=float).reshape(2)
+        flat = q.reshape(-1, 3)
+        return np.array([np.asarray(self.fk_numpy_fn(qi, self), dtype=float).reshape(2)
+                         for qi in flat]).reshape(q.shape[:-1] + (2,))
+
+    def fk_casadi(self, q: Any) -> Any:
+        import casadi as ca
+
+        if self.fk_casadi_fn is None:
+            return super().fk_casadi(q)
+        expr = self.fk_casadi_fn(q, self)
+        if isinstance(expr, (list, tuple, np.ndarray)):
+            expr = ca.vertcat(*list(np.asarray(expr, dtype=object).reshape(-1)))
+        return ca.reshape(expr, 2, 1)
+
+
+def arm_with_student_fk(fk_numpy: Callable | None, fk_casadi: Callable | None) -> StudentFKArm:
+    """lesson_lib's arm (from the URDF) whose FK is the student's."""
+    arm = load_arm()
+    fields = {f.name: getattr(arm, f.name) for f in dataclasses.fields(ArmModel)}
+    return StudentFKArm(**fields, fk_numpy_fn=fk_numpy, fk_casadi_fn=fk_casadi)
+
+
+# ============================================================ 02 plane crossing
+def _crossing_time_cases(hidden: bool) -> list[tuple[float, float, float]]:
+    if not hidden:
+        return [(3.0, -3.0, 0.0), (2.5, -4.0, 0.0)]
+    return [(3.7, -2.2, 0.0), (-2.0, 2.5, 0.0), (3.0, -3.0, 0.5), (1.0, -1.0, 1.0)]
+
+
+def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:
+    """crossing_time(y0, vy, y_plane) = (y_plane - y0) / vy for a ball that approaches."""
+    from .ballistics import crossing_time as reference
+
+    for y0, vy, y_plane in _crossing_time_cases(hidden):
+        call = f"crossing_time(y0 = {y0}, vy = {vy}, y_plane = {y_plane})"
+        got = as_array(call_student(crossing_time, y0, vy, y_plane, what=call), (), call)
+        expected = reference(y0, vy, y_plane)
+        if not math.isclose(float(got), expected, abs_tol=1e-9):
+            hints = {"the sign is wrong: the time is (y_plane - y0) / vy, positive for a ball moving "
+                     "towards the plane.": -expected,
+                     "y_plane is ignored: the gap to cover is y_plane - y0.": -y0 / vy}
+            raise AssertionError(f"a ball at y0 = {y0:.3f} m moving with vy = {vy:.3f} m/s reaches the plane "
+                                 f"y = {y_plane:.3f} m after T_cross = {expected:.4f} s; {call} returned "
+                                 f"{float(got):.4f} s." + _diagnose(np.array(float(got)), {k: np.array(v) for k, v in hints.items()}, 1e-9))
+
+
+def check_crossing_time_never(crossing_time: Callable) -> None:
+    """A ball that moves away from the plane, or parallel to it, never crosses: NoCrossing."""
+    for y0, vy, why in ((3.0, 2.0, "moves away from the plane"), (3.0, 0.0, "flies parallel to the plane")):
+        if not callable(crossing_time):
+            raise AssertionError("crossing_time is not defined (run its cell first)")
+        try:
+            with time_limit(CALL_LIMIT_S, f"crossing_time({y0}, {vy})"):
+                got = crossing_time(y0, vy, 0.0)
+        except NoCrossing:
+            continue
+        except AssertionError:
+            raise
+        except Exception as exc:
+            raise AssertionError(f"a ball at y0 = {y0} m with vy = {vy} m/s {why}: crossing_time should raise "
+                                 f"NoCrossing, it raised {type(exc).__name__}: {exc}") from None
+        raise AssertionError(f"a ball at y0 = {y0} m with vy = {vy} m/s {why}, so it never crosses y = 0: "
+                             f"crossing_time should raise NoCrossing, it returned {got!r}")
+
+
+def _throws(n: int, seed: int) -> list[BallState]:
+    from .campaign import WRITE_UP_THROWS
+    return WRITE_UP_THROWS.sample(n, seed)
+
+
+def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:
+    """plane_crossing(p0, v0, y_plane) = (T_cross, p(T_cross)) with p(t) = p0 + v0 t + g t^2/2."""
+    from .ballistics import GRAVITY, plane_crossing as reference, propagate
+
+    for throw in [DEMO_THROW] + _throws(n, seed):
+        call = f"plane_crossing(p0 = {fmt(throw.p, 3)}, v0 = {fmt(throw.v, 3)})"
+        t, point = as_pair(call_student(plane_crossing, throw.p.copy(), throw.v.copy(), 0.0, what=call), call)
+        t = float(as_array(t, (), call + "[0] (the time)"))
+        point = as_array(point, (3,), call + "[1] (the point)")
+        exp = reference(throw)
+        if not math.isclose(t, exp.t, abs_tol=1e-9):
+            raise AssertionError(f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses y = 0 "
+                                 f"at T_cross = {exp.t:.4f} s; {call} gave t = {t:.4f} s."
+                                 + (" Probably: the sign is wrong, T_cross = (y_plane - y0) / vy." if math.isclose(t, -exp.t) else ""))
+        if not np.allclose(point, exp.point, atol=1e-9, rtol=0):
+            tt = exp.t
+            hints = {"gravity has the wrong sign: p(t) = p0 + v0 t + g t^2 / 2 with g = (0, 0, -9.81).":
+                     propagate(throw, tt) - GRAVITY * tt**2,
+                     "the 1/2 is missing: p(t) = p0 + v0 t + g t^2 / 2.": propagate(throw, tt) + 0.5 * GRAVITY * tt**2,
+                     "gravity is missing: p(t) = p0 + v0 t + g t^2 / 2.": throw.p + throw.v * tt}
+            raise AssertionError(f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses at "
+                                 f"(x, y, z) = {fmt(exp.point)} m after {tt:.4f} s; {call} gave {fmt(point)} m."
+                                 + _diagnose(point, hints, 1e-6))
+
+
+@dataclass(frozen=True)
+class SimulatedCrossing:
+    """Where PyBullet's ball really crosses the plane (interpolated between two steps)."""
+
+    t: float
+    point: np.ndarray
+
+
+def simulate_crossing(throw: BallState) -> SimulatedCrossing:
+    """Fly the ball in PyBullet (the arm standing still) and interpolate its crossing of y = 0."""
+    from .sim import World
+
+    arm = load_arm()
+    with World(arm) as world:
+        world.reset(np.array([0.0, 1.2, -1.8]), throw)
+        prev = world.ball_state().p
+        for _ in range(int(4.0 / world.dt)):
+            world.step()
+            p = world.ball_state().p
+            ya, yb = prev[1] - arm.y_plane, p[1] - arm.y_plane
+            if ya != 0.0 and ya * yb <= 0.0:
+                s = ya / (ya - yb)
+                return SimulatedCrossing((world.steps - 1 + s) * world.dt, prev + s * (p - prev))
+            prev = p
+    raise NoCrossing("the simulated ball did not cross the plane within 4 s")
+
+
+@dataclass(frozen=True)
+class OpenLoopInterception:
+    """One MPC plan towards a predicted crossing, played out in PyBullet: how close the end
+    effector came to the real ball when it really crossed."""
+
+    target_xz: np.ndarray
+    T: float
+    status: str
+    true_crossing: SimulatedCrossing | None
+    ee_at_crossing: np.ndarray | None
+    miss_m: float
+
+    def __str__(self) -> str:
+        head = f"MPC towards (x, z) = {fmt(self.target_xz, 3)} m in T = {self.T:.3f} s: {self.status}"
+        if self.true_crossing is None or self.ee_at_crossing is None:
+            return head
+        verdict = "HIT" if self.miss_m <= 0.03 else "MISS"
+        return (head + f"\nreal crossing at t = {self.true_crossing.t:.3f} s, (x, z) = "
+                f"{fmt(self.true_crossing.point[[0, 2]], 3)} m; end effector at {fmt(self.ee_at_crossing[[0, 2]], 3)} m"
+                f"\nmiss {1e3 * self.miss_m:.1f} mm ({verdict}, ball radius 30 mm)")
+
+
+def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: float = 0.0) -> OpenLoopInterception:
+    """Plan once with lesson_lib's fixed-time MPC from the start pose towards ``target_xz`` in
+    ``T`` seconds (starting ``t_start`` seconds into the flight, the arm at rest until then),
+    follow the plan in PyBullet and measure the miss at the ball's real crossing."""
+    from .controller import LoopConfig
+    from .feasibility import check_interception
+    from .mpc import FixedTimeMPC
+    from .sim import World
+
+    arm, cfg = load_arm(), LoopConfig()
+    q_start = np.array(cfg.q_start, dtype=float)
+    target = np.asarray(target_xz, dtype=float).reshape(-1)
+    T = float(np.asarray(T, dtype=float).reshape(-1)[0])
+    if target.shape != (2,) or not np.all(np.isfinite(target)) or not math.isfinite(T) or T <= 0:
+        return OpenLoopInterception(target, T, f"no plan: the target {target} or T = {T} s is not usable "
+                                    "(T must be positive)", None, None, math.nan)
+    verdict = check_interception(arm, q_start, np.zeros(3), target, T, cfg.mpc, cfg.failsafe_time_s)
+    if not verdict.feasible:
+        return OpenLoopInterception(target, T, f"not attempted: {verdict.message}", None, None, math.nan)
+    plan = FixedTimeMPC(arm, cfg.mpc).solve(np.concatenate([q_start, np.zeros(3)]), target, T, q_goal=verdict.q_goal)
+    if not plan.success:
+        return OpenLoopInterception(target, T, f"the MPC failed: {plan.status}", None, None, math.nan)
+    with World(arm) as world:
+        world.reset(q_start, throw)
+        prev_ball, prev_ee = world.ball_state().p, world.ee_position()
+        for _ in range(int(4.0 / world.dt)):
+            t_plan = world.time + world.dt - t_start
+            q_next = plan.state_at(t_plan)[:3] if t_plan > 0 else q_start
+            world.command(np.clip(world.deadbeat_velocity(q_next), -1.1 * arm.qdot_max, 1.1 * arm.qdot_max))
+            world.step()
+            ball, ee = world.ball_state().p, world.ee_position()
+            ya, yb = prev_ball[1] - arm.y_plane, ball[1] - arm.y_plane
+            if ya != 0.0 and ya * yb <= 0.0:
+                s = ya / (ya - yb)
+                crossing = SimulatedCrossing((world.steps - 1 + s) * world.dt, prev_ball + s * (ball - prev_ball))
+                ee_c = prev_ee + s * (ee - prev_ee)
+                miss = float(np.linalg.norm(ee_c[[0, 2]] - crossing.point[[0, 2]]))
+                return OpenLoopInterception(target, T, "planned", crossing, ee_c, miss)
+            prev_ball, prev_ee = ball, ee
+    return OpenLoopInterception(target, T, "planned, but the ball never crossed", None, None, math.nan)
+
+
+# ============================================================ 03 estimator
+def ballistic_observations(throw: BallState, n: int, sigma: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """n observations at 240 Hz of the ball's continuous flight, with N(0, sigma^2) noise."""
+    from .ballistics import propagate
+
+    t = np.arange(n) * PHYSICS_DT
+    p = propagate(throw, t) + np.random.default_rng(seed).normal(0.0, sigma, size=(n, 3))
+    return t, p
+
+
+def _call_fit(fit_ball: Callable, t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    call = f"fit_ball(t, p) with {len(t)} observations"
+    out = call_student(fit_ball, t.copy(), p.copy(), what=call)
+    if not isinstance(out, (tuple, list)) or len(out) != 3:
+        raise AssertionError(f"{call} must return three coefficient arrays (cx, cy, cz); it returned {out!r}")
+    return (as_array(out[0], (2,), call + ": cx = (x0, vx)"), as_array(out[1], (2,), call + ": cy = (y0, vy)"),
+            as_array(out[2], (3,), call + ": cz = (z0, vz, a)"))
+
+
+def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
+    """On noise-free observations the fit must recover the throw: x0, vx, y0, vy, z0, vz, a = -9.81."""
+    for throw in [DEMO_THROW] + _throws(throws - 1, seed):
+        t, p = ballistic_observations(throw, 36, 0.0, 0)
+        cx, cy, cz = _call_fit(fit_ball, t, p)
+        got = np.concatenate([cx, cy, cz])
+        expected = np.array([throw.p[0], throw.v[0], throw.p[1], throw.v[1], throw.p[2], throw.v[2], -9.81])
+        if not np.allclose(got, expected, atol=1e-6, rtol=0):
+            hints = {"z was fitted as z0 + vz t + a t^2 (the model is z0 + vz t + a t^2 / 2: the column of a is t^2 / 2).":
+                     np.concatenate([expected[:6], [-9.81 / 2]])}
+            raise AssertionError(f"noise-free observations (0.15 s) of the ball thrown from {fmt(throw.p, 3)} m at "
+                                 f"{fmt(throw.v, 3)} m/s: expected (x0, vx, y0, vy, z0, vz, a) = {fmt(expected, 3)}, "
+                                 f"fit_ball gave {fmt(got, 3)}." + _diagnose(got, hints, 1e-4))
+
+
+def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> None:
+    """On noisy observations the fit must be the least-squares one (as estimation.fit_trajectory
+    without the gravity prior)."""
+    from .estimation import fit_trajectory
+
+    for seed in seeds:
+        t, p = ballistic_observations(DEMO_THROW, 48, 0.005, seed)
+        cx, cy, cz = _call_fit(fit_ball, t, p)
+        ref = fit_trajectory(t, p, None)
+        got, expected = np.concatenate([cx, cy, cz]), np.concatenate([ref.cx, ref.cy, ref.cz])
+        if not np.allclose(got, expected, atol=1e-6, rtol=1e-6):
+            raise AssertionError(f"48 observations with 5 mm noise (seed {seed}): the least-squares coefficients "
+                                 f"(x0, vx, y0, vy, z0, vz, a) are {fmt(expected, 4)}, fit_ball gave {fmt(got, 4)} "
+                                 f"(fit x and y linear in t, z quadratic, each by np.linalg.lstsq).")
+
+
+def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] = (0,)) -> None:
+    """predicted_crossing(cx, cy, cz) = (T_cross, point) with T_cross = (y_plane - y0) / vy."""
+    from .estimation import TrajectoryFit, predict_crossing
+
+    for seed in seeds:
+        rng = np.random.default_rng(seed)
+        cx, cy = np.array([rng.uniform(3.5, 5), rng.uniform(-5, -3)]), np.array([rng.uniform(2, 4), rng.uniform(-4, -2)])
+        cz = np.array([rng.uniform(1, 2), rng.uniform(3, 6), -9.81 + rng.normal(0, 0.3)])
+        call = f"predicted_crossing(cx = {fmt(cx, 3)}, cy = {fmt(cy, 3)}, cz = {fmt(cz, 3)})"
+        t, point = as_pair(call_student(predicted_crossing, cx.copy(), cy.copy(), cz.copy(), what=call), call)
+        t, point = float(as_array(t, (), call + ": the time")), as_array(point, (3,), call + ": the point")
+        ref = predict_crossing(TrajectoryFit(cx, cy, cz, 0.0, 10, 0.0))
+        if not math.isclose(t, ref.t_cross, abs_tol=1e-9) or not np.allclose(point, ref.point, atol=1e-9, rtol=0):
+            hint = " Probably: the sign of T_cross is wrong: T_cross = (y_plane - y0) / vy." if math.isclose(t, -ref.t_cross) else ""
+            raise AssertionError(f"the fitted ball {call[19:]} crosses y = 0 at T_cross = {ref.t_cross:.4f} s, at "
+                                 f"(x, y, z) = {fmt(ref.point)} m; predicted_crossing gave t = {t:.4f} s, "
+                                 f"{fmt(point)} m.{hint}")
+
+
+def student_estimator(fit_ball: Callable) -> Callable:
+    """The student's fit with estimation.fit_trajectory's signature, so the loop can use it."""
+    from .estimation import TrajectoryFit, validate_observations
+
+    def fit(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = 0.005) -> TrajectoryFit:
+        t, p = validate_observations(t, p)
+        cx, cy, cz = (np.asarray(c, dtype=float).reshape(-1) for c in fit_ball(t, p))
+        model = TrajectoryFit(cx, cy, cz, 0.0, int(len(t)), float(t[-1]))
+        rms = float(np.sqrt(np.mean((model.position(t) - p) ** 2)))
+        return dataclasses.replace(model, residual_rms=rms)
+
+    return fit
+
+
+# ============================================================ plugging code into the loop
+@contextlib.contextmanager
+def plugged_into_loop(fit_trajectory: Callable | None = None, check_interception: Callable | None = None,
+                      shifted_guess: Callable | None = None) -> Iterator[None]:
+    """Temporarily make the interception loop use the student's estimator, feasibility check
+    or warm start.  (The loop has no hook for these: this swaps the names it looks up in
+    ``lesson_lib.controller`` for the duration of the block, and always restores them.)"""
+    from . import controller
+
+    swaps = {"fit_trajectory": fit_trajectory, "check_interception": check_interception,
+             "shifted_guess": shifted_guess}
+    saved = {name: getattr(controller, name) for name in swaps}
+    try:
+        for name, fn in swaps.items():
+            if fn is not None:
+                setattr(controller, name, fn)
+        yield
+    finally:
+        for name, fn in saved.items():
+            setattr(controller, name, fn)
+
+
+def run_interception(throw: BallState = DEMO_THROW, seed: int = 0, arm: ArmModel | None = None,
+                     mpc: Any = None, gravity_prior_std: float | None | str = "default", quiet: bool = False,
+                     **plugs: Callable) -> Any:
+    """One throw through the whole loop (PyBullet, estimator, feasibility, MPC), with any of
+    the student's pieces plugged in: ``arm`` (e.g. with the student's FK), ``mpc`` (a
+    FixedTimeMPC-like object, or a function of the arm that builds one), and the ``plugs`` of
+    ``plugged_into_loop``.  Prints the demo's report unless ``quiet``; returns the Episode."""
+    from .__main__ import format_episode
+    from .controller import InterceptionLoop, LoopConfig
+
+    config = LoopConfig() if gravity_prior_std == "default" else LoopConfig(gravity_prior_std=gravity_prior_std)
+    with InterceptionLoop(arm, config) as loop:
+        if mpc is not None:
+            try:
+                loop.mpc = mpc(loop.arm) if callable(mpc) and not hasattr(mpc, "solve") else mpc
+            except Exception as exc:
+                print(f"the MPC could not be built from your code: {type(exc).__name__}: {exc}")
+                return None
+        with plugged_into_loop(**plugs):
+            episode = loop.run(throw, seed)
+    if not quiet:
+        print(format_episode(episode))
+    return episode
+
+
+# ============================================================ 04 dynamics and constraints
+def _step_mistakes(q: np.ndarray, qdot: np.ndarray, u: np.ndarray, dt: float) -> dict[str, np.ndarray]:
+    return {
+        "this is the Euler step q + qdot dt: under a constant acceleration u the position also gains u dt^2 / 2.":
+            np.concatenate([q + qdot * dt, qdot + u * dt]),
+        "the position gains u dt^2 (it is u dt^2 / 2: the semi-implicit q + qdot_next dt overshoots).":
+            np.concatenate([q + qdot * dt + u * dt**2, qdot + u * dt]),
+        "the velocity is not updated: qdot+ = qdot + u dt.": np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot]),
+    }
+
+
+def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
+    """step(q, qdot, u, dt) = (q + qdot dt + u dt^2/2, qdot + u dt), on NumPy arrays and on CasADi symbols."""
+    import casadi as ca
+
+    rng = np.random.default_rng(seed)
+    for _ in range(n):
+        q, qdot, u = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-8, 8, 3)
+        dt = float(rng.uniform(0.02, 0.1))
+        call = f"dynamics_step(q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, u = {fmt(u, 3)}, dt = {dt:.3f})"
+        qn, qdn = as_pair(call_student(step, q.copy(), qdot.copy(), u.copy(), dt, what=call), call)
+        got = np.concatenate([as_array(qn, (3,), call + ": q+"), as_array(qdn, (3,), call + ": qdot+")])
+        expected = np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot + u * dt])
+        if not np.allclose(got, expected, atol=1e-12, rtol=1e-12):
+            raise AssertionError(f"one step of the double integrator from q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)} "
+                                 f"with u = {fmt(u, 3)} for dt = {dt:.3f} s: expected q+ = {fmt(expected[:3])}, "
+                                 f"qdot+ = {fmt(expected[3:])}; dynamics_step gave q+ = {fmt(got[:3])}, "
+                                 f"qdot+ = {fmt(got[3:])}." + _diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12))
+    x, u, dt = ca.SX.sym("x", 6), ca.SX.sym("u", 3), ca.SX.sym("dt")
+    out = call_student(step, x[:3], x[3:], u, dt, what="dynamics_step on CasADi symbols (as the OCP calls it)")
+    try:
+        ca.Function("step", [x, u, dt], [ca.vertcat(*as_pair(out, "dynamics_step"))])
+    except AssertionError:
+        raise
+    except Exception as exc:
+        raise AssertionError(f"dynamics_step must also work on CasADi symbols (use only +, -, *, /, **): {exc}") from None
+
+
+def _rollout(x0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
+    X = [x0]
+    for u in U:
+        q, qd = X[-1][:3], X[-1][3:]
+        X.append(np.concatenate([q + qd * dt + 0.5 * u * dt**2, qd + u * dt]))
+    return np.array(X)
+
+
+def _equalities_function(ocp_equalities: Callable, arm: ArmModel, N: int) -> Any:
+    import casadi as ca
+
+    X = [ca.MX.sym(f"x{k}", 6) for k in range(N + 1)]
+    U = [ca.MX.sym(f"u{k}", 3) for k in range(N)]
+    x0, target, T = ca.MX.sym("x0", 6), ca.MX.sym("target", 2), ca.MX.sym("T")
+    g = call_student(ocp_equalities, X, U, x0, target, T, arm,
+                     what=f"ocp_equalities(X, U, x0, target, T, arm) with N = {N}")
+    try:
+        g = ca.vertcat(*g) if isinstance(g, (list, tuple)) else g
+        f = ca.Function("g", [ca.vertcat(*X, *U), x0, target, T], [ca.vec(g)])
+    except Exception as exc:
+        raise AssertionError("ocp_equalities must return a list of CasADi expressions (or one vertcat) built "
+                             f"from X, U, x0, target and T: {exc}") from None
+    if f.numel_out(0) == 0:
+        raise AssertionError("ocp_equalities returned no equalities: the OCP needs x_0 = x0, the dynamics "
+                             "between every pair of nodes and FK(q_N) = target")
+    return f
+
+
+def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) -> None:
+    """The equalities g = 0 of the OCP: x_0 = measured state, the dynamics between every pair of
+    nodes, FK(q_N) = target.  Zero on a trajectory that satisfies them, non-zero as soon as
+    one of them is broken (in whatever order and sign you stack them)."""
+    arm = load_arm()
+    rng = np.random.default_rng(seed)
+    g = _equalities_function(ocp_equalities, arm, N)
+    x0 = np.concatenate([[0.1, 1.0, -1.5], rng.uniform(-0.5, 0.5, 3)])
+    T = 0.6
+    U = rng.uniform(-3, 3, (N, 3))
+    X = _rollout(x0, U, T / N)
+    target = arm.fk(X[-1, :3])
+
+    def residual(X: np.ndarray, U: np.ndarray, x0: np.ndarray, target: np.ndarray) -> float:
+        return float(np.max(np.abs(np.asarray(g(np.concatenate([X.reshape(-1), U.reshape(-1)]), x0, target, T)))))
+
+    r = residual(X, U, x0, target)
+    if not r < 1e-9:
+        raise AssertionError(f"a trajectory that starts at x0, follows q+ = q + qdot dt + u dt^2/2, qdot+ = qdot + u dt "
+                             f"(dt = T / N = {T / N:.3f} s) and ends with FK(q_N) on the target satisfies every "
+                             f"equality, yet your equalities are off by up to {r:.3e} there (is dt = T / N? is "
+                             f"the dynamics exact? is the terminal constraint FK(q_N) - target?)")
+    if residual(X, U, x0 + 0.1 * np.eye(6)[0], target) < 1e-6:
+        raise AssertionError("the initial state is not constrained: the measured state x0 moved 0.1 m in the slider, "
+                             "away from X[0], but every equality is still zero (add X[0] - x0)")
+    if residual(X, U, x0, target + 0.1) < 1e-6:
+        raise AssertionError("the terminal constraint is missing: the target moved 0.1 m away from FK(q_N), but every "
+                             "equality is still zero (add FK(q_N) - target)")
+    for k in range(N):  # every interval, not only one
+        Xb = X.copy()
+        Xb[k + 1, :3] += 0.05
+        Xb[k + 2:] = _rollout(Xb[k + 1], U[k + 1:], T / N)[1:]
+        tb = arm.fk(Xb[-1, :3])
+        if residual(Xb, U, x0, tb) < 1e-6:
+            raise AssertionError(f"the dynamics between node {k} and node {k + 1} are not constrained: X[{k + 1}] "
+                                 "was moved off the integrator's prediction but every equality is still zero")
+
+
+def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
+    """Box limits at every node: q and qdot within their limits at nodes 1..N, u within its
+    limits on every interval, and node 0 free (the initial constraint fixes it)."""
+    from .mpc import node_bounds as reference, unpack
+
+    arm = load_arm()
+    call = f"node_bounds(arm, N = {N})"
+    out = call_student(node_bounds, arm, N, what=call)
+    if not isinstance(out, (tuple, list)) or len(out) != 4:
+        raise AssertionError(f"{call} must return four arrays (X_lo, X_hi, U_lo, U_hi); it returned {out!r}")
+    X_lo, X_hi = as_array(out[0], (N + 1, 6), call + ": X_lo"), as_array(out[1], (N + 1, 6), call + ": X_hi")
+    U_lo, U_hi = as_array(out[2], (N, 3), call + ": U_lo"), as_array(out[3], (N, 3), call + ": U_hi")
+    lo, hi = reference(arm, N)
+    eX_lo, eU_lo = unpack(lo, N)
+    eX_hi, eU_hi = unpack(hi, N)
+    if np.all(np.isfinite(X_lo[0])) or np.all(np.isfinite(X_hi[0])):
+        if np.allclose(X_lo[1:], eX_lo[1:]) and np.allclose(X_hi[1:], eX_hi[1:]):
+            raise AssertionError("node 0 is bounded: it is the measured state, which the initial constraint "
+                                 "X[0] = x0 already fixes; a bound on it makes the OCP infeasible whenever the "
+                                 "arm is measured just outside a limit (leave node 0 at -inf, +inf)")
+    for name, got, exp in (("X_lo", X_lo, eX_lo), ("X_hi", X_hi, eX_hi), ("U_lo", U_lo, eU_lo), ("U_hi", U_hi, eU_hi)):
+        if not np.allclose(got, exp):
+            bad = np.argwhere(~np.isclose(got, exp))
+            k, j = (int(v) for v in bad[0])
+            what = ("q", "q", "q", "qdot", "qdot", "qdot")[j] if name[0] == "X" else "u"
+            raise AssertionError(f"{name}[{k}, {j}] (node {k}, {what} of the {JOINT_NAMES[j % 3]}) should be "
+                                 f"{exp[k, j]:g}, node_bounds gave {got[k, j]:g} (limits come from arm.q_lower, "
+                                 f"arm.q_upper, arm.qdot_max and arm.qddot_max)")
+
+
+class StudentFixedTimeMPC:
+    """A fixed-time MPC built from the student's equalities and node bounds, with lesson 04's
+    cost  sum_k u_k' W u_k + 10 |qdot_N|^2  and IPOPT.  It has FixedTimeMPC's ``solve`` (same
+    arguments, an MPCResult back), so it can replace the loop's MPC."""
+
+    def __init__(self, arm: ArmModel, ocp_equalities: Callable, node_bounds: Callable,
+                 config: Any = None):
+        import casadi as ca
+
+        from .mpc import MPCConfig, pack
+
+        self.arm, self.config = arm, config or MPCConfig()
+        N = self.config.N
+        x0, target, T = ca.MX.sym("x0", 6), ca.MX.sym("target", 2), ca.MX.sym("T")
+        Xs = [ca.MX.sym(f"x{k}", 6) for k in range(N + 1)]
+        Us = [ca.MX.sym(f"u{k}", 3) for k in range(N)]
+        W = ca.diag(ca.DM(self.config.W))
+        cost = sum(ca.mtimes([u.T, W, u]) for u in Us) + \
+            self.config.terminal_velocity_weight * ca.dot(Xs[N][3:], Xs[N][3:])
+        g = ocp_equalities(Xs, Us, x0, target, T, arm)
+        g = ca.vec(ca.vertcat(*g) if isinstance(g, (list, tuple)) else g)
+        w = ca.vertcat(*[v for k in range(N) for v in (Xs[k], Us[k])], Xs[N])
+        self.n_g = g.numel()
+        opts = {"expand": True, "print_time": False, "error_on_fail": False,
+                "ipopt": {"print_level": 0, "sb": "yes", "max_iter": self.config.max_iter,
+                          "max_wall_time": self.config.max_time_s, "tol": 1e-8, "constr_viol_tol": 1e-8}}
+        self.solver = ca.nlpsol("student_mpc", "ipopt", {"x": w, "p": ca.vertcat(x0, target, T), "f": cost, "g": g}, opts)
+        X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, N))
+        self.lbw, self.ubw = pack(X_lo, U_lo), pack(X_hi, U_hi)
+        self.backend = "ipopt (your OCP)"
+
+    def solve(self, x0: np.ndarray, target_xz: np.ndarray, T: float, warm_start: np.ndarray | None = None,
+              previous: Any = None, q_goal: np.ndarray | None = None) -> Any:
+        from .mpc import MPCResult, straight_line_guess, unpack
+
+        N = self.config.N
+        x0 = np.asarray(x0, dtype=float).reshape(6)
+        target_xz = np.asarray(target_xz, dtype=float).reshape(2)
+        if warm_start is None:
+            warm_start = straight_line_guess(x0, x0[:3] if q_goal is None else q_goal, T, N)
+        start = time.perf_counter()
+        out = self.solver(x0=warm_start, p=np.concatenate([x0, target_xz, [T]]), lbx=self.lbw, ubx=self.ubw,
+                          lbg=np.zeros(self.n_g), ubg=np.zeros(self.n_g))
+        elapsed = time.perf_counter() - start
+        stats = self.solver.stats()
+        w = np.asarray(out["x"]).reshape(-1)
+        X, U = unpack(w, N)
+        terminal_error = float(np.linalg.norm(self.arm.fk(X[-1, :3]) - target_xz))
+        success, status = bool(stats.get("success")), str(stats.get("return_status"))
+        if success and terminal_error > 1e-5:
+            success, status = False, f"{status} but the terminal error is {terminal_error:.2e} m"
+        return MPCResult(success=success, status=status, X=X, U=U, T=float(T), iterations=int(stats.get("iter_count", 0)),
+                         solve_time_s=elapsed, backend=self.backend, w=w, lam_g=np.asarray(out["lam_g"]).reshape(-1),
+                         lam_x=np.asarray(out["lam_x"]).reshape(-1), cost=float(out["f"]), terminal_error=terminal_error)
+
+
+def true_model_terminal_error(plan: Any, arm: ArmModel | None = None) -> float:
+    """Where the end effector really ends if the plan's controls U are applied to the exact
+    double integrator (what the joints do), against where the plan says it ends (m)."""
+    arm = arm or load_arm()
+    X_true = _rollout(plan.X[0], plan.U, plan.T / plan.N)
+    return float(np.linalg.norm(arm.fk(X_true[-1, :3]) - arm.fk(plan.X[-1, :3])))
+
+
+def student_dynamics_in_mpc(dynamics_step: Callable) -> Callable:
+    """Equalities of the OCP written with the student's dynamics step (for a pipeline run that
+    isolates the dynamics)."""
+    import casadi as ca
+
+    def equalities(X: list, U: list, x0: Any, target: Any, T: Any, arm: ArmModel) -> list:
+        dt = T / len(U)
+        g = [X[0] - x0]
+        for k in range(len(U)):
+            q_next, qdot_next = dynamics_step(X[k][:3], X[k][3:], U[k], dt)
+            g.append(X[k + 1] - ca.vertcat(q_next, qdot_next))
+        g.append(arm.fk_casadi(X[-1][:3]) - target)
+        return g
+
+    return equalities
+
+
+# ============================================================ 05 fixed horizon and feasibility
+def check_fixed_horizon(fixed_horizon: Callable, cases: Sequence[tuple[float, float, int]] = ((1.0, 0.15, 20), (0.95, 0.45, 10))) -> None:
+    """fixed_horizon(t_cross, t_now, N) = (T, dt): T = t_cross - t_now, the time left; dt = T / N."""
+    for t_cross, t_now, N in cases:
+        call = f"fixed_horizon(t_cross = {t_cross}, t_now = {t_now}, N = {N})"
+        T, dt = as_pair(call_student(fixed_horizon, t_cross, t_now, N, what=call), call)
+        T, dt = float(as_array(T, (), call + ": T")), float(as_array(dt, (), call + ": dt"))
+        eT = t_cross - t_now
+        if not (math.isclose(T, eT, abs_tol=1e-12) and math.isclose(dt, eT / N, abs_tol=1e-12)):
+            hint = ""
+            if math.isclose(T, t_cross):
+                hint = " Probably: T is the time left until the crossing, t_cross - t_now, not t_cross."
+            elif math.isclose(T, eT) and math.isclose(dt, eT):
+                hint = " Probably: dt is one of the N intervals, T / N."
+            raise AssertionError(f"at t_now = {t_now} s with the ball predicted to cross at t_cross = {t_cross} s, the "
+                                 f"horizon is T = {eT:.4f} s and each of the N = {N} steps lasts dt = {eT / N:.4f} s; "
+                                 f"{call} gave T = {T:.4f} s, dt = {dt:.4f} s.{hint}")
+
+
+_INTERVAL_CASES = [  # q, qdot, lower, upper, v_max, a_max, T, N
+    (0.0, 0.0, -2.0, 2.0, 2.0, 4.0, 0.4, 20),
+    (0.0, 0.0, -2.0, 2.0, 2.0, 4.0, 1.5, 20),
+    (1.2, 0.5, 0.05, 2.0, 5.0, 10.0, 0.3, 20),
+    (-1.8, -1.0, -3.09, -0.05, 5.0, 10.0, 0.8, 20),
+    (0.5, 1.9, -2.0, 2.0, 2.0, 4.0, 0.6, 10),
+]
+
+
+def _interval_mistakes(case: tuple) -> dict[str, np.ndarray]:
+    q, qdot, lower, upper, v_max, a_max, T, N = case
+    dt = T / N
+
+    def extreme(sign: float, use_v: bool, clip: bool) -> float:
+        p, v = q * sign, qdot * sign
+        for _ in range(N):
+            u = float(np.clip((v_max - v) / dt, -a_max, a_max)) if use_v else a_max
+            p, v = p + v * dt + 0.5 * u * dt**2, v + u * dt
+        return p * sign
+
+    no_v = np.array([extreme(-1, False, True), extreme(1, False, True)])
+    return {
+        "the velocity limit is ignored: a joint cannot accelerate past v_max, so u_k = min(a_max, (v_max - v_k) / dt).":
+            np.array([max(no_v[0], lower), min(no_v[1], upper)]),
+        "the position limits are ignored: clip the interval to [lower, upper].":
+            np.array([extreme(-1, True, False), extreme(1, True, False)]),
+    }
+
+
+def check_reachable_interval(reachable_interval: Callable, cases: Sequence[tuple] = tuple(_INTERVAL_CASES[:3])) -> None:
+    """reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N) = [q_min, q_max] after N
+    steps of T / N, accelerating as hard as the limits allow as early as possible."""
+    from .feasibility import reachable_interval as reference
+
+    for case in cases:
+        call = "reachable_interval(q = {}, qdot = {}, lower = {}, upper = {}, v_max = {}, a_max = {}, T = {}, N = {})".format(*case)
+        lo, hi = as_pair(call_student(reachable_interval, *case, what=call), call)
+        got = np.array([float(as_array(lo, (), call)), float(as_array(hi, (), call))])
+        expected = np.array(reference(*case))
+        if not np.allclose(got, expected, atol=1e-9, rtol=0):
+            raise AssertionError(f"a joint at q = {case[0]} with qdot = {case[1]} (limits [{case[2]}, {case[3]}], "
+                                 f"|qdot| <= {case[4]}, |u| <= {case[5]}) can be anywhere in [{expected[0]:.4f}, "
+                                 f"{expected[1]:.4f}] after T = {case[6]} s on N = {case[7]} steps; {call[:18]} gave "
+                                 f"[{got[0]:.4f}, {got[1]:.4f}]." + _diagnose(got, _interval_mistakes(case), 1e-9))
+
+
+def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float, str]]:
+    """(q, qdot, target_xz, T, expected reason): at least one of every reason."""
+    from .feasibility import check_interception
+
+    arm = load_arm()
+    q, qd = np.array([0.0, 1.2, -1.8]), np.zeros(3)
+    cases = [(q, qd, np.array([0.3, 1.5]), 0.8), (q, qd, np.array([0.3, 0.01]), 0.8), (q, qd, np.array([0.3, 1.5]), 0.05),
+             (q, qd, np.array([0.3, 2.5]), 0.8), (q, qd, np.array([1.9, 1.2]), 0.3), (q, qd, np.array([-1.5, 0.6]), 0.9),
+             (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35)]
+    for throw in _throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
+        from .ballistics import plane_crossing
+        c = plane_crossing(throw)
+        cases.append((q, qd, c.point[[0, 2]], c.t - 0.15))
+    return [(a, b, c, T, check_interception(arm, a, b, c, T).reason.value) for a, b, c, T in cases]
+
+
+def check_feasibility(check_throw: Callable, cases: Sequence[tuple] | None = None) -> None:
+    """check_throw(arm, q, qdot, target_xz, T, N) must give lesson 05's verdict, one of
+    'below_ground', 'too_soon', 'out_of_reach', 'not_in_time', 'feasible', checked in that order."""
+    from .feasibility import check_interception
+
+    arm = load_arm()
+    for q, qdot, target, T, expected in (cases if cases is not None else feasibility_cases()):
+        call = f"check_throw(arm, q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, target_xz = {fmt(target, 3)}, T = {T:.3f}, N = 20)"
+        got = call_student(check_throw, arm, q.copy(), qdot.copy(), target.copy(), T, 20, what=call, seconds=60)
+        got = getattr(got, "value", got)
+        if got != expected:
+            why = check_interception(arm, q, qdot, target, T).message
+            raise AssertionError(f"the arm at q = {fmt_q(q)}, moving at qdot = {fmt(qdot, 3)}, and a crossing at "
+                                 f"(x, z) = {fmt(target, 3)} m in T = {T:.3f} s: the verdict should be {expected!r} "
+                                 f"({why}); check_throw said {got!r}.")
+
+
+def student_feasibility(check_throw: Callable) -> Callable:
+    """The student's verdict with feasibility.check_interception's signature, for the loop."""
+    from .feasibility import Feasibility, Reason, check_interception
+
+    def check(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz: np.ndarray, T: float, config: Any = None,
+              failsafe_time: float = 0.1, ball_radius: float = 0.03, n_slider: int = 2001) -> Feasibility:
+        answer = check_throw(arm, q, qdot, np.asarray(target_xz, dtype=float), T, config.N)
+        verdict = str(getattr(answer, "value", answer))
+        if ball_radius == -math.inf and verdict == Reason.BELOW_GROUND.value:
+            verdict = Reason.FEASIBLE.value  # the loop judges the ground once, when it decides to try
+        reason = Reason(verdict)
+        if reason is not Reason.FEASIBLE:
+            return Feasibility(reason, f"your check_throw said {verdict}")
+        ours = check_interception(arm, q, qdot, target_xz, T, config, failsafe_time, -math.inf, n_slider)
+        q_goal = ours.q_goal if ours.feasible else arm.ik_nearest(target_xz, float(q[0])).q
+        if q_goal is None or not np.all(np.isfinite(q_goal)):
+            q_goal = np.asarray(q, dtype=float)
+        return Feasibility(Reason.FEASIBLE, "your check_throw said feasible", q_goal)
+
+    return check
+
+
+def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> list[dict[str, Any]]:
+    """For n throws of the write-up's distribution: the student's verdict at the end of the
+    observation window (from the true crossing), lesson_lib's, and what really happened when
+    lesson_lib's loop tried."""
+    from .ballistics import propagate
+    from .controller import InterceptionLoop, LoopConfig
+    from .feasibility import check_interception
+
+    arm, rows = load_arm(), []
+    q = np.array(LoopConfig().q_start)
+    with InterceptionLoop(arm) as loop:
+        for i, throw in enumerate(_throws(n, seed)):
+            t_now = 0.15
+            y = propagate(throw, t_now)[1]
+            T = max(0.0, (arm.y_plane - y) / throw.v[1]) if throw.v[1] != 0 else math.inf
+            xz = propagate(throw, t_now + T)[[0, 2]]
+            answer = check_throw(arm, q, np.zeros(3), xz, T, 20)
+            mine = str(getattr(answer, "value", answer))
+            ours = check_interception(arm, q, np.zeros(3), xz, T).reason.value
+            ep = loop.run(throw, seed=i)
+            rows.append({"throw": i, "crossing_xz": xz.round(3).tolist(), "T": round(T, 3), "yours": mine,
+                         "lesson_lib": ours, "episode": ep.outcome.value,
+                         "miss_mm": None if ep.crossing is None else round(1e3 * ep.miss_m, 1)})
+    return rows
+
+
+# ============================================================ 06 receding horizon
+@functools.lru_cache(maxsize=4)
+def reference_plan(N: int = 10) -> Any:
+    """A real MPC plan (the demo's first solve, 0.15 s into the throw) to test against."""
+    from .controller import LoopConfig
+    from .feasibility import check_interception
+    from .mpc import FixedTimeMPC, MPCConfig
+
+    arm, cfg = load_arm(), MPCConfig(N=N)
+    q0 = np.array(LoopConfig().q_start)
+    target, T = np.array([0.0, 1.5746]), 0.85
+    verdict = check_interception(arm, q0, np.zeros(3), target, T, cfg)
+    return FixedTimeMPC(arm, cfg).solve(np.concatenate([q0, [0.2, 0.0, 0.0]]), target, T, q_goal=verdict.q_goal)
+
+
+def check_plan_state_at(plan_state_at: Callable, plan: Any = None, n: int = 25, seed: int = 0) -> None:
+    """plan_state_at(X, U, T, t): the planned state at time t after the plan's start, exactly as
+    the model moves between nodes (q quadratic, qdot linear in t), clamped to [0, T]."""
+    plan = plan if plan is not None else reference_plan()
+    ts = np.concatenate([[0.0, plan.dt, 0.5 * plan.dt, plan.T, plan.T + 0.2, -0.1],
+                         np.random.default_rng(seed).uniform(0, plan.T, n)])
+    for t in ts:
+        call = f"plan_state_at(X, U, T = {plan.T:.3f}, t = {t:.4f})"
+        got = as_array(call_student(plan_state_at, plan.X.copy(), plan.U.copy(), plan.T, float(t), what=call), (6,), call)
+        expected = plan.state_at(t)
+        if not np.allclose(got, expected, atol=1e-9, rtol=0):
+            if t > plan.T or t < 0:
+                hint = (" Probably: the plan is not held outside [0, T]: clamp t, so that after T the state "
+                        "stays X[N] (and before 0 it is X[0]).")
+            else:
+                k = min(int(t / plan.dt), plan.N - 1)
+                s = (t - k * plan.dt) / plan.dt
+                linear = np.concatenate([(1 - s) * plan.X[k, :3] + s * plan.X[k + 1, :3], expected[3:]])
+                hint = (" Probably: q is interpolated linearly between the nodes; between nodes the joints "
+                        "accelerate with U[k], so q(t) = q_k + qdot_k tau + U[k] tau^2 / 2 (tau = t - k dt)."
+                        if np.allclose(got, linear, atol=1e-9) else "")
+            raise AssertionError(f"on a plan of N = {plan.N} nodes over T = {plan.T:.3f} s (dt = {plan.dt:.4f} s), at "
+                                 f"t = {t:.4f} s the planned state is q = {fmt(expected[:3])}, qdot = {fmt(expected[3:])}; "
+                                 f"plan_state_at gave q = {fmt(got[:3])}, qdot = {fmt(got[3:])}.{hint}")
+
+
+def check_shifted_warm_start(shifted_warm_start: Callable, plan: Any = None,
+                             cases: Sequence[tuple[float, float]] = ((0.05, 0.8),)) -> None:
+    """shifted_warm_start(X, U, T_prev, elapsed, x0, T) = (X_guess, U_guess): the previous plan
+    re-sampled at the new nodes elapsed + k T / N (controls at the middle of each new interval),
+    with the first node replaced by the measured state x0."""
+    from .mpc import shifted_guess, unpack
+
+    plan = plan if plan is not None else reference_plan()
+    for elapsed, T in cases:
+        x0 = plan.state_at(elapsed) + np.array([0.01, -0.01, 0.01, 0.02, 0.0, -0.02])
+        call = f"shifted_warm_start(X, U, T_prev = {plan.T:.3f}, elapsed = {elapsed}, x0, T = {T})"
+        out = call_student(shifted_warm_start, plan.X.copy(), plan.U.copy(), plan.T, elapsed, x0.copy(), T, what=call)
+        Xg, Ug = as_pair(out, call)
+        Xg, Ug = as_array(Xg, plan.X.shape, call + ": X_guess"), as_array(Ug, plan.U.shape, call + ": U_guess")
+        eX, eU = unpack(shifted_guess(plan, elapsed, x0, T), plan.N)
+        if not np.allclose(Xg[0], x0, atol=1e-12):
+            raise AssertionError(f"the first node of the warm start must be the measured state x0 = {fmt(x0)} (the "
+                                 f"initial constraint fixes it); {call[:18]} has X_guess[0] = {fmt(Xg[0])}.")
+        for k in range(1, plan.N + 1):
+            if not np.allclose(Xg[k], eX[k], atol=1e-9, rtol=0):
+                no_shift = plan.state_at(np.linspace(0, T, plan.N + 1))[k]
+                hint = (" Probably: the plan is not shifted: node k of the new horizon falls at elapsed + k T / N "
+                        "on the previous plan's clock." if np.allclose(Xg[k], no_shift, atol=1e-9) else "")
+                hint = hint or (" Probably: the old nodes are reused; the new nodes are k T / N apart (T is the new "
+                                "horizon)." if np.allclose(Xg[k], plan.X[min(k + 1, plan.N)], atol=1e-9) else "")
+                raise AssertionError(f"{elapsed} s into the previous plan ({plan.T:.3f} s, N = {plan.N}) with a new horizon "
+                                     f"of T = {T} s, new node {k} falls at t = {elapsed + k * T / plan.N:.4f} s on the old "
+                                     f"plan's clock, where it planned {fmt(eX[k])}; X_guess[{k}] = {fmt(Xg[k])}.{hint}")
+        if not np.allclose(Ug, eU, atol=1e-9, rtol=0):
+            k = int(np.argmax(np.any(~np.isclose(Ug, eU, atol=1e-9), axis=1)))
+            raise AssertionError(f"U_guess[{k}] should be the previous plan's control at the middle of new interval {k} "
+                                 f"(t = {elapsed + (k + 0.5) * T / plan.N:.4f} s): {fmt(eU[k])}; got {fmt(Ug[k])}.")
+
+
+def student_receding_horizon(plan_state_at: Callable | None, shifted_warm_start: Callable | None,
+                             arm: ArmModel | None = None) -> dict[str, Any]:
+    """The pieces for ``run_interception``: an MPC whose plans are followed with the
+    student's interpolation, and the student's warm start in place of lesson_lib's."""
+    from .controller import LoopConfig
+    from .mpc import FixedTimeMPC, MPCResult, pack
+
+    class StudentPlan(MPCResult):
+        def state_at(self, t: Any) -> np.ndarray:
+            t = np.asarray(t, dtype=float)
+            if t.ndim == 0:
+                return np.asarray(plan_state_at(self.X, self.U, self.T, float(t)), dtype=float).reshape(6)
+            return np.array([np.asarray(plan_state_at(self.X, self.U, self.T, float(ti)), dtype=float).reshape(6)
+                             for ti in t.reshape(-1)]).reshape(t.shape + (6,))
+
+    class MPCWithStudentPlans(FixedTimeMPC):
+        def solve(self, *args: Any, **kwargs: Any) -> MPCResult:
+            result = super().solve(*args, **kwargs)
+            if plan_state_at is None:
+                return result
+            return StudentPlan(**{f.name: getattr(result, f.name) for f in dataclasses.fields(MPCResult)})
+
+    plugs: dict[str, Any] = {"mpc": lambda arm_: MPCWithStudentPlans(arm_, LoopConfig().mpc)}
+    if shifted_warm_start is not None:
+        def guess(previous: MPCResult, elapsed: float, x0: np.ndarray, T: float) -> np.ndarray:
+            X, U = shifted_warm_start(previous.X, previous.U, previous.T, elapsed, x0, T)
+            return pack(np.asarray(X, dtype=float), np.asarray(U, dtype=float))
+        plugs["shifted_guess"] = guess
+    return plugs
+
+
+# ============================================================ instructor: assign
+def _normalise_notebook(nb: Any) -> Any:
+    """Deterministic cell ids and no outputs/execution counts, so regenerating a student
+    notebook from an unchanged master gives the same file."""
+    for i, cell in enumerate(nb.cells):
+        cell["id"] = f"{i:03d}"
+        if cell.cell_type == "code":
+            cell["outputs"], cell["execution_count"] = [], None
+    return nb
+
+
+def otter_assign(master: Path, dist: Path) -> None:
+    """``otter assign MASTER DIST`` (quietly); raises with otter's output if it fails."""
+    dist.mkdir(parents=True, exist_ok=True)
+    proc = subprocess.run([sys.executable, "-m", "otter", "assign", str(master), str(dist)],
+                          capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"otter assign {master.name} failed:\n{proc.stdout}\n{proc.stderr}")
+
+
+def make_student_notebooks(out_dir: Path | None = None, names: Sequence[str] = EXERCISES) -> list[Path]:
+    """Student notebooks from the masters, into ``out_dir`` (default exercises/student/)."""
+    import nbformat
+
+    out_dir = Path(out_dir) if out_dir is not None else exercises_dir() / "student"
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for name in names:
+            dist = Path(tmp) / name
+            otter_assign(master_path(name), dist)
+            nb = nbformat.read(dist / "student" / f"{name}.ipynb", as_version=4)
+            target = out_dir / f"{name}.ipynb"
+            nbformat.write(_normalise_notebook(nb), target)
+            written.append(target)
+    return written
+
+
+def make_autograders(out_dir: Path, names: Sequence[str] = EXERCISES) -> dict[str, Path]:
+    """One autograder zip (and the solution notebook otter made) per exercise, in out_dir/NAME/."""
+    zips = {}
+    for name in names:
+        dist = Path(out_dir) / name
+        if dist.exists():
+            shutil.rmtree(dist)
+        otter_assign(master_path(name), dist)
+        (zip_path,) = sorted((dist / "autograder").glob("*.zip"))
+        final = dist / f"{name}-autograder.zip"
+        shutil.move(str(zip_path), final)
+        zips[name] = final
+    return zips
+
+
+# ============================================================ instructor: grade
+@dataclass
+class SubmissionGrade:
+    """One graded notebook: points per question, total, and what went wrong."""
+
+    submission: str
+    exercise: str
+    status: str  # graded | error | timeout
+    points: dict[str, float] = field(default_factory=dict)
+    possible: dict[str, float] = field(default_factory=dict)
+    failures: dict[str, str] = field(default_factory=dict)
+    errors: list[str] = field(default_factory=list)
+    seconds: float = 0.0
+
+    @property
+    def total(self) -> float:
+        return float(sum(self.points.values()))
+
+    @property
+    def total_possible(self) -> float:
+        return float(sum(self.possible.values()))
+
+
+def question_points(name: str) -> dict[str, float]:
+    """The questions of an exercise and their points, read from its master."""
+    import nbformat
+    import yaml
+
+    nb = nbformat.read(master_path(name), as_version=4)
+    out = {}
+    for cell in nb.cells:
+        src = cell.source.lstrip()
+        if cell.cell_type == "raw" and src.upper().startswith("# BEGIN QUESTION"):
+            cfg = yaml.safe_load("\n".join(src.splitlines()[1:])) or {}
+            out[str(cfg["name"])] = float(cfg.get("points", 1))
+    return out
+
+
+def infer_exercise(path: Path) -> str | None:
+    """The exercise a submission belongs to: otter's assignment name in its metadata, else the
+    exercise name (or its number, e.g. "03") in the file name."""
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8")).get("metadata", {})
+        name = meta.get("otter", {}).get("assignment_name")
+        if name in EXERCISES:
+            return name
+    except (OSError, ValueError):
+        pass
+    for name in EXERCISES:
+        if name in path.name:
+            return name
+    for name in EXERCISES:
+        if path.name.startswith(name[:3]) or f"_{name[:2]}_" in path.name or path.stem.endswith(f"_{name[:2]}"):
+            return name
+    return None
+
+
+def _grade_one_child(zip_path: str, submission: str, out_json: str, cell_timeout: float) -> int:
+    """Runs in a child process: ``otter run`` on one notebook, each cell limited to
+    ``cell_timeout`` seconds (then interrupted, and grading goes on), results to JSON."""
+    import nbconvert.preprocessors as preprocessors
+
+    base = preprocessors.ExecutePreprocessor
+
+    class TimedExecutePreprocessor(base):  # type: ignore[misc, valid-type]
+        def __init__(self, **kw: Any):
+            super().__init__(**kw)
+            self.timeout = int(max(1, cell_timeout))
+            self.interrupt_on_timeout = True
+
+    preprocessors.ExecutePreprocessor = TimedExecutePreprocessor
+    from otter.run import main as otter_run
+
+    with contextlib.redirect_stdout(sys.stderr):
+        results = otter_run(submission, autograder=zip_path, output_dir=None, no_logo=True)
+    out: dict[str, Any] = {"points": {}, "possible": {}, "failures": {}, "errors": []}
+    if results.has_catastrophic_failure():
+        out["errors"].append(f"grading failed: {results.catastrophic_error}")
+    for name, tf in results.results.items():
+        out["points"][name] = float(tf.score)
+        out["possible"][name] = float(tf.possible)
+        failed = [r.message for r in tf.test_case_results if not r.passed]
+        if failed:
+            out["failures"][name] = _first_failure(failed[0])
+    nb = getattr(results, "notebook", None)
+    for cell in (nb.cells if nb is not None else []):
+        for o in cell.get("outputs", []):
+            if o.get("output_type") == "error":
+                out["errors"].append(f"{o.get('ename')}: {o.get('evalue')}"[:300])
+    Path(out_json).write_text(json.dumps(out))
+    return 0
+
+
+def _first_failure(message: str) -> str:
+    """The error line of an otter failure message (drops its 'Error at line N' preamble)."""
+    lines = [ln.strip() for ln in message.splitlines() if ln.strip()]
+    for ln in reversed(lines):
+        if "Error:" in ln or ln.startswith("AssertionError"):
+            return ln.split("Error: ", 1)[-1] if ln.startswith("AssertionError") else ln
+    return lines[-1] if lines else message
+
+
+def grade_submission(path: Path, exercise: str, zip_path: Path, timeout: float) -> SubmissionGrade:
+    """Grade one notebook in a child process with a wall-clock limit; never raises."""
+    grade = SubmissionGrade(str(path), exercise, "graded",
+                            points={q: 0.0 for q in question_points(exercise)},
+                            possible=question_points(exercise))
+    cell_timeout = max(5.0, timeout / 4)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory(prefix="lesson_lib_grade_") as tmp:
+        out_json = Path(tmp) / "result.json"
+        # otter wants exactly one notebook per submission folder and reads it by its name
+        sub_copy = Path(tmp) / f"{exercise}.ipynb"
+        shutil.copy(path, sub_copy)
+        cmd = [sys.executable, "-m", "lesson_lib.grading", "_grade-one", str(zip_path), str(sub_copy),
+               str(out_json), str(cell_timeout)]
+        env = dict(os.environ, PYTHONWARNINGS="ignore")
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                                start_new_session=True, env=env, cwd=tmp)
+        try:
+            _, stderr = proc.communicate(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            _kill_group(proc)
+            grade.status = "timeout"
+            grade.errors.append(f"the submission ran past the {timeout:g} s limit and was stopped")
+            grade.seconds = time.perf_counter() - start
+            return grade
+        grade.seconds = time.perf_counter() - start
+        if proc.returncode != 0 or not out_json.is_file():
+            grade.status = "error"
+            tail = [ln for ln in (stderr or "").splitlines() if ln.strip()][-3:]
+            grade.errors.append("the grader could not run this notebook: " + " | ".join(tail))
+            return grade
+        data = json.loads(out_json.read_text())
+    grade.points.update(data["points"])
+    grade.possible.update(data["possible"])
+    grade.failures, grade.errors = data["failures"], data["errors"]
+    if any(e.startswith("grading failed") for e in grade.errors):
+        grade.status = "error"
+    return grade
+
+
+def _kill_group(proc: subprocess.Popen) -> None:
+    """Stop the grading child and the kernel it started (its own process group)."""
+    try:
+        os.killpg(proc.pid, signal.SIGKILL)
+    except (ProcessLookupError, PermissionError):
+        pass
+    proc.wait()
+
+
+def grade_folder(submissions: Path, exercise: str | None = None, timeout: float = 300.0, workers: int = 1,
+                 autograder_dir: Path | None = None) -> tuple[list[SubmissionGrade], list[str]]:
+    """Grade every .ipynb in ``submissions``; returns the grades and the files skipped (and why)."""
+    paths = sorted(p for p in Path(submissions).glob("*.ipynb") if not p.name.startswith("."))
+    skipped, jobs = [], []
+    for p in paths:
+        name = exercise or infer_exercise(p)
+        if name is None:
+            skipped.append(f"{p.name}: cannot tell which exercise it is (use --exercise)")
+        else:
+            jobs.append((p, name))
+    with contextlib.ExitStack() as stack:
+        ag_dir = autograder_dir or Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="lesson_lib_ag_")))
+        needed = sorted({name for _, name in jobs})
+        zips = {n: z for n, z in ((n, ag_dir / n / f"{n}-autograder.zip") for n in needed) if z.is_file()}
+        zips.update(make_autograders(ag_dir, [n for n in needed if n not in zips]))
+        with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+            grades = list(pool.map(lambda job: grade_submission(job[0], job[1], zips[job[1]], timeout), jobs))
+    return grades, skipped
+
+
+def write_csv(grades: Sequence[SubmissionGrade], path: Path) -> None:
+    """One row per submission: its points per question, total, possible, status, notes."""
+    questions: list[str] = []
+    for g in grades:
+        questions += [q for q in g.possible if q not in questions]
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        w = csv.writer(f)
+        w.writerow(["submission", "exercise", *questions, "total", "possible", "status", "notes"])
+        for g in grades:
+            notes = "; ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
+            w.writerow([Path(g.submission).name, g.exercise,
+                        *[_num(g.points[q]) if q in g.possible else "" for q in questions],
+                        _num(g.total), _num(g.total_possible), g.status, notes])
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def format_summary(grades: Sequence[SubmissionGrade], skipped: Sequence[str] = ()) -> str:
+    lines = []
+    for name in sorted({g.exercise for g in grades}):
+        gs = [g for g in grades if g.exercise == name]
+        totals = np.array([g.total for g in gs])
+        lines.append(f"{name}: {len(gs)} submission(s), mean {totals.mean():.2f} / {gs[0].total_possible:g}, "
+                     f"full marks {sum(g.total == g.total_possible for g in gs)}")
+        for q, pts in gs[0].possible.items():
+            got = np.array([g.points.get(q, 0.0) for g in gs])
+            lines.append(f"    {q:<24} mean {got.mean():.2f} / {pts:g}")
+    for g in grades:
+        if g.status != "graded" or g.errors:
+            lines.append(f"  ! {Path(g.submission).name} [{g.status}]: {'; '.join(g.errors)[:400]}")
+    for s in skipped:
+        lines.append(f"  ! skipped {s}")
+    return "\n".join(lines) if lines else "no submissions found"
+
+
+def cli(args: argparse.Namespace) -> int:
+    """``python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]``:
+    grade a folder of notebooks into a CSV and print a summary.  Exit code 0 when every
+    notebook was graded (whatever its score), 1 when some could not be, 2 for bad arguments."""
+    folder = Path(args.submissions)
+    if not folder.is_dir():
+        print(f"grade: {folder} is not a folder of notebooks", file=sys.stderr)
+        return 2
+    if args.exercise is not None and args.exercise not in EXERCISES:
+        print(f"grade: unknown exercise {args.exercise!r}; choose one of {', '.join(EXERCISES)}", file=sys.stderr)
+        return 2
+    workers = int(getattr(args, "workers", None) or os.environ.get("LESSON_LIB_GRADE_WORKERS", 1))
+    grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers)
+    write_csv(grades, Path(args.csv))
+    print(format_summary(grades, skipped))
+    print(f"grades written to {args.csv}")
+    return 0 if all(g.status == "graded" for g in grades) and not skipped else 1
+
+
+# ============================================================ command line of this module
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m lesson_lib.grading")
+    sub = parser.add_subparsers(dest="command", required=True)
+    a = sub.add_parser("assign", help="regenerate the student notebooks (exercises/student/) from the masters")
+    a.add_argument("--out", help="write them here instead of exercises/student/")
+    a.add_argument("names", nargs="*", help="only these exercises")
+    ag = sub.add_parser("autograder", help="write the autograder zips (with the hidden checks) into a folder")
+    ag.add_argument("out")
+    ag.add_argument("names", nargs="*")
+    one = sub.add_parser("_grade-one", help=argparse.SUPPRESS)
+    one.add_argument("zip")
+    one.add_argument("submission")
+    one.add_argument("out_json")
+    one.add_argument("cell_timeout", type=float)
+    args = parser.parse_args(argv)
+    if args.command == "assign":
+        for p in make_student_notebooks(Path(args.out) if args.out else None, args.names or EXERCISES):
+            print(f"wrote {p}")
+        return 0
+    if args.command == "autograder":
+        for name, z in make_autograders(Path(args.out), args.names or EXERCISES).items():
+            print(f"{name}: {z}")
+        return 0
+    return _grade_one_child(args.zip, args.submission, args.out_json, args.cell_timeout)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
