@@ -200,7 +200,7 @@ BACKENDS: dict[str, Backend] = {
     "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True, deadline_callback=True,
                         description="SQP with the active-set QP solver qrqp, primal and dual warm start"),
 }
-DEFAULT_BACKEND = "ipopt"
+DEFAULT_BACKEND = "fatrop"  # fastest back-end as robust as IPOPT on the campaign (lesson_lib bench)
 
 
 def node_bounds(arm: ArmModel, N: int) -> tuple[np.ndarray, np.ndarray]:
@@ -427,7 +427,7 @@ class FreeTimeMPC:
     the ball given by a fitted quadratic trajectory (parameters: its coefficients)."""
 
     def __init__(self, arm: ArmModel, config: MPCConfig = MPCConfig(),
-                 T_bounds: tuple[float, float] = (0.05, 3.0), backend: str = DEFAULT_BACKEND):
+                 T_bounds: tuple[float, float] = (0.05, 3.0), backend: str = "ipopt"):
         self.arm, self.config, self.T_bounds = arm, config, T_bounds
         N = config.N
         x0 = ca.MX.sym("x0", NX)

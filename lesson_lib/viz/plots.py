@@ -123,16 +123,18 @@ def plot_episode(episode: Any, arm: ArmModel) -> Any:
     return fig
 
 
-def plot_success_map(records: Sequence[dict], ax: Any = None) -> Any:
-    """Each throw at its true crossing (x) and crossing time, coloured by outcome."""
+def plot_success_map(records: Sequence[dict], ax: Any = None, horizontal: str = "x") -> Any:
+    """Each throw at its true crossing height z against its crossing x (``horizontal="x"``)
+    or its crossing time T_cross (``"t"``), coloured by outcome."""
     ax = _axes(ax, (7, 4.5))
     for outcome, colour in OUTCOME_COLOURS.items():
         rows = [r for r in records if r["outcome"] == outcome and r["t_cross_true"] is not None]
         if rows:
-            ax.scatter([r["ball_at_crossing"][0] for r in rows], [r["ball_at_crossing"][2] for r in rows],
+            h = [r["ball_at_crossing"][0] if horizontal == "x" else r["t_cross_true"] for r in rows]
+            ax.scatter(h, [r["ball_at_crossing"][2] for r in rows],
                        c=colour, s=18, label=f"{outcome} ({len(rows)})", alpha=0.8)
     ax.axhline(0.0, color="k", lw=0.8)
-    ax.set_xlabel("true crossing x (m)")
+    ax.set_xlabel("true crossing x (m)" if horizontal == "x" else "true T_cross (s)")
     ax.set_ylabel("true crossing z (m)")
     ax.legend(fontsize=8)
     return ax
