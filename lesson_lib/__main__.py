@@ -107,7 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")
     bench.add_argument("--json", help="write the measurements to this file")
     bench.add_argument("--episodes", type=int, default=12, help="episodes whose MPC problems are replayed")
-    bench.add_argument("--throws", type=int, default=200, help="throws for the throughput measurement")
+    bench.add_argument("--throws", type=int, default=1000, help="throws for the throughput measurement (default 1000)")
     bench.set_defaults(func=_bench)
 
     grade = sub.add_parser("grade", help="grade a folder of submitted exercise notebooks into a CSV")

@@ -123,7 +123,7 @@ def campaign_throughput(n: int, workers: int, seed: int, config: LoopConfig) -> 
             "peak_rss_mb_per_worker": sorted(peak.values()), "max_solve_ms": max_solve}
 
 
-def run_bench(n_episodes: int = 12, n_throws: int = 200, seed: int = 7,
+def run_bench(n_episodes: int = 12, n_throws: int = 1000, seed: int = 7,
               backends: Sequence[str] = tuple(BACKENDS)) -> dict[str, Any]:
     config = LoopConfig()
     sequences, episodes, wall = record_problems(n_episodes, seed, config)
@@ -140,7 +140,9 @@ def run_bench(n_episodes: int = 12, n_throws: int = 200, seed: int = 7,
     loop_speed = {"episodes": len(episodes), "simulated_s": sim_s, "wall_s": wall, "realtime_factor": sim_s / wall,
                   "backend": config.backend}
     throughput = [campaign_throughput(n_throws, w, seed, config) for w in (1, 2)]
-    return {"cap_s": config.mpc.max_time_s, "problems": sum(len(p) for _, p in sequences),
+    slowest = max([max(r["ms"]) for r in replayed.values()] + [c["max_solve_ms"] for c in throughput])
+    return {"cap_s": config.mpc.max_time_s, "slowest_solve_ms": slowest,
+            "problems": sum(len(p) for _, p in sequences),
             "near_end_problems": sum(p.T < 0.15 for _, ps in sequences for p in ps),
             "backends": table, "loop": loop_speed, "campaign": throughput, "default_backend": config.backend}
 
@@ -161,6 +163,8 @@ def format_bench(result: dict[str, Any]) -> str:
                      f"{c['throws_per_min']:.0f} throws/min; peak memory per worker "
                      + ", ".join(f"{m:.0f} MB" for m in c["peak_rss_mb_per_worker"])
                      + f"; slowest solve {c['max_solve_ms']:.1f} ms (cap {1e3 * result['cap_s']:.0f} ms)")
+    lines.append(f"slowest solve anywhere in this run: {result['slowest_solve_ms']:.1f} ms, "
+                 f"cap {1e3 * result['cap_s']:.0f} ms")
     return "\n".join(lines)
 
 

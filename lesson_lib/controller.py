@@ -62,7 +62,7 @@ class LoopConfig:
     t_max_s: float = 4.0
     mpc: MPCConfig = MPCConfig()
     backend: str = DEFAULT_BACKEND
-    fallback_backend: str | None = "ipopt"
+    fallback_backend: str | None = "fatrop"
 
     @property
     def steps_per_solve(self) -> int:
@@ -317,32 +317,36 @@ class _Run:
         if T_remain < self.cfg.failsafe_time_s:
             ep.frozen_at = t_now
             return
-        # the ground was judged when deciding to try; from here on only reach and time
-        verdict = check_interception(self.arm, q, qdot, crossing.xz, T_remain, self.cfg.mpc,
-                                     self.cfg.failsafe_time_s, ball_radius=-math.inf)
         x0 = np.concatenate([q, qdot])
         if self.plan is not None:
             guess, warm = shifted_guess(self.plan, t_now - self.plan_t0, x0, T_remain), True
         else:
-            q_goal = verdict.q_goal if verdict.feasible else ep.decision.q_goal
-            guess, warm = straight_line_guess(x0, q_goal, T_remain, self.cfg.mpc.N), False
-        if verdict.feasible:
-            result = self.loop.mpc.solve(x0, crossing.xz, T_remain, warm_start=guess, previous=self.plan)
-        else:
+            guess, warm = straight_line_guess(x0, ep.decision.q_goal, T_remain, self.cfg.mpc.N), False
+        result = self.loop.mpc.solve(x0, crossing.xz, T_remain, warm_start=guess, previous=self.plan)
+        self._log_solve(t_now, T_remain, crossing, result, warm)
+        if not result.success:
+            # Why?  The ground was judged when deciding to try; from here on only reach and time.
+            verdict = check_interception(self.arm, q, qdot, crossing.xz, T_remain, self.cfg.mpc,
+                                         self.cfg.failsafe_time_s, ball_radius=-math.inf)
+            if verdict.feasible:
+                return  # the solver failed on a possible problem: keep following the last plan
             # The exact interception has become impossible (the estimate moved): get as
             # close as the limits allow, and give up only if that is not close enough.
             result = self.loop.closest_mpc.solve(x0, crossing.xz, T_remain, warm_start=guess)
+            self._log_solve(t_now, T_remain, crossing, result, warm, "closest approach: ")
             ep.best_effort_solves += 1
             if not result.success or result.terminal_error > self.cfg.hit_radius:
                 ep.feasibility = Feasibility(verdict.reason, f"re-predicted at t = {t_now:.3f} s: {verdict.message}")
                 ep.abandoned_at, self.active = t_now, False
                 self.plan, self.q_hold = None, q.copy()
                 return
-        ep.solves.append(SolveRecord(t_now, T_remain, crossing.t_cross, crossing.xz, result.success,
-                                     result.status, result.iterations, result.solve_time_s, warm))
-        if result.success:
-            self.plan, self.plan_t0 = result, t_now
-            ep.plans.append((t_now, result))
+        self.plan, self.plan_t0 = result, t_now
+        ep.plans.append((t_now, result))
+
+    def _log_solve(self, t_now: float, T_remain: float, crossing: PredictedCrossing, result: MPCResult,
+                   warm: bool, label: str = "") -> None:
+        self.ep.solves.append(SolveRecord(t_now, T_remain, crossing.t_cross, crossing.xz, result.success,
+                                          label + result.status, result.iterations, result.solve_time_s, warm))
 
     def _command(self, t_now: float, q: np.ndarray) -> np.ndarray:
         if self.plan is not None:

@@ -107,8 +107,7 @@ def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None
     s = t - t_ref
     linear = np.column_stack([np.ones_like(s), s])
     quadratic = np.column_stack([np.ones_like(s), s, 0.5 * s**2])
-    bx = np.linalg.lstsq(linear, p[:, 0], rcond=None)[0]
-    by = np.linalg.lstsq(linear, p[:, 1], rcond=None)[0]
+    bx, by = np.linalg.lstsq(linear, p[:, :2], rcond=None)[0].T  # x and y share one design matrix
     if gravity_prior_std is None:
         bz = np.linalg.lstsq(quadratic, p[:, 2], rcond=None)[0]
     else:

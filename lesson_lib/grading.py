@@ -58,7 +58,7 @@ EXERCISES = (
     "06_receding_horizon",
 )
 DEMO_THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))  # the write-up's throw
-CALL_LIMIT_S = 20.0  # seconds one call of a student's function may take inside a check
+CALL_LIMIT_S = 3.0  # seconds one call of a student's function may take inside a check
 
 
 def exercises_dir() -> Path:
@@ -76,8 +76,9 @@ def student_path(name: str) -> Path:
 
 
 # ============================================================ feedback helpers
-class StudentTimeout(Exception):
-    """A student's function ran past its time limit."""
+class StudentTimeout(BaseException):
+    """A student's function ran past its time limit (a BaseException, so that neither the
+    student's own `except Exception` nor call_student's swallows it)."""
 
 
 @contextlib.contextmanager
@@ -496,13 +497,14 @@ def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] 
         rng = np.random.default_rng(seed)
         cx, cy = np.array([rng.uniform(3.5, 5), rng.uniform(-5, -3)]), np.array([rng.uniform(2, 4), rng.uniform(-4, -2)])
         cz = np.array([rng.uniform(1, 2), rng.uniform(3, 6), -9.81 + rng.normal(0, 0.3)])
-        call = f"predicted_crossing(cx = {fmt(cx, 3)}, cy = {fmt(cy, 3)}, cz = {fmt(cz, 3)})"
+        fitted = f"cx = {fmt(cx, 3)}, cy = {fmt(cy, 3)}, cz = {fmt(cz, 3)}"
+        call = f"predicted_crossing({fitted})"
         t, point = as_pair(call_student(predicted_crossing, cx.copy(), cy.copy(), cz.copy(), what=call), call)
         t, point = float(as_array(t, (), call + ": the time")), as_array(point, (3,), call + ": the point")
         ref = predict_crossing(TrajectoryFit(cx, cy, cz, 0.0, 10, 0.0))
         if not math.isclose(t, ref.t_cross, abs_tol=1e-9) or not np.allclose(point, ref.point, atol=1e-9, rtol=0):
             hint = " Probably: the sign of T_cross is wrong: T_cross = (y_plane - y0) / vy." if math.isclose(t, -ref.t_cross) else ""
-            raise AssertionError(f"the fitted ball {call[19:]} crosses y = 0 at T_cross = {ref.t_cross:.4f} s, at "
+            raise AssertionError(f"the fitted ball {fitted} crosses y = 0 at T_cross = {ref.t_cross:.4f} s, at "
                                  f"(x, y, z) = {fmt(ref.point)} m; predicted_crossing gave t = {t:.4f} s, "
                                  f"{fmt(point)} m.{hint}")
 
@@ -872,7 +874,7 @@ def check_feasibility(check_throw: Callable, cases: Sequence[tuple] | None = Non
     arm = load_arm()
     for q, qdot, target, T, expected in (cases if cases is not None else feasibility_cases()):
         call = f"check_throw(arm, q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, target_xz = {fmt(target, 3)}, T = {T:.3f}, N = 20)"
-        got = call_student(check_throw, arm, q.copy(), qdot.copy(), target.copy(), T, 20, what=call, seconds=60)
+        got = call_student(check_throw, arm, q.copy(), qdot.copy(), target.copy(), T, 20, what=call, seconds=10)
         got = getattr(got, "value", got)
         if got != expected:
             why = check_interception(arm, q, qdot, target, T).message
@@ -1195,13 +1197,13 @@ def grade_submission(path: Path, exercise: str, zip_path: Path, timeout: float) 
     grade = SubmissionGrade(str(path), exercise, "graded",
                             points={q: 0.0 for q in question_points(exercise)},
                             possible=question_points(exercise))
-    cell_timeout = max(5.0, timeout / 4)
+    cell_timeout = max(10.0, timeout / 4)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="lesson_lib_grade_") as tmp:
         out_json = Path(tmp) / "result.json"
         # otter wants exactly one notebook per submission folder and reads it by its name
         sub_copy = Path(tmp) / f"{exercise}.ipynb"
-        shutil.copy(path, sub_copy)
+        _copy_with_standard_kernel(path, sub_copy)
         cmd = [sys.executable, "-m", "lesson_lib.grading", "_grade-one", str(zip_path), str(sub_copy),
                str(out_json), str(cell_timeout)]
         env = dict(os.environ, PYTHONWARNINGS="ignore")
@@ -1228,6 +1230,18 @@ def grade_submission(path: Path, exercise: str, zip_path: Path, timeout: float) 
     if any(e.startswith("grading failed") for e in grade.errors):
         grade.status = "error"
     return grade
+
+
+def _copy_with_standard_kernel(src: Path, dst: Path) -> None:
+    """Copy a submission, pointing it at the grader's own "python3" kernel (a student's
+    Jupyter may have saved the name of a kernel this machine does not have)."""
+    try:
+        nb = json.loads(Path(src).read_text(encoding="utf-8"))
+        nb.setdefault("metadata", {})["kernelspec"] = {"name": "python3", "display_name": "Python 3",
+                                                       "language": "python"}
+        Path(dst).write_text(json.dumps(nb), encoding="utf-8")
+    except (OSError, ValueError, AttributeError):
+        shutil.copy(src, dst)  # not JSON: let otter report what is wrong with it
 
 
 def _kill_group(proc: subprocess.Popen) -> None:

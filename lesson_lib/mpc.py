@@ -179,7 +179,7 @@ def _opti_ipopt_options(cfg: MPCConfig) -> dict:
 def _sqp_options(cfg: MPCConfig) -> dict:
     return {"expand": True, "print_time": False, "error_on_fail": False, "print_header": False,
             "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, 50),
-            "qpsol": "qrqp", "convexify_strategy": "regularize", "tol_pr": 1e-6, "tol_du": 1e-6,
+            "qpsol": "qrqp", "convexify_strategy": "eigen-clip", "tol_pr": 1e-6, "tol_du": 1e-6,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
                               "error_on_fail": False}}
 
@@ -200,7 +200,7 @@ BACKENDS: dict[str, Backend] = {
     "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True, deadline_callback=True,
                         description="SQP with the active-set QP solver qrqp, primal and dual warm start"),
 }
-DEFAULT_BACKEND = "fatrop"  # fastest back-end as robust as IPOPT on the campaign (lesson_lib bench)
+DEFAULT_BACKEND = "sqp-qrqp"  # the fastest back-end that is as robust as IPOPT on the campaign (lesson_lib bench)
 
 
 def node_bounds(arm: ArmModel, N: int) -> tuple[np.ndarray, np.ndarray]:

@@ -122,7 +122,7 @@ def test_dask_cluster_gives_the_serial_records(campaign):
     assert _without_timing(result.records) == _without_timing(campaign.records[:8])
 
 
-@pytest.mark.parametrize("backend", ["opti-ipopt", "ipopt", "sqp-qrqp"])
+@pytest.mark.parametrize("backend", ["opti-ipopt", "ipopt", "fatrop"])
 def test_every_backend_gives_the_same_answers(campaign, backend):
     """Same outcomes, misses within 0.5 mm, whichever back-end solves (on a small campaign)."""
     other = run_campaign(8, seed=0, config=LoopConfig(backend=backend))

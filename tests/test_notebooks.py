@@ -1,0 +1,166 @@
+"""The notebooks: committed without outputs, and every one runs under nbval.
+
+Run the lessons as CI does (about a minute or two on a laptop):
+
+    LESSON_LIB_TEST_MODE=1 python -m pytest tests/test_notebooks.py
+
+How the printed results are checked.  nbval compares a cell's outputs only against outputs
+stored in the notebook, and the notebooks are committed without outputs (so that diffs stay
+readable and students start clean).  The expected text of every cell marked
+``# NBVAL_CHECK_OUTPUT`` therefore lives in ``notebooks/nbval_expected.json``; the test copies
+the notebooks to a temporary folder, puts those expected outputs into the marked cells and
+runs ``pytest --nbval-lax`` on the copies, with ``notebooks/nbval_sanitize.cfg`` for what
+varies (timings, addresses).  The first cell of each notebook is also required to print
+nothing (this is where PyBullet's build banner would show).  After a deliberate change of a
+lesson's results, regenerate the expected outputs with
+
+    LESSON_LIB_TEST_MODE=1 python tests/test_notebooks.py --update
+
+and review the diff of ``nbval_expected.json``.
+"""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import nbformat
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+NOTEBOOKS = ROOT / "notebooks"
+EXPECTED = NOTEBOOKS / "nbval_expected.json"
+SANITIZE = NOTEBOOKS / "nbval_sanitize.cfg"
+MARKER = "# NBVAL_CHECK_OUTPUT"
+BUDGET_S = 360  # all notebooks together, in test mode
+
+
+def notebook_paths() -> list[Path]:
+    return sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))
+
+
+def checked_cells(nb: nbformat.NotebookNode) -> list[nbformat.NotebookNode]:
+    return [c for c in nb.cells if c.cell_type == "code" and c.source.lstrip().startswith(MARKER)]
+
+
+def meshcat_servers() -> set[int]:
+    """PIDs of running meshcat servers (``meshcat-server`` or ``meshcat.servers.zmqserver``)."""
+    found = set()
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        if "meshcat-server" in cmdline or "meshcat.servers.zmqserver" in cmdline:
+            found.add(int(entry.name))
+    return found
+
+
+# ------------------------------------------------------------------ committed state
+def test_there_are_nine_lessons() -> None:
+    names = [p.stem for p in notebook_paths()]
+    assert [n[:2] for n in names] == [f"{i:02d}" for i in range(9)], names
+
+
+@pytest.mark.parametrize("path", notebook_paths(), ids=lambda p: p.stem)
+def test_committed_without_outputs(path: Path) -> None:
+    nb = nbformat.read(path, as_version=4)
+    dirty = [i for i, c in enumerate(nb.cells) if c.cell_type == "code" and (c.outputs or c.execution_count is not None)]
+    assert not dirty, (f"{path.name}: cells {dirty} carry outputs or execution counts; clear them "
+                       f"(jupyter nbconvert --clear-output --inplace {path.name})")
+
+
+@pytest.mark.parametrize("path", notebook_paths(), ids=lambda p: p.stem)
+def test_each_lesson_has_objectives_a_figure_checks_and_an_ending(path: Path) -> None:
+    nb = nbformat.read(path, as_version=4)
+    assert nb.cells[0].cell_type == "markdown" and "Learning objectives" in nb.cells[0].source
+    code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
+    assert "plt." in code or "plot_" in code, "no matplotlib figure"
+    assert "assert " in code, "no assert cell"
+    assert nb.cells[0].cell_type == "markdown" and nb.cells[-1].cell_type in ("markdown", "code")
+    assert nb.cells[1].source.startswith("import lesson_lib.viz"), "the first code cell must import lesson_lib.viz first"
+
+
+def test_expected_outputs_match_the_marked_cells() -> None:
+    expected = json.loads(EXPECTED.read_text())
+    for path in notebook_paths():
+        ids = {c.id for c in checked_cells(nbformat.read(path, as_version=4))}
+        assert ids == set(expected.get(path.stem, {})), (
+            f"{path.name}: marked cells {sorted(ids)} vs expected outputs {sorted(expected.get(path.stem, {}))}; "
+            f"run `LESSON_LIB_TEST_MODE=1 python tests/test_notebooks.py --update`")
+
+
+# ------------------------------------------------------------------ running them
+def prepared_copies(folder: Path) -> list[Path]:
+    """Copies of the notebooks with the expected outputs in the marked cells, and the first
+    code cell marked too (expected to print nothing)."""
+    expected = json.loads(EXPECTED.read_text())
+    copies = []
+    for path in notebook_paths():
+        nb = nbformat.read(path, as_version=4)
+        first = next(c for c in nb.cells if c.cell_type == "code")
+        first.source = MARKER + "  (the set-up cell must print nothing)\n" + first.source
+        first.execution_count, first.outputs = 1, []
+        for cell in checked_cells(nb):
+            if cell is first:
+                continue
+            text = expected[path.stem][cell.id]
+            cell.execution_count = 1
+            cell.outputs = [nbformat.v4.new_output("stream", name="stdout", text=text)] if text else []
+        copy = folder / path.name
+        nbformat.write(nb, copy)
+        copies.append(copy)
+    return copies
+
+
+@pytest.mark.timeout(900)
+def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
+    before = meshcat_servers()
+    copies = prepared_copies(tmp_path)
+    env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg")
+    start = time.perf_counter()
+    done = subprocess.run([sys.executable, "-m", "pytest", "--nbval-lax", "--nbval-current-env",
+                           "--nbval-sanitize-with", str(SANITIZE), "-p", "no:cacheprovider", "-q",
+                           "-o", "addopts=", "-o", "testpaths=", "--rootdir", str(tmp_path),
+                           *map(str, copies)],
+                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    elapsed = time.perf_counter() - start
+    assert done.returncode == 0, done.stdout[-20000:] + done.stderr[-5000:]
+    print(f"all notebooks under nbval: {elapsed:.0f} s")
+    assert elapsed < BUDGET_S, f"the notebooks took {elapsed:.0f} s, over the {BUDGET_S} s budget"
+    left = meshcat_servers() - before
+    assert not left, f"meshcat server processes left running after the notebooks: {sorted(left)}"
+
+
+# ------------------------------------------------------------------ regenerating the expected outputs
+def update_expected() -> None:
+    """Run every notebook (test mode) and store the stdout of its marked cells."""
+    from nbclient import NotebookClient
+
+    os.environ["LESSON_LIB_TEST_MODE"] = "1"
+    expected = {}
+    for path in notebook_paths():
+        nb = nbformat.read(path, as_version=4)
+        NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
+        cells = {}
+        for cell in checked_cells(nb):
+            streams = [o for o in cell.outputs if o.output_type == "stream" and o.name == "stdout"]
+            others = [o for o in cell.outputs if o.output_type != "stream" or o.name != "stdout"]
+            if others:
+                raise SystemExit(f"{path.name} cell {cell.id}: a checked cell may only print to stdout, got {others}")
+            cells[cell.id] = "".join(o.text for o in streams)
+        expected[path.stem] = cells
+        print(f"{path.name}: {len(cells)} checked cells")
+    EXPECTED.write_text(json.dumps(expected, indent=1, sort_keys=True, ensure_ascii=False) + "\n")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] == ["--update"]:
+        update_expected()
+    else:
+        print(__doc__)
