@@ -30,8 +30,16 @@ END_EFFECTOR_LINK = "end_effector"
 
 
 def urdf_path(name: str = ARM_URDF) -> Path:
-    """Absolute path of a URDF shipped with lesson_lib (works from any working directory)."""
-    path = Path(str(resources.files("lesson_lib.urdf").joinpath(name)))
+    """Absolute path of a URDF shipped with lesson_lib (works from any working directory).
+
+    Installed, the files are the package data ``lesson_lib.urdf``; run from a source tree
+    (``python -m lesson_lib`` in the checkout imports the local folder), they are the
+    repository's ``urdf/`` beside ``lesson_lib/``."""
+    try:
+        folder = Path(str(resources.files("lesson_lib.urdf")))
+    except ModuleNotFoundError:
+        folder = Path(__file__).resolve().parent.parent / "urdf"
+    path = folder / name
     if not path.is_file():
         raise FileNotFoundError(f"lesson_lib ships no URDF named {name!r} (looked in {path.parent})")
     return path
