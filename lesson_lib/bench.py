@@ -26,12 +26,12 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .campaign import Job, _chunks, _run_job, _worker_init, make_jobs
 from . import campaign as _campaign
-from .controller import Episode, InterceptionLoop, LoopConfig
 from .ballistics import PHYSICS_DT
+from .campaign import Job, _chunks, _worker_init, make_jobs
+from .controller import Episode, InterceptionLoop, LoopConfig
+from .mpc import BACKENDS, FixedTimeMPC, MPCConfig, MPCResult, shifted_guess, straight_line_guess
 from .robot import load_arm
-from .mpc import BACKENDS, DEFAULT_BACKEND, FixedTimeMPC, MPCConfig, MPCResult, shifted_guess, straight_line_guess
 
 BASELINE = "opti-ipopt"
 

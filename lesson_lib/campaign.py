@@ -8,7 +8,6 @@ runs it or in which order: serial, process-pool and Dask runs give identical rec
 from __future__ import annotations
 
 import math
-import os
 import sys
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
@@ -218,7 +217,3 @@ def format_summary(summary: dict[str, Any]) -> str:
     lines.append(f"{'solve time (ms)':<28} median {num(t['median'])}  p90 {num(t['p90'])}  max {num(t['max'])}"
                  f"  over {t['n']} solves, {summary['failed_solves']} failed")
     return "\n".join(lines)
-
-
-def default_workers() -> int:
-    return max(1, (os.cpu_count() or 1))

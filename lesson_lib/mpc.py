@@ -321,11 +321,8 @@ class _ParametricNLP:
 
 
 def _status(stats: dict) -> tuple[bool, str, int]:
-    success = bool(stats.get("success", False))
-    status = str(stats.get("return_status", "unknown"))
-    iterations = int(stats.get("iter_count", stats.get("iterations", {}).get("iter", [0])[-1]
-                               if isinstance(stats.get("iterations"), dict) else 0))
-    return success, status, iterations
+    """(success, return status, iteration count) from a CasADi solver's stats."""
+    return bool(stats.get("success", False)), str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
 
 
 class FixedTimeMPC:
@@ -459,8 +456,11 @@ class FreeTimeMPC:
         z = c4 + c5 t + c6 t^2 / 2 (t from now), starting the search at T_guess."""
         x0 = np.asarray(x0, dtype=float).reshape(NX)
         N = self.config.N
+        coefficients = np.asarray(ball_coefficients, dtype=float).reshape(7)
+        if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(coefficients)) and math.isfinite(T_guess)):
+            raise ValueError(f"invalid problem data: x0 {x0}, ball {coefficients}, T_guess {T_guess}")
         guess = np.append(straight_line_guess(x0, q_goal, T_guess, N), T_guess)
-        p = np.concatenate([x0, np.asarray(ball_coefficients, dtype=float)])
+        p = np.concatenate([x0, coefficients])
         out, stats, elapsed = self._nlp.solve(p, guess, None, None)
         success, status, iterations = _status(stats)
         w = np.asarray(out["x"]).reshape(-1)
