@@ -99,23 +99,30 @@ def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
 
 def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None,
                    sigma: float = OBSERVATION_SIGMA) -> TrajectoryFit:
-    """Least-squares fit of x, y (linear in t) and z (quadratic in t) to observations,
-    optionally with the prior a ~ N(-9.81, gravity_prior_std^2) on z's quadratic term
-    (observations weighted by 1 / sigma)."""
+    """Least-squares fit of x, y (linear in t) and z (quadratic in t) to observations.
+
+    Each axis solves its normal equations  (A' A) c = A' b,  A's columns being 1, t (and
+    t^2 / 2 for z).  With a gravity prior, z's equations gain the prior's row:
+
+        (A' A / sigma^2 + e3 e3' / s_a^2) c = A' z / sigma^2 - 9.81 e3 / s_a^2,
+
+    with s_a = gravity_prior_std and e3 = (0, 0, 1) picking the quadratic coefficient."""
     t, p = validate_observations(t, p)
-    t_ref = t[-1]  # centre times on the newest sample: better conditioned normal equations
+    if gravity_prior_std is not None and not gravity_prior_std > 0:
+        raise EstimationError(f"gravity_prior_std must be positive, got {gravity_prior_std}")
+    t_ref = t[-1]  # centre times on the newest sample: well-conditioned normal equations
     s = t - t_ref
     linear = np.column_stack([np.ones_like(s), s])
     quadratic = np.column_stack([np.ones_like(s), s, 0.5 * s**2])
-    bx, by = np.linalg.lstsq(linear, p[:, :2], rcond=None)[0].T  # x and y share one design matrix
-    if gravity_prior_std is None:
-        bz = np.linalg.lstsq(quadratic, p[:, 2], rcond=None)[0]
-    else:
-        if not gravity_prior_std > 0:
-            raise EstimationError(f"gravity_prior_std must be positive, got {gravity_prior_std}")
-        rows = np.vstack([quadratic / sigma, [0.0, 0.0, 1.0 / gravity_prior_std]])
-        rhs = np.append(p[:, 2] / sigma, -STANDARD_GRAVITY / gravity_prior_std)
-        bz = np.linalg.lstsq(rows, rhs, rcond=None)[0]
+    bx, by = np.linalg.solve(linear.T @ linear, linear.T @ p[:, :2]).T  # x and y share A
+    normal, rhs = quadratic.T @ quadratic / sigma**2, quadratic.T @ p[:, 2] / sigma**2
+    if gravity_prior_std is not None:
+        normal[2, 2] += 1.0 / gravity_prior_std**2
+        rhs[2] -= STANDARD_GRAVITY / gravity_prior_std**2
+    try:
+        bz = np.linalg.solve(normal, rhs)
+    except np.linalg.LinAlgError as exc:
+        raise EstimationError("the observation times cannot determine a quadratic in z") from exc
     residuals = np.concatenate([p[:, 0] - linear @ bx, p[:, 1] - linear @ by, p[:, 2] - quadratic @ bz])
     # shift the coefficients from time origin t_ref back to t = 0
     cx = np.array([bx[0] - bx[1] * t_ref, bx[1]])

@@ -292,7 +292,7 @@ class _ParametricNLP:
         start = time.perf_counter()
         if self._deadline is not None:
             self._deadline.deadline = start + self.config.max_time_s
-        out = self.solver(**args)
+        out = self.solver.call(args)  # the dict call skips the keyword wrapper (about 0.2 ms a call)
         elapsed = time.perf_counter() - start
         return out, self._capped(self.solver.stats(), elapsed), elapsed
 
