@@ -298,8 +298,12 @@ class _ParametricNLP:
 
     def _capped(self, stats: dict, elapsed: float) -> dict:
         """A plan that arrives after its deadline is not used, whichever back-end made it
-        (fatrop has no time option, and the deadline callback is checked per iteration)."""
+        (fatrop has no time option, and the deadline callback is checked per iteration).
+        fatrop reports a bare return code; it is put into words here."""
         status = str(stats.get("return_status", ""))
+        if self.backend.plugin == "fatrop" and status.lstrip("-").isdigit():
+            status = "Solve_Succeeded" if status == "0" else f"fatrop return code {status}"
+            stats = {**stats, "return_status": status}
         if elapsed > self.config.max_time_s or status == "User_Requested_Stop" or "callback" in status.lower():
             return {**stats, "return_status": f"time cap of {self.config.max_time_s} s reached "
                     f"({elapsed:.3f} s)", "success": False}
