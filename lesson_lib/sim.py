@@ -23,11 +23,9 @@ from .robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_pat
 @contextlib.contextmanager
 def _quiet_stderr() -> Iterator[None]:
     """Silence file descriptor 2 (PyBullet prints its build banner from C, which
-    ``sys.stderr`` redirection cannot catch)."""
-    try:
-        fd = sys.stderr.fileno()
-    except (AttributeError, ValueError, OSError):
-        fd = 2
+    ``sys.stderr`` redirection cannot catch).  Descriptor 2 itself, not
+    ``sys.stderr.fileno()``: in a Jupyter kernel the latter is a copy of the terminal's."""
+    fd = 2
     try:
         saved = os.dup(fd)
     except OSError:  # no real descriptor 2: nothing to silence

@@ -132,3 +132,18 @@ def test_check_fails_on_a_blank_page() -> None:
     blank = np.full((HEIGHT, WIDTH, 3), 200)
     with pytest.raises(AssertionError):
         check_last_frame(blank)
+
+
+@pytest.mark.skipif(chromium() is None, reason="no Chromium found: apt-get install -y chromium")
+def test_notebook_embedding_renders(tmp_path: Path) -> None:
+    """The notebooks show scenes in an iframe whose srcdoc holds the page: it renders too."""
+    from lesson_lib.viz.meshcat_scene import show_arm
+
+    page = tmp_path / "notebook_like.html"
+    iframe = show_arm(np.array([0.0, 1.2, -1.8]), height=700).data
+    page.write_text(f'<html><body style="margin:0">{iframe}</body></html>')
+    png = tmp_path / "iframe.png"
+    screenshot(page, png, tmp_path / "profile", budget_ms=4000)
+    img = load_png(png)
+    assert is_orange(img).sum() > 200, "the arm is not drawn inside the iframe"
+    assert is_red(img).sum() > 5, "the end effector is not drawn inside the iframe"

@@ -96,6 +96,32 @@ def test_expected_outputs_match_the_marked_cells() -> None:
 
 
 # ------------------------------------------------------------------ running them
+def run_cells(sources: list[str]) -> list[dict]:
+    """Execute code cells in a fresh kernel of this environment; return all their outputs."""
+    from nbclient import NotebookClient
+
+    nb = nbformat.v4.new_notebook()
+    nb.cells = [nbformat.v4.new_code_cell(src) for src in sources]
+    NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    return [o for c in nb.cells for o in c.outputs]
+
+
+def setup_cell() -> str:
+    nb = nbformat.read(notebook_paths()[1], as_version=4)
+    return next(c.source for c in nb.cells if c.cell_type == "code")
+
+
+@pytest.mark.timeout(300)
+def test_setup_cell_silences_the_pybullet_banner() -> None:
+    """PyBullet prints "pybullet build time: ..." from C on descriptor 2, which ipykernel
+    forwards to the notebook, late (hence the pause).  The lessons' set-up cell keeps it out."""
+    outputs = run_cells([setup_cell(), "import time; time.sleep(1.0)", "print('done')"])
+    text = "".join(o.get("text", "") for o in outputs)
+    assert "pybullet build time" not in text, text
+    assert "done" in text  # the cells did run
+
+
+
 def prepared_copies(folder: Path) -> list[Path]:
     """Copies of the notebooks with the expected outputs in the marked cells, and the first
     code cell marked too (expected to print nothing)."""

@@ -25,9 +25,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Sequence
 
+import warnings
+
 import numpy as np
 
-import meshcat
+with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated ioloop module
+    warnings.simplefilter("ignore", DeprecationWarning)
+    import meshcat
 import meshcat.geometry as g
 import meshcat.transformations as tf
 from meshcat.animation import Animation
@@ -247,7 +251,7 @@ def camera_pose(arm: ArmModel, view: str = "side") -> tuple[np.ndarray, np.ndarr
     the thrower ("side": in front of the plane, to the right and a little above), or square
     on to the plane ("front")."""
     target = np.array([0.4, arm.y_plane, 1.0])
-    offsets = {"side": np.array([1.4, -3.7, 1.1]), "front": np.array([0.0, -5.5, 0.4])}
+    offsets = {"side": np.array([1.4, -3.7, 1.1]), "front": np.array([0.0, -3.6, 0.5])}
     if view not in offsets:
         raise ValueError(f"unknown camera view {view!r}; choose one of {sorted(offsets)}")
     return target, target + offsets[view]

@@ -79,7 +79,7 @@ def plot_plan_against_limits(result: Any, arm: ArmModel, title: str = "") -> Any
             if r < 2:
                 ax.plot(t_nodes, values[:, j], ".-", color="tab:blue")
             else:
-                ax.step(t_nodes[:-1], values[:, j], where="post", color="tab:blue")
+                ax.step(t_nodes, np.append(values[:, j], values[-1, j]), where="post", color="tab:blue")
             for bound in (lo[j], hi[j]):
                 ax.axhline(bound, ls="--", color="tab:red", lw=1)
             if r == 0:
@@ -123,17 +123,28 @@ def plot_episode(episode: Any, arm: ArmModel) -> Any:
     return fig
 
 
+OUTCOME_REASON_COLOURS = {"intercepted": "tab:green", "missed": "tab:red", "abandoned": "tab:purple",
+                          "skipped:below_ground": "0.6", "skipped:out_of_reach": "tab:blue",
+                          "skipped:not_in_time": "tab:orange", "skipped:too_soon": "tab:brown",
+                          "skipped:no_crossing": "tab:pink", "error": "black"}
+
+
+def _category(record: dict) -> str:
+    return f"skipped:{record['reason']}" if record["outcome"] == "skipped" else record["outcome"]
+
+
 def plot_success_map(records: Sequence[dict], ax: Any = None, horizontal: str = "x") -> Any:
     """Each throw at its true crossing height z against its crossing x (``horizontal="x"``)
-    or its crossing time T_cross (``"t"``), coloured by outcome."""
+    or its crossing time T_cross (``"t"``), coloured by outcome (skips by their reason)."""
     ax = _axes(ax, (7, 4.5))
-    for outcome, colour in OUTCOME_COLOURS.items():
-        rows = [r for r in records if r["outcome"] == outcome and r["t_cross_true"] is not None]
+    for category, colour in OUTCOME_REASON_COLOURS.items():
+        rows = [r for r in records if _category(r) == category and r["t_cross_true"] is not None]
         if rows:
             h = [r["ball_at_crossing"][0] if horizontal == "x" else r["t_cross_true"] for r in rows]
             ax.scatter(h, [r["ball_at_crossing"][2] for r in rows],
-                       c=colour, s=18, label=f"{outcome} ({len(rows)})", alpha=0.8)
+                       c=colour, s=18, label=f"{category} ({len(rows)})", alpha=0.8)
     ax.axhline(0.0, color="k", lw=0.8)
+    ax.set_ylim(bottom=max(ax.get_ylim()[0], -3.0))  # the simulator has no floor: far-below crossings are clipped
     ax.set_xlabel("true crossing x (m)" if horizontal == "x" else "true T_cross (s)")
     ax.set_ylabel("true crossing z (m)")
     ax.legend(fontsize=8)

@@ -1,0 +1,112 @@
+"""The meshcat scene and animation: built from the URDF, at the episode's own timing,
+self-contained, and without any server process."""
+from __future__ import annotations
+
+import base64
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
+from lesson_lib.ballistics import BallState
+from lesson_lib.viz import meshcat_scene as ms
+from lesson_lib.viz.meshcat_scene import (ArmScene, episode_frames, episode_html, read_urdf_scene,
+                                          static_visualizer, write_episode_html)
+
+try:
+    import umsgpack
+except ImportError:  # pragma: no cover
+    from meshcat import umsgpack  # type: ignore
+
+from test_notebooks import meshcat_servers
+
+DEMO = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
+
+
+@pytest.fixture(scope="module")
+def episode(loop):
+    return loop.run(DEMO, seed=0)
+
+
+def commands(page: str) -> list[dict]:
+    """The meshcat commands a page carries (msgpack, base64 in data: URLs)."""
+    blobs = re.findall(r'data:application/octet-binary;base64,([A-Za-z0-9+/=]+)"', page)
+    return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
+
+
+def test_scene_chain_is_the_fk(arm, rng) -> None:
+    """The link frames the scene draws, from the URDF's chain, put the end effector where
+    ArmModel.fk_world does."""
+    scene = read_urdf_scene(arm.urdf)
+    for _ in range(100):
+        q = rng.uniform(arm.q_lower, arm.q_upper)
+        frames = scene.link_frames(q)
+        assert np.allclose(frames["end_effector"][:3, 3], arm.fk_world(q), atol=1e-12)
+        elbow = arm.elbow_position(q)
+        assert np.allclose(frames["forearm"][:3, 3], [elbow[0], arm.y_plane, elbow[1]], atol=1e-12)
+
+
+def test_scene_has_the_urdf_visuals(arm) -> None:
+    scene = read_urdf_scene(arm.urdf)
+    assert {"rails", "carriage", "upper_arm", "forearm", "end_effector"} <= set(scene.visuals)
+    assert scene.visuals["upper_arm"][0].size[0] == pytest.approx(arm.l1)
+    assert scene.visuals["forearm"][0].size[0] == pytest.approx(arm.l2)
+
+
+def test_no_server_and_any_float_type(arm) -> None:
+    """Building and rendering a scene starts no meshcat server; float32 and integer inputs are
+    converted (meshcat's msgpack packing fails on them)."""
+    before = meshcat_servers()
+    scene = ArmScene(arm)
+    scene.set_arm(np.array([0, 1, -1], dtype=np.int64))
+    scene.set_arm(np.array([0.1, 1.2, -1.8], dtype=np.float32))
+    scene.set_ball(np.array([1, 2, 3], dtype=np.float32))
+    page = scene.html()
+    assert meshcat_servers() == before
+    assert page.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in page
+    assert "127.0.0.1" not in page.split("<script>")[0]
+
+
+def test_frames_follow_the_episode_clock(episode) -> None:
+    frames = episode_frames(episode, fps=60)
+    assert np.allclose(np.diff(frames.t), 1 / 60)
+    assert frames.t[-1] <= episode.t[-1] + 1e-12 and episode.t[-1] - frames.t[-1] < 1 / 60
+    k = int(round(0.5 * 60))  # at t = 0.5 s the frame shows the recorded state of t = 0.5 s
+    i = int(np.argmin(np.abs(np.asarray(episode.t) - 0.5)))
+    assert np.allclose(frames.ball[k], episode.ball[i], atol=1e-9)
+    assert np.allclose(frames.q[k], episode.q[i], atol=1e-9)
+    # no prediction before the first estimate, the latest one afterwards
+    first = episode.estimates[0].t
+    assert np.all(frames.prediction[frames.t < first - 1e-9] == ms.HIDDEN)
+    assert np.allclose(frames.prediction[-1], episode.estimates[-1].point)
+
+
+def test_page_animates_the_episode_in_real_time(episode) -> None:
+    page = episode_html(episode)
+    cmds = commands(page)
+    animations = [c for c in cmds if c["type"] == "set_animation"]
+    assert len(animations) == 1
+    clips = {a["path"]: a["clip"] for a in animations[0]["animations"]}
+    ball = clips["/meshcat/ball"]
+    times = [key["time"] for key in ball["tracks"][0]["keys"]]
+    # key k at frame k, played at fps frames a second: the last key is the episode's end
+    assert times[-1] / ball["fps"] == pytest.approx(episode.t[-1], abs=1 / ball["fps"])
+    assert "/meshcat/arm/upper_arm" in clips and "/meshcat/prediction" in clips
+    plans = [p for p in clips if p.startswith("/meshcat/paths/plan")]
+    assert len(plans) == len(episode.plans)
+    objects = {c["path"] for c in cmds if c["type"] == "set_object"}
+    assert {"/meshcat/ball", "/meshcat/ground", "/meshcat/arm/forearm/visual0"} <= objects
+
+
+def test_write_episode_html(episode, tmp_path: Path) -> None:
+    path = write_episode_html(episode, tmp_path / "sub" / "episode.html")
+    assert path == tmp_path / "sub" / "episode.html" and path.stat().st_size > 100_000
+
+
+def test_notebook_iframe_names_no_port_or_path(episode) -> None:
+    html = ms.show_episode(episode).data
+    assert html.startswith("<iframe srcdoc=")
+    assert not re.search(r"(localhost|127\.0\.0\.1):\d+", html)
+    assert "/tmp/" not in html
