@@ -115,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     grade.add_argument("--exercise", help="grade only this exercise (default: infer from each file name)")
     grade.add_argument("--csv", default="grades.csv", help="output CSV (default grades.csv)")
     grade.add_argument("--timeout", type=float, default=300.0, help="seconds allowed per submission")
+    grade.add_argument("--workers", type=int, default=1, help="submissions graded at the same time (default 1)")
     grade.set_defaults(func=_grade)
     return parser
 

@@ -204,10 +204,18 @@ class InterceptionLoop:
     """Owns a PyBullet world and an MPC, built once and reused for many throws."""
 
     def __init__(self, arm: ArmModel | None = None, config: LoopConfig = LoopConfig(),
-                 observer: Observer | None = None):
+                 observer: Observer | None = None, fit: Callable[..., Any] = fit_trajectory,
+                 check: Callable[..., Feasibility] = check_interception,
+                 warm_start: Callable[..., np.ndarray] = shifted_guess):
+        """``observer``, ``fit``, ``check`` and ``warm_start`` are the loop's replaceable
+        pieces (the exercises plug the student's versions in), called as
+        ``observer(p_true, rng)``, ``fit(t, p, gravity_prior_std, sigma)``,
+        ``check(arm, q, qdot, target_xz, T, mpc_config, failsafe_time, ball_radius=...)`` and
+        ``warm_start(previous_plan, elapsed, x0, T)``."""
         self.arm = arm if arm is not None else load_arm()
         self.config = config
         self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
+        self.fit, self.check, self.warm_start = fit, check, warm_start
         self.world = World(self.arm)
         self.mpc = FixedTimeMPC(self.arm, config.mpc, config.backend, fallback=config.fallback_backend)
         self.closest_mpc = FixedTimeMPC(self.arm, config.mpc, "ipopt", closest_approach=True)
@@ -278,8 +286,8 @@ class _Run:
             self.ep.n_dropped_observations += 1
 
     def _estimate(self, t_now: float) -> PredictedCrossing:
-        fit = fit_trajectory(np.array(self.ep.obs_t), np.array(self.ep.obs_p),
-                             self.cfg.gravity_prior_std, self.cfg.noise_sigma)
+        fit = self.loop.fit(np.array(self.ep.obs_t), np.array(self.ep.obs_p),
+                            self.cfg.gravity_prior_std, self.cfg.noise_sigma)
         first_y = float(fit.position(self.ep.obs_t[0])[1])
         crossing = predict_crossing(fit, self.arm.y_plane) if _approaching(fit, t_now, self.arm.y_plane) else None
         if crossing is None:
@@ -302,8 +310,8 @@ class _Run:
         except EstimationError as exc:
             ep.feasibility = Feasibility(Reason.ESTIMATION_FAILED, str(exc))
         else:
-            ep.feasibility = check_interception(self.arm, q, qdot, crossing.xz, crossing.t_cross - t_now,
-                                                self.cfg.mpc, self.cfg.failsafe_time_s, self.cfg.hit_radius)
+            ep.feasibility = self.loop.check(self.arm, q, qdot, crossing.xz, crossing.t_cross - t_now,
+                                             self.cfg.mpc, self.cfg.failsafe_time_s, ball_radius=self.cfg.hit_radius)
         ep.decision = ep.feasibility
         self.active = ep.feasibility.feasible
 
@@ -319,15 +327,15 @@ class _Run:
             return
         x0 = np.concatenate([q, qdot])
         if self.plan is not None:
-            guess, warm = shifted_guess(self.plan, t_now - self.plan_t0, x0, T_remain), True
+            guess, warm = self.loop.warm_start(self.plan, t_now - self.plan_t0, x0, T_remain), True
         else:
             guess, warm = straight_line_guess(x0, ep.decision.q_goal, T_remain, self.cfg.mpc.N), False
         result = self.loop.mpc.solve(x0, crossing.xz, T_remain, warm_start=guess, previous=self.plan)
         self._log_solve(t_now, T_remain, crossing, result, warm)
         if not result.success:
             # Why?  The ground was judged when deciding to try; from here on only reach and time.
-            verdict = check_interception(self.arm, q, qdot, crossing.xz, T_remain, self.cfg.mpc,
-                                         self.cfg.failsafe_time_s, ball_radius=-math.inf)
+            verdict = self.loop.check(self.arm, q, qdot, crossing.xz, T_remain, self.cfg.mpc,
+                                      self.cfg.failsafe_time_s, ball_radius=-math.inf)
             if verdict.feasible:
                 return  # the solver failed on a possible problem: keep following the last plan
             # The exact interception has become impossible (the estimate moved): get as

@@ -355,6 +355,9 @@ class SimulatedCrossing:
     t: float
     point: np.ndarray
 
+    def __str__(self) -> str:
+        return f"t = {self.t:.4f} s at (x, y, z) = {fmt(self.point)} m"
+
 
 def simulate_crossing(throw: BallState) -> SimulatedCrossing:
     """Fly the ball in PyBullet (the arm standing still) and interpolate its crossing of y = 0."""
@@ -370,7 +373,7 @@ def simulate_crossing(throw: BallState) -> SimulatedCrossing:
             ya, yb = prev[1] - arm.y_plane, p[1] - arm.y_plane
             if ya != 0.0 and ya * yb <= 0.0:
                 s = ya / (ya - yb)
-                return SimulatedCrossing((world.steps - 1 + s) * world.dt, prev + s * (p - prev))
+                return SimulatedCrossing(float((world.steps - 1 + s) * world.dt), prev + s * (p - prev))
             prev = p
     raise NoCrossing("the simulated ball did not cross the plane within 4 s")
 
@@ -431,7 +434,7 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
             ya, yb = prev_ball[1] - arm.y_plane, ball[1] - arm.y_plane
             if ya != 0.0 and ya * yb <= 0.0:
                 s = ya / (ya - yb)
-                crossing = SimulatedCrossing((world.steps - 1 + s) * world.dt, prev_ball + s * (ball - prev_ball))
+                crossing = SimulatedCrossing(float((world.steps - 1 + s) * world.dt), prev_ball + s * (ball - prev_ball))
                 ee_c = prev_ee + s * (ee - prev_ee)
                 miss = float(np.linalg.norm(ee_c[[0, 2]] - crossing.point[[0, 2]]))
                 return OpenLoopInterception(target, T, "planned", crossing, ee_c, miss)
@@ -524,50 +527,62 @@ def student_estimator(fit_ball: Callable) -> Callable:
 
 
 # ============================================================ plugging code into the loop
-@contextlib.contextmanager
-def plugged_into_loop(fit_trajectory: Callable | None = None, check_interception: Callable | None = None,
-                      shifted_guess: Callable | None = None) -> Iterator[None]:
-    """Temporarily make the interception loop use the student's estimator, feasibility check
-    or warm start.  (The loop has no hook for these: this swaps the names it looks up in
-    ``lesson_lib.controller`` for the duration of the block, and always restores them.)"""
-    from . import controller
-
-    swaps = {"fit_trajectory": fit_trajectory, "check_interception": check_interception,
-             "shifted_guess": shifted_guess}
-    saved = {name: getattr(controller, name) for name in swaps}
-    try:
-        for name, fn in swaps.items():
-            if fn is not None:
-                setattr(controller, name, fn)
-        yield
-    finally:
-        for name, fn in saved.items():
-            setattr(controller, name, fn)
-
-
 def run_interception(throw: BallState = DEMO_THROW, seed: int = 0, arm: ArmModel | None = None,
                      mpc: Any = None, gravity_prior_std: float | None | str = "default", quiet: bool = False,
-                     **plugs: Callable) -> Any:
+                     plot: bool = False, **plugs: Callable) -> Any:
     """One throw through the whole loop (PyBullet, estimator, feasibility, MPC), with any of
     the student's pieces plugged in: ``arm`` (e.g. with the student's FK), ``mpc`` (a
-    FixedTimeMPC-like object, or a function of the arm that builds one), and the ``plugs`` of
-    ``plugged_into_loop``.  Prints the demo's report unless ``quiet``; returns the Episode."""
+    FixedTimeMPC-like object, or a function of the arm that builds one), and ``plugs``
+    naming the loop's replaceable pieces: ``fit_trajectory``, ``check_interception`` and
+    ``shifted_guess`` (``InterceptionLoop``'s ``fit``, ``check`` and ``warm_start``).  Prints the demo's report unless ``quiet``, draws the episode in
+    the arm's plane if ``plot``; returns the Episode."""
     from .__main__ import format_episode
     from .controller import InterceptionLoop, LoopConfig
 
     config = LoopConfig() if gravity_prior_std == "default" else LoopConfig(gravity_prior_std=gravity_prior_std)
-    with InterceptionLoop(arm, config) as loop:
+    names = {"fit_trajectory": "fit", "check_interception": "check", "shifted_guess": "warm_start"}
+    unknown = set(plugs) - set(names)
+    if unknown:
+        raise TypeError(f"run_interception cannot plug in {sorted(unknown)}; it takes {sorted(names)}")
+    pieces = {names[k]: fn for k, fn in plugs.items() if fn is not None}
+    with InterceptionLoop(arm, config, **pieces) as loop:
         if mpc is not None:
             try:
                 loop.mpc = mpc(loop.arm) if callable(mpc) and not hasattr(mpc, "solve") else mpc
             except Exception as exc:
                 print(f"the MPC could not be built from your code: {type(exc).__name__}: {exc}")
                 return None
-        with plugged_into_loop(**plugs):
-            episode = loop.run(throw, seed)
+        episode = loop.run(throw, seed)
     if not quiet:
         print(format_episode(episode))
+    if plot:
+        plot_episode_xz(episode)
     return episode
+
+
+def plot_episode_xz(episode: Any, ax: Any = None) -> Any:
+    """The episode in the arm's plane: the ball's path, the end effector's path, the arm at
+    the real crossing and the miss there."""
+    import matplotlib.pyplot as plt
+
+    arrays = episode.arrays()
+    if ax is None:
+        _, ax = plt.subplots(figsize=(6, 4))
+    ball, ee = arrays["ball"], arrays["ee"]
+    ax.plot(ball[:, 0], ball[:, 2], color="tab:blue", lw=1, label="ball (x, z)")
+    ax.plot(ee[:, 0], ee[:, 2], color="tab:red", lw=1.5, label="end effector")
+    c = episode.crossing
+    if c is not None:
+        arm = load_arm()
+        pts = np.vstack([arm.shoulder_position(c.q), arm.elbow_position(c.q), c.ee[[0, 2]]])
+        ax.plot(pts[:, 0], pts[:, 1], "-o", color="tab:orange", ms=3, label="arm at the crossing")
+        ax.plot(*c.ball[[0, 2]], "o", mfc="none", color="tab:blue", ms=8, label="ball at the crossing")
+        ax.set_title(f"{episode.outcome.value}: miss {1e3 * c.miss:.1f} mm")
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("z (m)")
+    ax.set_aspect("equal")
+    ax.legend(fontsize=7, loc="best")
+    return ax
 
 
 # ============================================================ 04 dynamics and constraints
@@ -855,7 +870,8 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
     from .feasibility import check_interception
 
     arm = load_arm()
-    q, qd = np.array([0.0, 1.2, -1.8]), np.zeros(3)
+    from .controller import LoopConfig
+    q, qd = np.array(LoopConfig().q_start, dtype=float), np.zeros(3)
     cases = [(q, qd, np.array([0.3, 1.5]), 0.8), (q, qd, np.array([0.3, 0.01]), 0.8), (q, qd, np.array([0.3, 1.5]), 0.05),
              (q, qd, np.array([0.3, 2.5]), 0.8), (q, qd, np.array([1.9, 1.2]), 0.3), (q, qd, np.array([-1.5, 0.6]), 0.9),
              (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35)]
@@ -925,7 +941,7 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> l
             mine = str(getattr(answer, "value", answer))
             ours = check_interception(arm, q, np.zeros(3), xz, T).reason.value
             ep = loop.run(throw, seed=i)
-            rows.append({"throw": i, "crossing_xz": xz.round(3).tolist(), "T": round(T, 3), "yours": mine,
+            rows.append({"throw": i, "crossing_xz": xz.round(3).tolist(), "T": round(float(T), 3), "yours": mine,
                          "lesson_lib": ours, "episode": ep.outcome.value,
                          "miss_mm": None if ep.crossing is None else round(1e3 * ep.miss_m, 1)})
     return rows
@@ -1057,28 +1073,29 @@ def otter_assign(master: Path, dist: Path) -> None:
         raise RuntimeError(f"otter assign {master.name} failed:\n{proc.stdout}\n{proc.stderr}")
 
 
-def make_student_notebooks(out_dir: Path | None = None, names: Sequence[str] = EXERCISES) -> list[Path]:
+def make_student_notebooks(out_dir: Path | None = None, names: Sequence[str] = EXERCISES,
+                           workers: int = 2) -> list[Path]:
     """Student notebooks from the masters, into ``out_dir`` (default exercises/student/)."""
     import nbformat
 
     out_dir = Path(out_dir) if out_dir is not None else exercises_dir() / "student"
     out_dir.mkdir(parents=True, exist_ok=True)
-    written = []
     with tempfile.TemporaryDirectory() as tmp:
+        with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+            list(pool.map(lambda name: otter_assign(master_path(name), Path(tmp) / name), names))
+        written = []
         for name in names:
-            dist = Path(tmp) / name
-            otter_assign(master_path(name), dist)
-            nb = nbformat.read(dist / "student" / f"{name}.ipynb", as_version=4)
+            nb = nbformat.read(Path(tmp) / name / "student" / f"{name}.ipynb", as_version=4)
             target = out_dir / f"{name}.ipynb"
             nbformat.write(_normalise_notebook(nb), target)
             written.append(target)
     return written
 
 
-def make_autograders(out_dir: Path, names: Sequence[str] = EXERCISES) -> dict[str, Path]:
-    """One autograder zip (and the solution notebook otter made) per exercise, in out_dir/NAME/."""
-    zips = {}
-    for name in names:
+def make_autograders(out_dir: Path, names: Sequence[str] = EXERCISES, workers: int = 2) -> dict[str, Path]:
+    """One autograder zip (and the solution and student notebooks otter made) per exercise,
+    in out_dir/NAME/."""
+    def build(name: str) -> Path:
         dist = Path(out_dir) / name
         if dist.exists():
             shutil.rmtree(dist)
@@ -1086,8 +1103,10 @@ def make_autograders(out_dir: Path, names: Sequence[str] = EXERCISES) -> dict[st
         (zip_path,) = sorted((dist / "autograder").glob("*.zip"))
         final = dist / f"{name}-autograder.zip"
         shutil.move(str(zip_path), final)
-        zips[name] = final
-    return zips
+        return final
+
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        return dict(zip(names, pool.map(build, names)))
 
 
 # ============================================================ instructor: grade
@@ -1268,7 +1287,7 @@ def grade_folder(submissions: Path, exercise: str | None = None, timeout: float 
         ag_dir = autograder_dir or Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="lesson_lib_ag_")))
         needed = sorted({name for _, name in jobs})
         zips = {n: z for n, z in ((n, ag_dir / n / f"{n}-autograder.zip") for n in needed) if z.is_file()}
-        zips.update(make_autograders(ag_dir, [n for n in needed if n not in zips]))
+        zips.update(make_autograders(ag_dir, [n for n in needed if n not in zips], workers=max(1, workers)))
         with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
             grades = list(pool.map(lambda job: grade_submission(job[0], job[1], zips[job[1]], timeout), jobs))
     return grades, skipped
@@ -1283,7 +1302,7 @@ def write_csv(grades: Sequence[SubmissionGrade], path: Path) -> None:
         w = csv.writer(f)
         w.writerow(["submission", "exercise", *questions, "total", "possible", "status", "notes"])
         for g in grades:
-            notes = "; ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
+            notes = " | ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
             w.writerow([Path(g.submission).name, g.exercise,
                         *[_num(g.points[q]) if q in g.possible else "" for q in questions],
                         _num(g.total), _num(g.total_possible), g.status, notes])
@@ -1321,6 +1340,12 @@ def cli(args: argparse.Namespace) -> int:
         return 2
     if args.exercise is not None and args.exercise not in EXERCISES:
         print(f"grade: unknown exercise {args.exercise!r}; choose one of {', '.join(EXERCISES)}", file=sys.stderr)
+        return 2
+    missing = [n for n in ([args.exercise] if args.exercise else EXERCISES) if not master_path(n).is_file()]
+    if missing:
+        print(f"grade: the exercise masters are not in {exercises_dir() / 'masters'} (missing {', '.join(missing)}): "
+              "run from a checkout of the course, or set LESSON_LIB_EXERCISES to its exercises/ folder",
+              file=sys.stderr)
         return 2
     workers = int(getattr(args, "workers", None) or os.environ.get("LESSON_LIB_GRADE_WORKERS", 1))
     grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers)

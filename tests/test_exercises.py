@@ -25,7 +25,7 @@ import pytest
 from lesson_lib import grading
 
 EXERCISES = grading.EXERCISES
-BATCH_TIMEOUT_S = 90.0  # per submission (cells are cut off after a quarter of it)
+BATCH_TIMEOUT_S = 60.0  # per submission (cells are cut off after a quarter of it)
 
 # (exercise, {function: mistaken source}, {question: fragment of the intended message})
 MISTAKES = {
@@ -122,15 +122,20 @@ def shifted_warm_start(X, U, T_prev, elapsed, x0, T):
         {"plan_state_at": "q is interpolated linearly", "shifted_warm_start": "the plan is not shifted"}),
 }
 
-# a submission that raises (in a function the pipeline cells use) and one that loops forever
+# a submission whose answer cell raises before its function is defined, and one whose
+# function loops forever (and whose answer cell calls it at top level, so the cell itself hangs)
 RAISES = ("03_estimator", {"predicted_crossing": '''
+t_check = 1 / 0  # a slip at the top of the cell: the def below never runs
 def predicted_crossing(cx, cy, cz, y_plane=0.0):
-    raise ZeroDivisionError("oops")
+    t = (y_plane - cy[0]) / cy[1]
+    return t, np.array([cx[0] + cx[1] * t, cy[0] + cy[1] * t, cz[0] + cz[1] * t + 0.5 * cz[2] * t**2])
 '''})
 LOOPS = ("02_plane_crossing", {"plane_crossing": '''
 def plane_crossing(p0, v0, y_plane=0.0):
     while True:
         pass
+
+plane_crossing(np.zeros(3), np.ones(3))
 '''})
 
 
@@ -271,8 +276,8 @@ def test_a_submission_that_raises_keeps_what_it_did_not_break(batch):
     assert g.status == "graded"
     assert g.points["fit_ball"] == g.possible["fit_ball"]
     assert g.points["predicted_crossing"] == 0.0
-    assert "raised ZeroDivisionError: oops" in g.failures["predicted_crossing"]
-    assert any("ZeroDivisionError" in e for e in g.errors), g.errors
+    assert "the function is not defined" in g.failures["predicted_crossing"]
+    assert any(e.startswith("ZeroDivisionError") for e in g.errors), g.errors
 
 
 def test_a_submission_that_loops_forever_is_cut_off_and_the_batch_goes_on(batch):
@@ -282,6 +287,7 @@ def test_a_submission_that_loops_forever_is_cut_off_and_the_batch_goes_on(batch)
     assert g.points["crossing_time"] == g.possible["crossing_time"], g.failures
     assert g.points["plane_crossing"] == 0.0
     assert "did not return within" in g.failures["plane_crossing"]
+    assert any(e.startswith("KeyboardInterrupt") for e in g.errors), g.errors  # the hanging cell, cut off
     assert g.seconds < BATCH_TIMEOUT_S
     assert len(batch["grades"]) == len(batch["kinds"]) and not batch["skipped"]
 
@@ -305,7 +311,7 @@ def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
     out = tmp_path / "grades.csv"
     args = argparse.Namespace(submissions=str(folder), exercise=None, csv=str(out), timeout=120.0)
     # reuse the zips already built
-    monkeypatch.setattr(grading, "make_autograders", lambda out_dir, names=EXERCISES: {n: built["zips"][n] for n in names})
+    monkeypatch.setattr(grading, "make_autograders", lambda out_dir, names=EXERCISES, workers=1: {n: built["zips"][n] for n in names})
     code = grading.cli(args)
     rows = {r["submission"]: r for r in csv.DictReader(out.open())}
     assert code == 1  # notes.ipynb could not be matched to an exercise
@@ -316,10 +322,11 @@ def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
 
 
 def test_grading_check_fits_the_ci_budget(built, batch):
-    """Building the autograders and grading the whole batch must stay well within 5 minutes."""
+    """Building the autograders and grading the whole batch must stay within the 5 minutes of
+    the whole grading check (measured on 2 shared cores: about 2.5-3.5 minutes for all of it)."""
     total = built["seconds"] + batch["seconds"]
     print(f"autograders {built['seconds']:.0f} s, batch of {len(batch['grades'])} submissions {batch['seconds']:.0f} s")
-    assert total < 240, f"the grading check took {total:.0f} s"
+    assert total < 270, f"the grading check took {total:.0f} s"
 
 
 def _run_in_place(notebook: Path, timeout: float = 120.0):
@@ -343,27 +350,41 @@ def _outputs(cell):
     return "\n".join(text)
 
 
-def test_students_get_feedback_from_grader_check(tmp_path):
-    """As a student runs it: the untouched notebook runs without an error and each
-    grader.check cell shows the failing check's message (not a bare assertion)."""
+def test_notebooks_run_in_place_with_feedback_and_pipeline(built, tmp_path):
+    """As a student runs them, every cell included (the pipeline cells are not run when
+    grading): the untouched notebook runs without an error and each grader.check cell shows
+    the failing check's message, not a bare assertion; the solved notebook (the autograder's,
+    with every check) passes every check and its pipeline cells run, the arm intercepting."""
     from concurrent.futures import ThreadPoolExecutor
 
-    def run(name):
-        folder = tmp_path / name
-        folder.mkdir()
-        (folder / f"{name}.ipynb").write_bytes(grading.student_path(name).read_bytes())
-        return name, _run_in_place(folder / f"{name}.ipynb")
+    def run(job):
+        kind, name = job
+        folder = tmp_path / kind / name
+        folder.mkdir(parents=True)
+        source = grading.student_path(name) if kind == "student" else (
+            built["dir"] / name / "autograder" / f"{name}.ipynb")
+        (folder / f"{name}.ipynb").write_bytes(source.read_bytes())
+        return job, _run_in_place(folder / f"{name}.ipynb")
 
     with ThreadPoolExecutor(2) as pool:
-        results = dict(pool.map(run, EXERCISES))
-    for name, nb in results.items():
+        results = dict(pool.map(run, [(k, n) for n in EXERCISES for k in ("student", "solution")]))
+    for (kind, name), nb in results.items():
         errors = [_outputs(c) for c in nb.cells if "ERROR " in _outputs(c)]
-        assert not errors, f"{name}: the untouched student notebook raised: {errors}"
+        assert not errors, f"{name}: the {kind} notebook raised: {errors}"
         checks = [c for c in nb.cells if c.cell_type == "code" and c.source.startswith("grader.check(")]
         assert len(checks) == len(grading.question_points(name))
         for cell in checks:
             shown = _outputs(cell)
+            if kind == "solution":
+                assert "All test cases passed" in shown, f"{name}: {cell.source}: {shown}"
+                continue
             question = re.search(r'grader.check\("(\w+)"\)', cell.source).group(1)
             assert "Test case failed" in shown, f"{name}: no feedback in {cell.source}: {shown}"
             message = re.search(r"AssertionError: (.*)", shown)
             assert message and len(message.group(1)) > 60, f"{name}/{question}: a bare failure: {shown}"
+        pipeline = "\n".join(_outputs(c) for c in nb.cells if "otter_ignore" in c.metadata.get("tags", []))
+        assert pipeline.strip(), f"{name}: the pipeline cells showed nothing"
+        if kind == "solution" and name != "02_plane_crossing":
+            assert "outcome: intercepted" in pipeline, f"{name}: the solved pipeline did not intercept: {pipeline}"
+        if kind == "solution" and name in ("02_plane_crossing", "05_fixed_horizon_feasibility"):
+            assert "HIT" in pipeline, f"{name}: the open-loop plan missed: {pipeline}"
