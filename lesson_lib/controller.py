@@ -217,7 +217,9 @@ class InterceptionLoop:
         self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
         self.fit, self.check, self.warm_start = fit, check, warm_start
         self.world = World(self.arm)
-        self.mpc = FixedTimeMPC(self.arm, config.mpc, config.backend, fallback=config.fallback_backend)
+        self.mpc = FixedTimeMPC(self.arm, config.mpc, config.backend)
+        self.fallback_mpc = (FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
+                             if config.fallback_backend not in (None, config.backend) else None)
         self.closest_mpc = FixedTimeMPC(self.arm, config.mpc, "ipopt", closest_approach=True)
 
     def close(self) -> None:
@@ -249,6 +251,7 @@ class _Run:
         self.plan: MPCResult | None = None
         self.plan_t0 = 0.0
         self.q_hold = np.array(self.cfg.q_start, dtype=float)
+        self.v_cmd_max = 1.1 * self.arm.qdot_max  # commands a little past the limit may correct drift
         self.active = False  # deciding done and worth trying
         self.decided = False
 
@@ -279,7 +282,7 @@ class _Run:
 
     def _observe(self, t_now: float, ball_true: np.ndarray) -> None:
         p = np.asarray(self.loop.observer(ball_true.copy(), self.rng), dtype=float)
-        if p.shape == (3,) and np.all(np.isfinite(p)):
+        if p.shape == (3,) and np.isfinite(p).all():
             self.ep.obs_t.append(t_now)
             self.ep.obs_p.append(p)
         else:
@@ -336,8 +339,15 @@ class _Run:
             # Why?  The ground was judged when deciding to try; from here on only reach and time.
             verdict = self.loop.check(self.arm, q, qdot, crossing.xz, T_remain, self.cfg.mpc,
                                       self.cfg.failsafe_time_s, ball_radius=-math.inf)
-            if verdict.feasible:
-                return  # the solver failed on a possible problem: keep following the last plan
+            if verdict.feasible:  # solver trouble on a possible problem: the other back-end, same guess
+                if self.loop.fallback_mpc is None:
+                    return
+                result = self.loop.fallback_mpc.solve(x0, crossing.xz, T_remain, warm_start=guess)
+                self._log_solve(t_now, T_remain, crossing, result, warm, "fallback: ")
+                if result.success:
+                    self.plan, self.plan_t0 = result, t_now
+                    ep.plans.append((t_now, result))
+                return  # else keep following the last plan
             # The exact interception has become impossible (the estimate moved): get as
             # close as the limits allow, and give up only if that is not close enough.
             result = self.loop.closest_mpc.solve(x0, crossing.xz, T_remain, warm_start=guess)
@@ -362,8 +372,7 @@ class _Run:
         else:
             q_next = self.q_hold
         qdot_cmd = (q_next - q) / self.world.dt
-        v_max = 1.1 * self.arm.qdot_max
-        return np.clip(qdot_cmd, -v_max, v_max)
+        return np.clip(qdot_cmd, -self.v_cmd_max, self.v_cmd_max)
 
     def _record(self, qdot_cmd: np.ndarray) -> None:
         ep, world = self.ep, self.world

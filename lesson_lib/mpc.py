@@ -178,10 +178,10 @@ def _opti_ipopt_options(cfg: MPCConfig) -> dict:
 
 def _sqp_options(cfg: MPCConfig) -> dict:
     return {"expand": True, "print_time": False, "error_on_fail": False, "print_header": False,
-            "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, 50),
+            "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, 20),
             "qpsol": "qrqp", "convexify_strategy": "eigen-clip", "tol_pr": 1e-6, "tol_du": 1e-6,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False}}
+                              "error_on_fail": False, "max_iter": 200}}  # bounds an iteration on a hopeless QP
 
 
 def _fatrop_options(cfg: MPCConfig) -> dict:
@@ -340,9 +340,8 @@ class FixedTimeMPC:
     when the exact interception has become impossible)."""
 
     def __init__(self, arm: ArmModel, config: MPCConfig = MPCConfig(), backend: str = DEFAULT_BACKEND,
-                 closest_approach: bool = False, fallback: str | None = None):
+                 closest_approach: bool = False):
         self.arm, self.config, self.closest_approach = arm, config, closest_approach
-        self.fallback = FixedTimeMPC(arm, config, fallback, closest_approach) if fallback not in (None, backend) else None
         N = config.N
         x0, target, T = ca.MX.sym("x0", NX), ca.MX.sym("target", 2), ca.MX.sym("T")
         dt = T / N
@@ -392,12 +391,6 @@ class FixedTimeMPC:
         lam_x = previous.lam_x if same else None
         out, stats, elapsed = self._nlp.solve(p, warm_start, lam_g, lam_x)
         success, status, iterations = _status(stats)
-        if not success and self.fallback is not None:  # try the other back-end, same guess
-            second = self.fallback.solve(x0, target_xz, T, warm_start=warm_start)
-            second.solve_time_s += elapsed
-            second.iterations += iterations
-            second.status = f"{self.backend}: {status}; fell back to {second.status}"
-            return second
         w = np.asarray(out["x"]).reshape(-1)
         X, U = unpack(w, N)
         terminal_error = float(np.linalg.norm(self.arm.fk(X[-1, :3]) - target_xz))

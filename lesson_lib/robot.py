@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
-from functools import lru_cache
+from functools import cached_property, lru_cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -77,19 +77,19 @@ class ArmModel:
     limits: tuple[JointLimits, JointLimits, JointLimits]
     urdf: Path = field(compare=False)
 
-    @property
+    @cached_property
     def q_lower(self) -> np.ndarray:
         return np.array([lim.lower for lim in self.limits])
 
-    @property
+    @cached_property
     def q_upper(self) -> np.ndarray:
         return np.array([lim.upper for lim in self.limits])
 
-    @property
+    @cached_property
     def qdot_max(self) -> np.ndarray:
         return np.array([lim.velocity for lim in self.limits])
 
-    @property
+    @cached_property
     def qddot_max(self) -> np.ndarray:
         return np.array([lim.acceleration for lim in self.limits])
 

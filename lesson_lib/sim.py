@@ -116,7 +116,7 @@ class World:
         """Velocity control: each joint motor drives its velocity to qdot_target during the
         next step (within ``max_force``), so the joint moves by qdot_target dt."""
         pb.setJointMotorControlArray(self.robot, self.joints, pb.VELOCITY_CONTROL,
-                                     targetVelocities=[float(v) for v in qdot_target],
+                                     targetVelocities=np.asarray(qdot_target, dtype=float).tolist(),
                                      forces=[self.max_force] * 3, physicsClientId=self.client)
 
     def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
