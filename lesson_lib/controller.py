@@ -252,6 +252,8 @@ class _Run:
         self.plan_t0 = 0.0
         self.q_hold = np.array(self.cfg.q_start, dtype=float)
         self.v_cmd_max = 1.1 * self.arm.qdot_max  # commands a little past the limit may correct drift
+        n_max = int(round(self.cfg.t_max_s / self.world.dt)) + 1
+        self.obs_t, self.obs_p, self.n_obs = np.empty(n_max), np.empty((n_max, 3)), 0  # what the fit reads
         self.active = False  # deciding done and worth trying
         self.decided = False
 
@@ -285,11 +287,13 @@ class _Run:
         if p.shape == (3,) and np.isfinite(p).all():
             self.ep.obs_t.append(t_now)
             self.ep.obs_p.append(p)
+            self.obs_t[self.n_obs], self.obs_p[self.n_obs] = t_now, p
+            self.n_obs += 1
         else:
             self.ep.n_dropped_observations += 1
 
     def _estimate(self, t_now: float) -> PredictedCrossing:
-        fit = self.loop.fit(np.array(self.ep.obs_t), np.array(self.ep.obs_p),
+        fit = self.loop.fit(self.obs_t[:self.n_obs], self.obs_p[:self.n_obs],
                             self.cfg.gravity_prior_std, self.cfg.noise_sigma)
         first_y = float(fit.position(self.ep.obs_t[0])[1])
         crossing = predict_crossing(fit, self.arm.y_plane) if _approaching(fit, t_now, self.arm.y_plane) else None
@@ -372,7 +376,7 @@ class _Run:
         else:
             q_next = self.q_hold
         qdot_cmd = (q_next - q) / self.world.dt
-        return np.clip(qdot_cmd, -self.v_cmd_max, self.v_cmd_max)
+        return np.minimum(np.maximum(qdot_cmd, -self.v_cmd_max), self.v_cmd_max)
 
     def _record(self, qdot_cmd: np.ndarray) -> None:
         ep, world = self.ep, self.world
@@ -430,7 +434,7 @@ def _approaching(fit: Any, t_now: float, y_plane: float) -> bool:
 
 def _bracketed_crossing(ep: Episode, y_plane: float) -> TrueCrossing | None:
     """If the ball crossed y_plane during the last step, interpolate the crossing."""
-    (y_a, y_b) = ep.ball[-2][1] - y_plane, ep.ball[-1][1] - y_plane
+    y_a, y_b = float(ep.ball[-2][1]) - y_plane, float(ep.ball[-1][1]) - y_plane
     if y_a == 0.0 or y_a * y_b > 0.0:
         return None
     s = y_a / (y_a - y_b)

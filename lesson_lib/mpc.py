@@ -110,8 +110,7 @@ class MPCResult:
 
 def pack(X: np.ndarray, U: np.ndarray) -> np.ndarray:
     """Stage-wise decision vector [x_0, u_0, x_1, u_1, ..., x_N]."""
-    stages = [np.concatenate([X[k], U[k]]) for k in range(U.shape[0])]
-    return np.concatenate(stages + [X[-1]])
+    return np.concatenate([np.hstack([X[:-1], U]).ravel(), X[-1]])
 
 
 def unpack(w: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
