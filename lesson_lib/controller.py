@@ -252,8 +252,8 @@ class _Run:
         self.plan_t0 = 0.0
         self.q_hold = np.array(self.cfg.q_start, dtype=float)
         self.v_cmd_max = 1.1 * self.arm.qdot_max  # commands a little past the limit may correct drift
-        n_max = int(round(self.cfg.t_max_s / self.world.dt)) + 1
-        self.obs_t, self.obs_p, self.n_obs = np.empty(n_max), np.empty((n_max, 3)), 0  # what the fit reads
+        self.n_steps = int(round(self.cfg.t_max_s / self.world.dt))
+        self.obs_t, self.obs_p, self.n_obs = np.empty(self.n_steps + 1), np.empty((self.n_steps + 1, 3)), 0  # fit input
         self.active = False  # deciding done and worth trying
         self.decided = False
 
@@ -262,9 +262,8 @@ class _Run:
         cfg, world, ep = self.cfg, self.world, self.ep
         world.reset(self.q_hold, ep.throw)
         self._record(np.zeros(3))
-        n_max = int(round(cfg.t_max_s / world.dt))
         window_done_at: int | None = None
-        for step in range(n_max):
+        for step in range(self.n_steps):
             t_now = world.time
             q, qdot = ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
             self._observe(t_now, ep.ball[-1])
@@ -349,8 +348,7 @@ class _Run:
                 result = self.loop.fallback_mpc.solve(x0, crossing.xz, T_remain, warm_start=guess)
                 self._log_solve(t_now, T_remain, crossing, result, warm, "fallback: ")
                 if result.success:
-                    self.plan, self.plan_t0 = result, t_now
-                    ep.plans.append((t_now, result))
+                    self._follow(result, t_now)
                 return  # else keep following the last plan
             # The exact interception has become impossible (the estimate moved): get as
             # close as the limits allow, and give up only if that is not close enough.
@@ -362,8 +360,12 @@ class _Run:
                 ep.abandoned_at, self.active = t_now, False
                 self.plan, self.q_hold = None, q.copy()
                 return
-        self.plan, self.plan_t0 = result, t_now
-        ep.plans.append((t_now, result))
+        self._follow(result, t_now)
+
+    def _follow(self, plan: MPCResult, t_now: float) -> None:
+        """From now on the motors follow this plan (its clock starts at t_now)."""
+        self.plan, self.plan_t0 = plan, t_now
+        self.ep.plans.append((t_now, plan))
 
     def _log_solve(self, t_now: float, T_remain: float, crossing: PredictedCrossing, result: MPCResult,
                    warm: bool, label: str = "") -> None:
