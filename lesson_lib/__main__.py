@@ -37,9 +37,11 @@ def format_episode(episode) -> str:  # type: ignore[no-untyped-def]
     if rec["t_cross_true"] is not None:
         b = rec["ball_at_crossing"]
         lines.append(f"true crossing:      t = {rec['t_cross_true']:.4f} s at (x, z) = ({b[0]:.4f}, {b[2]:.4f}) m")
-    lines.append(f"outcome: {rec['outcome']} ({rec['reason']}): {rec['message']}")
-    if rec["miss_m"] is not None and episode.predicted_feasible:
-        lines.append(f"miss: {1e3 * rec['miss_m']:.2f} mm")
+    if rec["outcome"] in ("intercepted", "missed"):
+        lines.append(f"outcome: {rec['outcome']}")
+        lines.append(f"miss: {1e3 * rec['miss_m']:.2f} mm, end effector to ball at the true crossing")
+    else:
+        lines.append(f"outcome: {rec['outcome']} ({rec['reason']}): {rec['message']}")
     if rec["solve_ms"]:
         ms = np.array(rec["solve_ms"])
         lines.append(f"MPC solves: {len(ms)} ({rec['n_failed_solves']} failed), solve time median "
@@ -112,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     grade = sub.add_parser("grade", help="grade a folder of submitted exercise notebooks into a CSV")
     grade.add_argument("submissions", help="folder of submitted .ipynb files")
-    grade.add_argument("--exercise", help="grade only this exercise (default: infer from each file name)")
+    grade.add_argument("--exercise", help="grade only this exercise (default: otter's metadata in each notebook, else its file name)")
     grade.add_argument("--csv", default="grades.csv", help="output CSV (default grades.csv)")
     grade.add_argument("--timeout", type=float, default=300.0, help="seconds allowed per submission")
     grade.add_argument("--workers", type=int, default=1, help="submissions graded at the same time (default 1)")

@@ -555,6 +555,11 @@ def run_interception(throw: BallState = DEMO_THROW, seed: int = 0, arm: ArmModel
         episode = loop.run(throw, seed)
     if not quiet:
         print(format_episode(episode))
+        failed = [s for s in episode.solves if not s.success and not s.status.startswith("closest approach")]
+        if mpc is not None and episode.solves and len(failed) > len(episode.solves) / 2:
+            print(f"note: {len(failed)} of {len(episode.solves)} solves of the MPC built from your code failed, "
+                  f"so the arm hardly moved: the outcome above says more about your code than about "
+                  f"the throw (first failure: {failed[0].status})")
     if plot:
         plot_episode_xz(episode)
     return episode
@@ -720,7 +725,7 @@ def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
 
 
 class StudentFixedTimeMPC:
-    """A fixed-time MPC built from the student's equalities and node bounds, with lesson 04's
+    """A fixed-time MPC built from the student's equalities and node bounds, with lesson 05's
     cost  sum_k u_k' W u_k + 10 |qdot_N|^2  and IPOPT.  It has FixedTimeMPC's ``solve`` (same
     arguments, an MPCResult back), so it can replace the loop's MPC."""
 
