@@ -163,6 +163,27 @@ def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
     assert not left, f"meshcat server processes left running after the notebooks: {sorted(left)}"
 
 
+@pytest.mark.timeout(600)
+def test_campaign_lesson_in_full_mode(tmp_path: Path) -> None:
+    """Lesson 07 quotes the full 200-throw campaign; its asserts on those numbers run only
+    outside test mode, so run it once that way (about 15 s) in a real kernel."""
+    from nbclient import NotebookClient
+
+    nb = nbformat.read(NOTEBOOKS / "07_campaign.ipynb", as_version=4)
+    env_before = os.environ.get("LESSON_LIB_TEST_MODE")
+    os.environ["LESSON_LIB_TEST_MODE"] = "0"
+    try:
+        NotebookClient(nb, timeout=600, kernel_name="python3",
+                       resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
+    finally:
+        if env_before is None:
+            os.environ.pop("LESSON_LIB_TEST_MODE", None)
+        else:
+            os.environ["LESSON_LIB_TEST_MODE"] = env_before
+    printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
+    assert "200" in printed, "the full campaign of 200 throws ran"
+
+
 # ------------------------------------------------------------------ regenerating the expected outputs
 def update_expected() -> None:
     """Run every notebook (test mode) and store the stdout of its marked cells."""

@@ -83,7 +83,8 @@ def plot_plan_against_limits(result: Any, arm: ArmModel, title: str = "") -> Any
             for bound in (lo[j], hi[j]):
                 ax.axhline(bound, ls="--", color="tab:red", lw=1)
             if r == 0:
-                ax.set_title(JOINT_NAMES[j])
+                units = "m, m/s, m/s²" if j == 0 else "rad, rad/s, rad/s²"
+                ax.set_title(f"{JOINT_NAMES[j]} ({units})")
             if j == 0:
                 ax.set_ylabel(name)
             if r == 2:
@@ -152,11 +153,15 @@ def plot_success_map(records: Sequence[dict], ax: Any = None, horizontal: str = 
 
 
 def plot_solve_times(records: Sequence[dict], ax: Any = None, bins: int = 40) -> Any:
+    """Histogram of every solve's time, on a log axis, against the 50 ms of one 20 Hz cycle."""
     ax = _axes(ax, (6, 3.5))
     ms = np.array([t for r in records for t in r["solve_ms"]])
-    ax.hist(ms, bins=bins, color="tab:blue")
+    edges = np.logspace(np.log10(max(ms.min(), 1e-3)), np.log10(max(ms.max(), 60.0)), bins)
+    ax.hist(ms, bins=edges, color="tab:blue")
+    ax.set_xscale("log")
     ax.axvline(np.median(ms), color="k", ls="--", label=f"median {np.median(ms):.2f} ms")
-    ax.set_xlabel("MPC solve time (ms)")
+    ax.axvline(50.0, color="tab:red", ls=":", label="one 20 Hz cycle (50 ms)")
+    ax.set_xlabel("MPC solve time (ms, log scale)")
     ax.set_ylabel("solves")
     ax.legend()
     return ax
