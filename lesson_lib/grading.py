@@ -187,11 +187,15 @@ def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 
     for q in random_joints(n, seed, arm):
         got = as_array(call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,),
                        "fk_numpy(q, arm)")
-        expected = arm.fk(q)
-        if not np.allclose(got, expected, atol=atol, rtol=0):
-            raise AssertionError(f"forward kinematics at joint values q = {fmt_q(q)}: expected the end effector "
-                                 f"at (x, z) = {fmt(expected)} m, fk_numpy returned {fmt(got)} m."
-                                 + _diagnose(got, _fk_mistakes(arm, q), 1e-6))
+        _require_fk(got, q, arm, atol, "forward kinematics", "fk_numpy returned")
+
+
+def _require_fk(got: np.ndarray, q: np.ndarray, arm: ArmModel, atol: float, what: str, returned: str) -> None:
+    """Raise, in the lesson's terms, when a student's FK point is not the FK of q."""
+    expected = arm.fk(q)
+    if not np.allclose(got, expected, atol=atol, rtol=0):
+        raise AssertionError(f"{what} at joint values q = {fmt_q(q)}: expected the end effector at (x, z) = "
+                             f"{fmt(expected)} m, {returned} {fmt(got)} m." + _diagnose(got, _fk_mistakes(arm, q), 1e-6))
 
 
 def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float = 1e-9) -> None:
@@ -214,12 +218,7 @@ def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float 
         if f.size_out(0) not in ((2, 1), (1, 2)):
             raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {f.size_out(0)} expression")
         for q in random_joints(n, seed, arm):
-            got = np.asarray(f(q)).reshape(-1)
-            expected = arm.fk(q)
-            if not np.allclose(got, expected, atol=atol, rtol=0):
-                raise AssertionError(f"CasADi forward kinematics at joint values q = {fmt_q(q)}: expected "
-                                     f"(x, z) = {fmt(expected)} m, fk_casadi gave {fmt(got)} m."
-                                     + _diagnose(got, _fk_mistakes(arm, q), 1e-6))
+            _require_fk(np.asarray(f(q)).reshape(-1), q, arm, atol, "CasADi forward kinematics", "fk_casadi gave")
 
 
 def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, atol: float = 1e-6) -> None:
