@@ -46,6 +46,46 @@ class RecordedProblem:
     T: float
 
 
+def problems_of(episode: Episode) -> list[RecordedProblem]:
+    """The MPC problems an episode's loop solved: time, measured state, target, horizon."""
+    problems = []
+    for s in episode.solves:
+        k = round(s.t / PHYSICS_DT)  # episode.q[k] is the joint state the solve was given
+        problems.append(RecordedProblem(s.t, np.concatenate([episode.q[k], episode.qdot[k]]), s.target_xz, s.T_remain))
+    return problems
+
+
+@dataclass(frozen=True)
+class WarmColdPair:
+    """One recorded problem solved twice: from the shifted previous plan, and from scratch."""
+
+    warm: MPCResult
+    cold: MPCResult
+
+
+def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
+    """Re-solve each problem of an episode (those with an earlier plan) warm-started from
+    the loop's previous plan, shifted (``shifted_guess``), and cold from a straight line to
+    the IK of the target (``straight_line_guess``)."""
+    from .feasibility import check_interception
+
+    arm, pairs = mpc.arm, []
+    for prob in problems_of(episode):
+        earlier = [(t0, plan) for t0, plan in episode.plans if t0 < prob.t - 1e-9]
+        if not earlier:
+            continue
+        t0, previous = earlier[-1]
+        warm = mpc.solve(prob.x0, prob.target_xz, prob.T,
+                         warm_start=shifted_guess(previous, prob.t - t0, prob.x0, prob.T), previous=previous)
+        q_goal = check_interception(arm, prob.x0[:3], prob.x0[3:], prob.target_xz, prob.T, ball_radius=-np.inf).q_goal
+        if q_goal is None:
+            q_goal = arm.ik_nearest(prob.target_xz, prob.x0[0]).q
+        cold = mpc.solve(prob.x0, prob.target_xz, prob.T,
+                         warm_start=straight_line_guess(prob.x0, q_goal, prob.T, mpc.config.N))
+        pairs.append(WarmColdPair(warm, cold))
+    return pairs
+
+
 def record_problems(n_episodes: int, seed: int, config: LoopConfig) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], float]:
     """Run throws until ``n_episodes`` were attempted; return each one's q_goal and MPC
     problems, the episodes, and the wall time the attempted episodes took."""
@@ -59,11 +99,7 @@ def record_problems(n_episodes: int, seed: int, config: LoopConfig) -> tuple[lis
                 continue
             wall += elapsed
             episodes.append(ep)
-            problems = []
-            for s in ep.solves:
-                k = round(s.t / PHYSICS_DT)  # ep.q[k] is the joint state the solve was given
-                problems.append(RecordedProblem(s.t, np.concatenate([ep.q[k], ep.qdot[k]]), s.target_xz, s.T_remain))
-            sequences.append((ep.decision.q_goal, problems))
+            sequences.append((ep.decision.q_goal, problems_of(ep)))
             if len(sequences) == n_episodes:
                 break
     return sequences, episodes, wall
