@@ -194,7 +194,7 @@ BACKENDS: dict[str, Backend] = {
                           description="the write-up's configuration: casadi.Opti, IPOPT, primal warm start"),
     "ipopt": Backend("ipopt", "ipopt", _ipopt_options,
                      description="IPOPT on the expanded (SX) NLP, called as a prebuilt Function"),
-    "fatrop": Backend("fatrop", "fatrop", _fatrop_options, deadline_callback=True,
+    "fatrop": Backend("fatrop", "fatrop", _fatrop_options,  # no time option, no iteration callback: capped after the fact
                       description="fatrop, the structure-exploiting interior-point OCP solver"),
     "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True, deadline_callback=True,
                         description="SQP with the active-set QP solver qrqp, primal and dual warm start"),
@@ -216,11 +216,11 @@ def node_bounds(arm: ArmModel, N: int) -> tuple[np.ndarray, np.ndarray]:
 
 class _Deadline(ca.Callback):
     """An nlpsol iteration callback that stops the solver once a wall-clock deadline has
-    passed: the time cap for plugins that have no time option of their own."""
+    passed: the time cap for plugins that have no time option of their own.  It needs no
+    data from the iterate, so its inputs are declared empty (nothing is copied to Python)."""
 
-    def __init__(self, n_w: int, n_g: int, n_p: int):
+    def __init__(self) -> None:
         ca.Callback.__init__(self)
-        self.sizes = {"x": n_w, "lam_x": n_w, "g": n_g, "lam_g": n_g, "lam_p": n_p, "f": 1}
         self.deadline = math.inf
         self.construct("deadline", {"enable_fd": False})
 
@@ -237,7 +237,7 @@ class _Deadline(ca.Callback):
         return "stop"
 
     def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity.dense(self.sizes.get(ca.nlpsol_out(i), 0), 1)
+        return ca.Sparsity(0, 0)
 
     def eval(self, arg: Any) -> list[int]:
         return [1 if time.perf_counter() > self.deadline else 0]
@@ -259,13 +259,32 @@ class _ParametricNLP:
             opts["equality"] = [bool(lo == hi) for lo, hi in zip(lbg, ubg)]
         self._deadline = None
         if self.backend.deadline_callback:
-            self._deadline = _Deadline(self.n_w, self.n_g, self.n_p)
+            self._deadline = _Deadline()
             opts["iteration_callback"] = self._deadline
         if self.backend.via_opti:
             self._build_opti(w, p, f, g, opts)
         else:
             self.solver = ca.nlpsol("mpc_" + backend.replace("-", "_"), self.backend.plugin,
                                     {"x": w, "p": p, "f": f, "g": g}, opts)
+            self._bind_buffers()
+
+    def _bind_buffers(self) -> None:
+        """Evaluate the solver on preallocated NumPy arrays (``Function.buffer``).
+
+        A plain call converts every argument from NumPy to a CasADi matrix and back, which
+        costs about 25 us per vector, as much as a third of a warm SQP solve.  The buffers
+        are bound once; the constant bounds are written once; a solve only copies x0, p and
+        the duals in and the results out."""
+        s = self.solver
+        self._args = {s.name_in(i): np.zeros(s.nnz_in(i)) for i in range(s.n_in())}
+        self._res = {s.name_out(i): np.zeros(s.nnz_out(i)) for i in range(s.n_out())}
+        self._buffer, self._evaluate = s.buffer()
+        for i in range(s.n_in()):
+            self._buffer.set_arg(i, memoryview(self._args[s.name_in(i)]))
+        for i in range(s.n_out()):
+            self._buffer.set_res(i, memoryview(self._res[s.name_out(i)]))
+        for name, value in (("lbx", self.lbw), ("ubx", self.ubw), ("lbg", self.lbg), ("ubg", self.ubg)):
+            self._args[name][:] = value
 
     def _build_opti(self, w: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, opts: dict) -> None:
         """The same NLP written the Opti way: variables, parameters, subject_to."""
@@ -285,15 +304,20 @@ class _ParametricNLP:
               lam_x0: np.ndarray | None) -> tuple[dict, dict, float]:
         if self.backend.via_opti:
             return self._solve_opti(p, w0)
-        args: dict[str, Any] = {"x0": w0, "p": p, "lbx": self.lbw, "ubx": self.ubw, "lbg": self.lbg, "ubg": self.ubg}
-        if self.backend.dual_warm_start and lam_g0 is not None and lam_g0.shape == (self.n_g,):
-            args["lam_g0"], args["lam_x0"] = lam_g0, lam_x0
+        args = self._args
         start = time.perf_counter()
+        args["x0"][:], args["p"][:] = w0, p
+        if self.backend.dual_warm_start and lam_g0 is not None and lam_g0.shape == (self.n_g,):
+            args["lam_g0"][:], args["lam_x0"][:] = lam_g0, lam_x0
+        else:
+            args["lam_g0"][:], args["lam_x0"][:] = 0.0, 0.0
         if self._deadline is not None:
             self._deadline.deadline = start + self.config.max_time_s
-        out = self.solver.call(args)  # the dict call skips the keyword wrapper (about 0.2 ms a call)
+        self._evaluate()
+        out = {name: value.copy() for name, value in self._res.items()}  # the buffers are reused
+        out["f"] = float(out["f"][0])
         elapsed = time.perf_counter() - start
-        return out, self._capped(self.solver.stats(), elapsed), elapsed
+        return out, self._capped(self._buffer.stats(), elapsed), elapsed
 
     def _capped(self, stats: dict, elapsed: float) -> dict:
         """A plan that arrives after its deadline is not used, whichever back-end made it

@@ -80,6 +80,27 @@ def test_unreachable_target_fails_within_the_caps(arm):
     assert result.iterations <= 30
 
 
+@pytest.mark.parametrize("backend", sorted(BACKENDS))
+def test_every_backend_stops_at_its_time_cap(arm, backend):
+    """A cap of 1 us is always exceeded: the plan is refused, and a solver stopped by the
+    deadline callback stops at its first iteration check instead of running on."""
+    capped = FixedTimeMPC(arm, MPCConfig(max_time_s=1e-6), backend)
+    result = capped.solve(X0, TARGET, 0.8, q_goal=arm.ik_nearest(TARGET).q)
+    assert not result.success and "time cap" in result.status, result.status
+    if BACKENDS[backend].deadline_callback:
+        assert result.iterations <= 1
+
+
+def test_a_plan_is_not_overwritten_by_the_next_solve(arm, mpc):
+    """The solver's output buffers are reused; each result must own its arrays."""
+    first = mpc.solve(X0, TARGET, 0.8, q_goal=arm.ik_nearest(TARGET).q)
+    X, w = first.X.copy(), first.w.copy()
+    other = mpc.solve(X0, TARGET - 0.3, 0.6, q_goal=arm.ik_nearest(TARGET - 0.3).q)
+    assert other.success and not np.allclose(other.X, X)
+    np.testing.assert_array_equal(first.X, X)
+    np.testing.assert_array_equal(first.w, w)
+
+
 def test_invalid_data_gives_a_failed_result(mpc):
     x0_inf = X0.copy()
     x0_inf[3] = np.inf
