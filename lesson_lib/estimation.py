@@ -51,11 +51,10 @@ class TrajectoryFit:
 
     def position(self, t: float | np.ndarray) -> np.ndarray:
         """Predicted ball position at time(s) t; shape (..., 3)."""
-        t = np.asarray(t, dtype=float)
-        x = self.cx[0] + self.cx[1] * t
-        y = self.cy[0] + self.cy[1] * t
-        z = self.cz[0] + self.cz[1] * t + 0.5 * self.cz[2] * t**2
-        return np.stack([x, y, z], axis=-1)
+        t = np.asarray(t, dtype=float)[..., None]
+        p0 = np.array([self.cx[0], self.cy[0], self.cz[0]])
+        v0 = np.array([self.cx[1], self.cy[1], self.cz[1]])
+        return p0 + v0 * t + np.array([0.0, 0.0, 0.5 * self.cz[2]]) * t * t
 
     def velocity(self, t: float) -> np.ndarray:
         return np.array([self.cx[1], self.cy[1], self.cz[1] + self.cz[2] * t])
@@ -87,11 +86,12 @@ def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
                               f"trajectory, got {t.shape[0]}")
     if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != t.shape[0]:
         raise EstimationError(f"expected times (n,) and positions (n, 3), got {t.shape} and {p.shape}")
-    bad = ~np.isfinite(t) | ~np.all(np.isfinite(p), axis=1)
-    if bad.any():
-        i = int(np.argmax(bad))
-        raise EstimationError(f"{int(bad.sum())} observation(s) are not finite, the first is #{i}: "
-                              f"t = {t[i]}, p = {p[i]}")
+    if not np.isfinite(t.sum() + p.sum()):  # a nan or inf somewhere (or a sum that overflowed)
+        bad = ~np.isfinite(t) | ~np.all(np.isfinite(p), axis=1)
+        if bad.any():
+            i = int(np.argmax(bad))
+            raise EstimationError(f"{int(bad.sum())} observation(s) are not finite, the first is #{i}: "
+                                  f"t = {t[i]}, p = {p[i]}")
     if np.ptp(t) <= 0.0:
         raise EstimationError("all observations carry the same time stamp: no velocity can be fitted")
     return t, p
@@ -101,8 +101,9 @@ def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None
                    sigma: float = OBSERVATION_SIGMA) -> TrajectoryFit:
     """Least-squares fit of x, y (linear in t) and z (quadratic in t) to observations.
 
-    Each axis solves its normal equations  (A' A) c = A' b,  A's columns being 1, t (and
-    t^2 / 2 for z).  With a gravity prior, z's equations gain the prior's row:
+    The three axes share one design matrix A, whose rows are (1, t_i, t_i^2 / 2).  Each axis
+    solves its normal equations  (A' A) c = A' b:  x and y with the first two columns only,
+    z with all three.  With a gravity prior, z's equations gain the prior's row:
 
         (A' A / sigma^2 + e3 e3' / s_a^2) c = A' z / sigma^2 - 9.81 e3 / s_a^2,
 
@@ -112,10 +113,10 @@ def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None
         raise EstimationError(f"gravity_prior_std must be positive, got {gravity_prior_std}")
     t_ref = t[-1]  # centre times on the newest sample: well-conditioned normal equations
     s = t - t_ref
-    linear = np.column_stack([np.ones_like(s), s])
-    quadratic = np.column_stack([np.ones_like(s), s, 0.5 * s**2])
-    bx, by = np.linalg.solve(linear.T @ linear, linear.T @ p[:, :2]).T  # x and y share A
-    normal, rhs = quadratic.T @ quadratic / sigma**2, quadratic.T @ p[:, 2] / sigma**2
+    A = np.column_stack([np.ones_like(s), s, 0.5 * s * s])
+    AtA, Atp = A.T @ A, A.T @ p  # (3, 3) and (3, 3): one column of A' b per axis
+    bxy = np.linalg.solve(AtA[:2, :2], Atp[:2, :2])  # columns: (x0, vx), (y0, vy)
+    normal, rhs = AtA / sigma**2, Atp[:, 2] / sigma**2
     if gravity_prior_std is not None:
         normal[2, 2] += 1.0 / gravity_prior_std**2
         rhs[2] -= STANDARD_GRAVITY / gravity_prior_std**2
@@ -123,12 +124,15 @@ def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None
         bz = np.linalg.solve(normal, rhs)
     except np.linalg.LinAlgError as exc:
         raise EstimationError("the observation times cannot determine a quadratic in z") from exc
-    residuals = np.concatenate([p[:, 0] - linear @ bx, p[:, 1] - linear @ by, p[:, 2] - quadratic @ bz])
+    coefficients = np.zeros((3, 3))  # column per axis, rows (constant, t, t^2 / 2)
+    coefficients[:2, :2], coefficients[:, 2] = bxy, bz
+    residuals = p - A @ coefficients
     # shift the coefficients from time origin t_ref back to t = 0
+    bx, by = bxy[:, 0], bxy[:, 1]
     cx = np.array([bx[0] - bx[1] * t_ref, bx[1]])
     cy = np.array([by[0] - by[1] * t_ref, by[1]])
     cz = np.array([bz[0] - bz[1] * t_ref + 0.5 * bz[2] * t_ref**2, bz[1] - bz[2] * t_ref, bz[2]])
-    return TrajectoryFit(cx, cy, cz, float(np.sqrt(np.mean(residuals**2))), int(t.shape[0]), float(t[-1]))
+    return TrajectoryFit(cx, cy, cz, float(np.sqrt(np.mean(residuals * residuals))), int(t.shape[0]), float(t_ref))
 
 
 def predict_crossing(fit: TrajectoryFit, y_plane: float = 0.0) -> PredictedCrossing:

@@ -176,11 +176,21 @@ def _opti_ipopt_options(cfg: MPCConfig) -> dict:
 
 
 def _sqp_options(cfg: MPCConfig) -> dict:
+    """SQP with qrqp, tuned on recorded closed-loop problems (``lesson_lib bench``):
+
+    * eigen-clip convexification: with CasADi's default regularisation the SQP crawled;
+    * full steps, no line search (``max_iter_ls = 0``): from a warm start the full step is
+      accepted anyway, and on the hardest recorded problems the line search stalled more
+      often than it helped;
+    * at most 10 SQP iterations of at most 50 QP iterations: a warm solve takes 2-3, and
+      a problem that needs more is nearly always one whose target has become impossible,
+      which the loop then hands to the closest-approach MPC."""
     return {"expand": True, "print_time": False, "error_on_fail": False, "print_header": False,
-            "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, 20),
-            "qpsol": "qrqp", "convexify_strategy": "eigen-clip", "tol_pr": 1e-6, "tol_du": 1e-6,
+            "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, 10),
+            "max_iter_ls": 0, "qpsol": "qrqp", "convexify_strategy": "eigen-clip",
+            "tol_pr": 1e-6, "tol_du": 1e-6,
             "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False, "max_iter": 200}}  # bounds an iteration on a hopeless QP
+                              "error_on_fail": False, "max_iter": 50}}
 
 
 def _fatrop_options(cfg: MPCConfig) -> dict:
