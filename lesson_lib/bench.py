@@ -9,7 +9,8 @@ configurations alike:
    way the loop would (warm-started from its own previous plan), the back-ends taking
    turns problem by problem.  Reported: median, p90, p99 and max solve time, iterations,
    success rate and each back-end's median time as a ratio to the baseline.
-2. The loop: simulated seconds per wall-clock second with the default back-end.
+2. The loop: simulated seconds per wall-clock second with the default back-end, on the
+   recorded episodes' throws, run several times (median and range of the passes).
 3. Campaigns: throws per minute with 1 and with 2 worker processes, peak memory per worker.
 """
 from __future__ import annotations
@@ -86,23 +87,40 @@ def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
     return pairs
 
 
-def record_problems(n_episodes: int, seed: int, config: LoopConfig) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], float]:
+def record_problems(n_episodes: int, seed: int, config: LoopConfig) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], list[Job]]:
     """Run throws until ``n_episodes`` were attempted; return each one's q_goal and MPC
-    problems, the episodes, and the wall time the attempted episodes took."""
-    sequences, episodes, wall = [], [], 0.0
+    problems, the episodes, and the throws (jobs) they came from."""
+    sequences, episodes, jobs = [], [], []
     with InterceptionLoop(config=config) as loop:
         for job in make_jobs(20 * n_episodes, seed):
-            start = time.perf_counter()
             ep = loop.run(job.throw, job.seed)
-            elapsed = time.perf_counter() - start
             if not ep.solves:
                 continue
-            wall += elapsed
             episodes.append(ep)
+            jobs.append(job)
             sequences.append((ep.decision.q_goal, problems_of(ep)))
             if len(sequences) == n_episodes:
                 break
-    return sequences, episodes, wall
+    return sequences, episodes, jobs
+
+
+def loop_speed(jobs: Sequence[Job], config: LoopConfig, passes: int = 5) -> dict[str, Any]:
+    """Simulated seconds per wall-clock second of the closed loop on these throws, each
+    pass running all of them once in one InterceptionLoop; the median pass is the figure,
+    the spread between passes shows the machine's noise."""
+    factors = []
+    with InterceptionLoop(config=config) as loop:
+        for _ in range(passes):
+            simulated = wall = 0.0
+            for job in jobs:
+                start = time.perf_counter()
+                ep = loop.run(job.throw, job.seed)
+                wall += time.perf_counter() - start
+                simulated += ep.t[-1]
+            factors.append(simulated / wall)
+    return {"episodes": len(jobs), "passes": passes, "simulated_s_per_pass": simulated,
+            "realtime_factor": float(np.median(factors)), "realtime_factor_min": min(factors),
+            "realtime_factor_max": max(factors), "backend": config.backend}
 
 
 def replay(sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]], backends: Sequence[str],
@@ -162,7 +180,7 @@ def campaign_throughput(n: int, workers: int, seed: int, config: LoopConfig) -> 
 def run_bench(n_episodes: int = 12, n_throws: int = 1000, seed: int = 7,
               backends: Sequence[str] = tuple(BACKENDS)) -> dict[str, Any]:
     config = LoopConfig()
-    sequences, episodes, wall = record_problems(n_episodes, seed, config)
+    sequences, episodes, jobs = record_problems(n_episodes, seed, config)
     arm = load_arm()
     replayed = replay(sequences, list(backends), arm, config.mpc)
     base_median = float(np.median(replayed[BASELINE]["ms"])) if BASELINE in replayed else float("nan")
@@ -172,15 +190,13 @@ def run_bench(n_episodes: int = 12, n_throws: int = 1000, seed: int = 7,
         table[b] = {**st, "iterations_median": float(np.median(r["iterations"])),
                     "success_rate": float(np.mean(r["success"])), "n": len(r["ms"]),
                     "speedup_vs_baseline": base_median / st["median"]}
-    sim_s = sum(ep.t[-1] for ep in episodes)
-    loop_speed = {"episodes": len(episodes), "simulated_s": sim_s, "wall_s": wall, "realtime_factor": sim_s / wall,
-                  "backend": config.backend}
+    loop = loop_speed(jobs, config)
     throughput = [campaign_throughput(n_throws, w, seed, config) for w in (1, 2)]
     slowest = max([max(r["ms"]) for r in replayed.values()] + [c["max_solve_ms"] for c in throughput])
     return {"cap_s": config.mpc.max_time_s, "slowest_solve_ms": slowest,
             "problems": sum(len(p) for _, p in sequences),
             "near_end_problems": sum(p.T < 0.15 for _, ps in sequences for p in ps),
-            "backends": table, "loop": loop_speed, "campaign": throughput, "default_backend": config.backend}
+            "backends": table, "loop": loop, "campaign": throughput, "default_backend": config.backend}
 
 
 def format_bench(result: dict[str, Any]) -> str:
@@ -192,8 +208,9 @@ def format_bench(result: dict[str, Any]) -> str:
         lines.append(f"{b:<12} {r['median']:>8.3f} {r['p90']:>8.3f} {r['p99']:>8.3f} {r['max']:>8.3f} "
                      f"{r['iterations_median']:>6.0f} {100 * r['success_rate']:>7.1f}% {r['speedup_vs_baseline']:>8.1f}x{mark}")
     lp = result["loop"]
-    lines += ["", f"closed loop ({lp['backend']}): {lp['simulated_s']:.1f} simulated s in {lp['wall_s']:.2f} wall s "
-              f"over {lp['episodes']} episodes = {lp['realtime_factor']:.0f}x real time"]
+    lines += ["", f"closed loop ({lp['backend']}): {lp['episodes']} episodes, {lp['simulated_s_per_pass']:.1f} simulated s, "
+              f"run {lp['passes']} times: {lp['realtime_factor']:.0f}x real time (median pass; "
+              f"{lp['realtime_factor_min']:.0f}-{lp['realtime_factor_max']:.0f}x)"]
     for c in result["campaign"]:
         lines.append(f"campaign, {c['workers']} worker(s): {c['throws']} throws in {c['wall_s']:.1f} s = "
                      f"{c['throws_per_min']:.0f} throws/min; peak memory per worker "

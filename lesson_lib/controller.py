@@ -253,7 +253,9 @@ class _Run:
         self.q_hold = np.array(self.cfg.q_start, dtype=float)
         self.v_cmd_max = 1.1 * self.arm.qdot_max  # commands a little past the limit may correct drift
         self.n_steps = int(round(self.cfg.t_max_s / self.world.dt))
-        self.obs_t, self.obs_p, self.n_obs = np.empty(self.n_steps + 1), np.empty((self.n_steps + 1, 3)), 0  # fit input
+        # the observations so far, the fit's input (copied into the Episode at the end)
+        self.obs_t, self.obs_p, self.n_obs = np.empty(self.n_steps + 1), np.empty((self.n_steps + 1, 3)), 0
+        self.gap_before = math.nan  # the ball's distance to the plane at the previous step
         self.active = False  # deciding done and worth trying
         self.decided = False
 
@@ -262,30 +264,31 @@ class _Run:
         cfg, world, ep = self.cfg, self.world, self.ep
         world.reset(self.q_hold, ep.throw)
         self._record(np.zeros(3))
-        window_done_at: int | None = None
-        for step in range(self.n_steps):
-            t_now = world.time
-            q, qdot = ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
-            self._observe(t_now, ep.ball[-1])
-            if not self.decided and step >= cfg.window_samples - 1:  # the window has closed
-                window_done_at = step
-                self._decide(t_now, q, qdot)
-            if (self.active and ep.frozen_at is None and window_done_at is not None
-                    and (step - window_done_at) % cfg.steps_per_solve == 0):
-                self._cycle(t_now, q, qdot)
-            qdot_cmd = self._command(t_now, q)
-            world.command(qdot_cmd)
-            world.step()
-            self._record(qdot_cmd)
-            if self._finished():
-                break
+        next_cycle = cfg.window_samples - 1  # the first cycle comes with the decision
+        try:
+            for step in range(self.n_steps):
+                t_now = world.time
+                q, qdot = ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
+                self._observe(t_now, ep.ball[-1])
+                if step == next_cycle:
+                    next_cycle += cfg.steps_per_solve
+                    if not self.decided:  # the observation window has just closed
+                        self._decide(t_now, q, qdot)
+                    if self.active and ep.frozen_at is None:
+                        self._cycle(t_now, q, qdot)
+                qdot_cmd = self._command(t_now, q)
+                world.command(qdot_cmd)
+                world.step()
+                self._record(qdot_cmd)
+                if self._finished():
+                    break
+        finally:
+            ep.obs_t, ep.obs_p = self.obs_t[:self.n_obs].tolist(), list(self.obs_p[:self.n_obs].copy())
         self._conclude()
 
     def _observe(self, t_now: float, ball_true: np.ndarray) -> None:
         p = np.asarray(self.loop.observer(ball_true.copy(), self.rng), dtype=float)
-        if p.shape == (3,) and np.isfinite(p).all():
-            self.ep.obs_t.append(t_now)
-            self.ep.obs_p.append(p)
+        if p.shape == (3,) and math.isfinite(p.sum()):  # a nan or inf anywhere makes the sum so
             self.obs_t[self.n_obs], self.obs_p[self.n_obs] = t_now, p
             self.n_obs += 1
         else:
@@ -294,9 +297,9 @@ class _Run:
     def _estimate(self, t_now: float) -> PredictedCrossing:
         fit = self.loop.fit(self.obs_t[:self.n_obs], self.obs_p[:self.n_obs],
                             self.cfg.gravity_prior_std, self.cfg.noise_sigma)
-        first_y = float(fit.position(self.ep.obs_t[0])[1])
         crossing = predict_crossing(fit, self.arm.y_plane) if _approaching(fit, t_now, self.arm.y_plane) else None
         if crossing is None:
+            first_y = float(fit.position(self.obs_t[0])[1])
             if np.sign(first_y - self.arm.y_plane) != np.sign(float(fit.position(t_now)[1]) - self.arm.y_plane):
                 raise _TooSoon("the ball crossed the plane during the observation window")
             raise NoCrossing(f"the ball does not approach the arm's plane (fitted vy = {fit.cy[1]:.3f} m/s "
@@ -383,14 +386,17 @@ class _Run:
     def _record(self, qdot_cmd: np.ndarray) -> None:
         ep, world = self.ep, self.world
         q, qdot = world.joint_state()
+        ball = world.ball_position()
         ep.t.append(world.time)
         ep.q.append(q)
         ep.qdot.append(qdot)
         ep.qdot_cmd.append(qdot_cmd)
         ep.ee.append(world.ee_position())
-        ep.ball.append(world.ball_position())
-        if ep.crossing is None and len(ep.ball) >= 2:
+        ep.ball.append(ball)
+        gap = float(ball[1]) - self.arm.y_plane  # the ball's signed distance to the plane
+        if ep.crossing is None and len(ep.ball) >= 2 and (gap == 0.0 or gap * self.gap_before < 0.0):
             ep.crossing = _bracketed_crossing(ep, self.arm.y_plane)
+        self.gap_before = gap
 
     def _finished(self) -> bool:
         ep = self.ep

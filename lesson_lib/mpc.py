@@ -303,6 +303,7 @@ class _ParametricNLP:
         self._w, self._p = opti.variable(self.n_w), opti.parameter(self.n_p)
         f_o, g_o = fg(self._w, self._p)
         opti.minimize(f_o)
+        self._g = g_o
         opti.subject_to(g_o == 0) if np.all(self.lbg == self.ubg) else opti.subject_to(
             opti.bounded(self.lbg, g_o, self.ubg))
         finite = np.flatnonzero(np.isfinite(self.lbw) | np.isfinite(self.ubw))
@@ -351,7 +352,8 @@ class _ParametricNLP:
             opti.solve_limited()
         except RuntimeError:  # solve_limited raises only on errors inside CasADi itself
             pass
-        out = {"x": opti.debug.value(self._w), "lam_g": opti.debug.value(opti.lam_g),
+        out = {"x": opti.debug.value(self._w), "g": np.atleast_1d(opti.debug.value(self._g)),
+               "lam_g": opti.debug.value(opti.lam_g),
                "lam_x": np.zeros(self.n_w), "f": opti.debug.value(opti.f)}
         elapsed = time.perf_counter() - start
         return out, self._capped(opti.stats(), elapsed), elapsed
@@ -426,12 +428,14 @@ class FixedTimeMPC:
         success, status, iterations = _status(stats)
         w = np.asarray(out["x"]).reshape(-1)
         X, U = unpack(w, N)
-        terminal_error = float(np.linalg.norm(self.arm.fk(X[-1, :3]) - target_xz))
-        if success and not self.closest_approach and (terminal_error > 1e-5 or not np.all(np.isfinite(w))):
+        # |FK(q_N) - target|: the NLP's terminal constraint, last in g, evaluated at the solution
+        terminal_gap = self.arm.fk(X[-1, :3]) - target_xz if self.closest_approach else out["g"][-2:]
+        terminal_error = math.hypot(*terminal_gap)
+        if success and not self.closest_approach and not (terminal_error <= 1e-5 and math.isfinite(w.sum())):
             success, status = False, f"{status} but the terminal error is {terminal_error:.2e} m"
         return MPCResult(success, status, X, U, float(T), iterations, elapsed, self.backend, w,
                          np.asarray(out["lam_g"]).reshape(-1), np.asarray(out["lam_x"]).reshape(-1),
-                         float(out["f"]), terminal_error)
+                         float(out["f"]), float(terminal_error))
 
     def _failed(self, status: str, T: float) -> MPCResult:
         N = self.config.N

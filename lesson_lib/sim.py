@@ -61,6 +61,7 @@ class World:
         links = {pb.getJointInfo(self.robot, j, physicsClientId=c)[12].decode(): j
                  for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
         self.joints = [names[n] for n in JOINT_NAMES]
+        self._forces = [max_force] * len(self.joints)
         self.ee_link = links[END_EFFECTOR_LINK]
         for j in range(-1, pb.getNumJoints(self.robot, physicsClientId=c)):
             pb.changeDynamics(self.robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
@@ -93,7 +94,8 @@ class World:
     def joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Joint positions and velocities (q, qdot) as the simulator has them."""
         states = pb.getJointStates(self.robot, self.joints, physicsClientId=self.client)
-        return np.array([s[0] for s in states]), np.array([s[1] for s in states])
+        q_qdot = np.array([s[:2] for s in states])  # one row (q_j, qdot_j) per joint
+        return q_qdot[:, 0], q_qdot[:, 1]
 
     def ball_state(self) -> BallState:
         """The ball's true state (the controller never sees this; observations do)."""
@@ -117,7 +119,7 @@ class World:
         next step (within ``max_force``), so the joint moves by qdot_target dt."""
         pb.setJointMotorControlArray(self.robot, self.joints, pb.VELOCITY_CONTROL,
                                      targetVelocities=np.asarray(qdot_target, dtype=float).tolist(),
-                                     forces=[self.max_force] * 3, physicsClientId=self.client)
+                                     forces=self._forces, physicsClientId=self.client)
 
     def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
         """The velocity that lands each joint on q_next at the end of the next step:
