@@ -12,6 +12,9 @@ configurations alike:
 2. The loop: simulated seconds per wall-clock second with the default back-end, on the
    recorded episodes' throws, run several times (median and range of the passes).
 3. Campaigns: throws per minute with 1 and with 2 worker processes, peak memory per worker.
+
+The side-by-side solver comparisons that lessons replay live here too:
+``free_versus_fixed`` (lesson 04) and ``warm_versus_cold`` (lesson 06).
 """
 from __future__ import annotations
 
@@ -28,10 +31,13 @@ from typing import Any, Sequence
 import numpy as np
 
 from . import campaign as _campaign
-from .ballistics import PHYSICS_DT
+from .ballistics import PHYSICS_DT, BallState, propagate_discrete
 from .campaign import Job, _chunks, _worker_init, make_jobs
 from .controller import Episode, InterceptionLoop, LoopConfig
-from .mpc import BACKENDS, FixedTimeMPC, MPCConfig, MPCResult, shifted_guess, straight_line_guess
+from .estimation import OBSERVATION_SIGMA, fit_trajectory, predict_crossing
+from .feasibility import check_interception
+from .mpc import (BACKENDS, FixedTimeMPC, FreeTimeMPC, FreeTimeResult, MPCConfig, MPCResult, fit_coefficients_from_now,
+                  shifted_guess, straight_line_guess)
 from .robot import load_arm
 
 BASELINE = "opti-ipopt"
@@ -68,8 +74,6 @@ def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
     """Re-solve each problem of an episode (those with an earlier plan) warm-started from
     the loop's previous plan, shifted (``shifted_guess``), and cold from a straight line to
     the IK of the target (``straight_line_guess``)."""
-    from .feasibility import check_interception
-
     arm, pairs = mpc.arm, []
     for prob in problems_of(episode):
         earlier = [(t0, plan) for t0, plan in episode.plans if t0 < prob.t - 1e-9]
@@ -84,6 +88,46 @@ def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
         cold = mpc.solve(prob.x0, prob.target_xz, prob.T,
                          warm_start=straight_line_guess(prob.x0, q_goal, prob.T, mpc.config.N))
         pairs.append(WarmColdPair(warm, cold))
+    return pairs
+
+
+@dataclass(frozen=True)
+class FreeFixedPair:
+    """One throw planned both ways from the same estimate: the free-time MPC (T searched)
+    and the fixed-time MPC (T = T_cross, predicted from the fit)."""
+
+    T_cross: float
+    free: FreeTimeResult
+    fixed: MPCResult
+
+    @property
+    def free_T_error(self) -> float:
+        """|T chosen by the free-time solver - T_cross| (s)."""
+        return abs(self.free.T - self.T_cross)
+
+
+def free_versus_fixed(arm: Any, throws: Sequence[BallState], free_mpc: FreeTimeMPC, fixed_mpc: FixedTimeMPC,
+                      x_start: np.ndarray, window_steps: int = 36, T_guess: float = 0.5,
+                      gravity_prior_std: float | None = LoopConfig().gravity_prior_std) -> list[FreeFixedPair]:
+    """Lesson 04's comparison.  Throw i is observed for ``window_steps`` physics steps with
+    5 mm noise (seed i) and fitted; a throw the feasibility check finds interceptable from
+    x_start goes to both solvers, with the same estimate and the same guess for the final
+    pose (the check's IK); the others are left out."""
+    steps = np.arange(window_steps)
+    t_obs = steps * PHYSICS_DT
+    t_now = float(t_obs[-1])
+    pairs = []
+    for i, throw in enumerate(throws):
+        noise = np.random.default_rng(i).normal(0.0, OBSERVATION_SIGMA, (steps.size, 3))
+        fit = fit_trajectory(t_obs, propagate_discrete(throw, steps) + noise, gravity_prior_std)
+        prediction = predict_crossing(fit)
+        T_cross = prediction.t_cross - t_now
+        verdict = check_interception(arm, x_start[:3], x_start[3:], prediction.xz, T_cross)
+        if not verdict.feasible:
+            continue
+        free = free_mpc.solve(x_start, fit_coefficients_from_now(fit, t_now), T_guess=T_guess, q_goal=verdict.q_goal)
+        fixed = fixed_mpc.solve(x_start, prediction.xz, T_cross, q_goal=verdict.q_goal)
+        pairs.append(FreeFixedPair(T_cross, free, fixed))
     return pairs
 
 

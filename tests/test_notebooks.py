@@ -10,9 +10,11 @@ readable and students start clean).  The expected text of every cell marked
 ``# NBVAL_CHECK_OUTPUT`` therefore lives in ``notebooks/nbval_expected.json``; the test copies
 the notebooks to a temporary folder, puts those expected outputs into the marked cells and
 runs ``pytest --nbval-lax`` on the copies, with ``notebooks/nbval_sanitize.cfg`` for what
-varies (timings, addresses).  The first cell of each notebook is also required to print
-nothing (this is where PyBullet's build banner would show).  After a deliberate change of a
-lesson's results, regenerate the expected outputs with
+varies (timings, addresses).  The set-up cell of each notebook is also required to print
+nothing.  The kernels forward what C code writes to descriptors 1 and 2, as JupyterLab's do
+(``watching_kernel``; under pytest ipykernel otherwise does not), so PyBullet's build banner
+would be seen; a separate test shows that loading PyBullet through lesson_lib keeps it out.
+After a deliberate change of a lesson's results, regenerate the expected outputs with
 
     LESSON_LIB_TEST_MODE=1 python tests/test_notebooks.py --update
 
@@ -83,7 +85,6 @@ def test_each_lesson_has_objectives_a_figure_checks_and_an_ending(path: Path) ->
     assert "plt." in code or "plot_" in code, "no matplotlib figure"
     assert "assert " in code, "no assert cell"
     assert nb.cells[0].cell_type == "markdown" and nb.cells[-1].cell_type in ("markdown", "code")
-    assert nb.cells[1].source.startswith("import lesson_lib.viz"), "the first code cell must import lesson_lib.viz first"
 
 
 def test_expected_outputs_match_the_marked_cells() -> None:
@@ -102,8 +103,32 @@ def run_cells(sources: list[str]) -> list[dict]:
 
     nb = nbformat.v4.new_notebook()
     nb.cells = [nbformat.v4.new_code_cell(src) for src in sources]
-    NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    under_pytest = os.environ.pop("PYTEST_CURRENT_TEST", None)  # see watching_kernel
+    try:
+        NotebookClient(nb, timeout=120, kernel_name="python3").execute()
+    finally:
+        if under_pytest is not None:
+            os.environ["PYTEST_CURRENT_TEST"] = under_pytest
     return [o for c in nb.cells for o in c.outputs]
+
+
+WATCHING_KERNEL = "lesson-lib-watchfd"
+
+
+def watching_kernel(folder: Path) -> dict[str, str]:
+    """A kernelspec (in ``folder``; returns the environment that finds it) whose kernel
+    forwards what C code writes to descriptors 1 and 2, as a kernel in JupyterLab does.
+    ipykernel stops watching those descriptors when PYTEST_CURRENT_TEST is in its
+    environment, which a kernel started under pytest inherits: PyBullet's banner would
+    then never reach the outputs these tests check."""
+    launch = ("import os; os.environ.pop('PYTEST_CURRENT_TEST', None); "
+              "from ipykernel.kernelapp import launch_new_instance; launch_new_instance()")
+    spec = folder / "kernels" / WATCHING_KERNEL
+    spec.mkdir(parents=True)
+    (spec / "kernel.json").write_text(json.dumps({
+        "argv": [sys.executable, "-c", launch, "-f", "{connection_file}"],
+        "display_name": "lesson_lib tests", "language": "python"}))
+    return {"JUPYTER_PATH": str(folder)}
 
 
 def setup_cell() -> str:
@@ -112,14 +137,18 @@ def setup_cell() -> str:
 
 
 @pytest.mark.timeout(300)
-def test_setup_cell_silences_the_pybullet_banner() -> None:
+def test_pybullet_banner_stays_out_of_the_notebooks() -> None:
     """PyBullet prints "pybullet build time: ..." from C on descriptor 2, which ipykernel
-    forwards to the notebook, late (hence the pause).  The lessons' set-up cell keeps it out."""
-    outputs = run_cells([setup_cell(), "import time; time.sleep(1.0)", "print('done')"])
-    text = "".join(o.get("text", "") for o in outputs)
-    assert "pybullet build time" not in text, text
+    forwards to the notebook, late (hence the pause).  Loading it through lesson_lib, as the
+    lessons do, keeps it out; a bare ``import pybullet`` in a fresh kernel shows it, which
+    proves this check would see it."""
+    banner, pause = "pybullet build time", "import time; time.sleep(1.0)"
+    quiet = run_cells([setup_cell(), "from lesson_lib.sim import World\nwith World(arm):\n    pass", pause, "print('done')"])
+    text = "".join(o.get("text", "") for o in quiet)
+    assert banner not in text, text
     assert "done" in text  # the cells did run
-
+    bare = run_cells(["import pybullet", pause, "print('done')"])
+    assert banner in "".join(o.get("text", "") for o in bare)
 
 
 def prepared_copies(folder: Path) -> list[Path]:
@@ -130,7 +159,10 @@ def prepared_copies(folder: Path) -> list[Path]:
     for path in notebook_paths():
         nb = nbformat.read(path, as_version=4)
         first = next(c for c in nb.cells if c.cell_type == "code")
-        first.source = MARKER + "  (the set-up cell must print nothing)\n" + first.source
+        # What C code writes to a descriptor reaches the notebook a moment later; nbval drops
+        # what arrives after its cell has finished, so the copy's set-up cell waits for it.
+        first.source = (MARKER + "\n# (the set-up cell must print nothing; nbval reads the marker only alone on its line)\n" + first.source
+                        + "\nimport time as _time; _time.sleep(0.5)  # (test copy only)")
         first.execution_count, first.outputs = 1, []
         for cell in checked_cells(nb):
             if cell is first:
@@ -148,9 +180,9 @@ def prepared_copies(folder: Path) -> list[Path]:
 def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
     before = meshcat_servers()
     copies = prepared_copies(tmp_path)
-    env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg")
+    env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg", **watching_kernel(tmp_path / "jupyter"))
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "pytest", "--nbval-lax", "--nbval-current-env",
+    done = subprocess.run([sys.executable, "-m", "pytest", "--nbval-lax", "--nbval-kernel-name", WATCHING_KERNEL,
                            "--nbval-sanitize-with", str(SANITIZE), "-p", "no:cacheprovider", "-q",
                            "-o", "addopts=", "-o", "testpaths=", "--rootdir", str(tmp_path),
                            *map(str, copies)],

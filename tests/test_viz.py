@@ -110,3 +110,31 @@ def test_notebook_iframe_names_no_port_or_path(episode) -> None:
     assert html.startswith("<iframe srcdoc=")
     assert not re.search(r"(localhost|127\.0\.0\.1):\d+", html)
     assert "/tmp/" not in html
+
+
+def test_the_demo_panel_throws_what_the_sliders_say():
+    """Lesson 08's panel: pressing Throw calls the handler with the sliders' throw and seed."""
+    import ipywidgets as widgets
+
+    from lesson_lib.viz.panel import throw_panel
+
+    calls = []
+    panel = throw_panel(lambda p0, v0, seed: calls.append((p0, v0, seed)), initial=([4.0, 3.0, 1.5], [-4.0, -3.0, 5.0]))
+    found: dict[str, list] = {}
+
+    def walk(w):
+        found.setdefault(type(w).__name__, []).append(w)
+        for child in getattr(w, "children", ()):
+            walk(child)
+
+    walk(panel)
+    sliders = {s.description.split()[0]: s for s in found["FloatSlider"]}
+    assert set(sliders) == {"x0", "y0", "z0", "vx", "vy", "vz"}
+    sliders["vy"].value = -2.5
+    found["IntText"][0].value = 3
+    found["Button"][0].click()
+    assert len(calls) == 1
+    p0, v0, seed = calls[0]
+    np.testing.assert_allclose(p0, [4.0, 3.0, 1.5])
+    np.testing.assert_allclose(v0, [-4.0, -2.5, 5.0])
+    assert seed == 3 and isinstance(found["Output"][0], widgets.Output)

@@ -2,9 +2,9 @@
 matplotlib figures the notebooks share (``plots``).  The visualiser only reads what the
 rest of lesson_lib produces (the ArmModel, Episode records); it changes nothing.
 
-Importing this package first also loads PyBullet, through ``lesson_lib.sim``, with its build
-banner silenced (``sim`` redirects file descriptor 2 itself while PyBullet is imported, which
-also works in a Jupyter kernel), so a notebook's first cell prints nothing.
+Importing this package loads PyBullet through ``lesson_lib.sim``, which silences PyBullet's
+build banner (it redirects file descriptor 2 while PyBullet is imported, which also works in
+a Jupyter kernel).
 """
 from __future__ import annotations
 
