@@ -151,17 +151,21 @@ def shifted_guess(previous: MPCResult, elapsed: float, x0: np.ndarray, T: float)
 @dataclass(frozen=True)
 class Backend:
     """How an NLP gets solved: a CasADi plugin and its options; whether the next solve
-    reuses the duals (``dual_warm_start``); whether it goes through ``casadi.Opti``
+    reuses the duals (``dual_warm_start``); and whether it goes through ``casadi.Opti``
     (the write-up's way, kept as the measured baseline) rather than a prebuilt nlpsol
-    Function; and whether the time cap needs the deadline callback (plugins without a
-    time option of their own)."""
+    Function.
+
+    Time caps: IPOPT stops itself at ``max_wall_time``.  fatrop and sqpmethod have no time
+    option; their iteration caps bound how long they can run, and a plan that arrives after
+    ``MPCConfig.max_time_s`` is refused (``_ParametricNLP._capped``).  A Python iteration
+    callback could stop them at the deadline, but it cost the SQP 17% of its median solve,
+    while the iteration caps keep its slowest solve near 25 ms (``lesson_lib bench``)."""
 
     name: str
     plugin: str
     options: Callable[[MPCConfig], dict]
     dual_warm_start: bool = False
     via_opti: bool = False
-    deadline_callback: bool = False
     description: str = ""
 
 
@@ -204,9 +208,9 @@ BACKENDS: dict[str, Backend] = {
                           description="the write-up's configuration: casadi.Opti, IPOPT, primal warm start"),
     "ipopt": Backend("ipopt", "ipopt", _ipopt_options,
                      description="IPOPT on the expanded (SX) NLP, called as a prebuilt Function"),
-    "fatrop": Backend("fatrop", "fatrop", _fatrop_options,  # no time option, no iteration callback: capped after the fact
+    "fatrop": Backend("fatrop", "fatrop", _fatrop_options,
                       description="fatrop, the structure-exploiting interior-point OCP solver"),
-    "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True, deadline_callback=True,
+    "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True,
                         description="SQP with the active-set QP solver qrqp, primal and dual warm start"),
 }
 DEFAULT_BACKEND = "sqp-qrqp"  # the fastest back-end that is as robust as IPOPT on the campaign (lesson_lib bench)
@@ -224,35 +228,6 @@ def node_bounds(arm: ArmModel, N: int) -> tuple[np.ndarray, np.ndarray]:
     return np.concatenate(lo), np.concatenate(hi)
 
 
-class _Deadline(ca.Callback):
-    """An nlpsol iteration callback that stops the solver once a wall-clock deadline has
-    passed: the time cap for plugins that have no time option of their own.  It needs no
-    data from the iterate, so its inputs are declared empty (nothing is copied to Python)."""
-
-    def __init__(self) -> None:
-        ca.Callback.__init__(self)
-        self.deadline = math.inf
-        self.construct("deadline", {"enable_fd": False})
-
-    def get_n_in(self) -> int:
-        return ca.nlpsol_n_out()
-
-    def get_n_out(self) -> int:
-        return 1
-
-    def get_name_in(self, i: int) -> str:
-        return ca.nlpsol_out(i)
-
-    def get_name_out(self, i: int) -> str:
-        return "stop"
-
-    def get_sparsity_in(self, i: int) -> ca.Sparsity:
-        return ca.Sparsity(0, 0)
-
-    def eval(self, arg: Any) -> list[int]:
-        return [1 if time.perf_counter() > self.deadline else 0]
-
-
 class _ParametricNLP:
     """An NLP min f(w, p) s.t. lbw <= w <= ubw, lbg <= g(w, p) <= ubg, solved by a chosen
     back-end, with warm starts and caps.  Shared by the fixed-T and free-T problems."""
@@ -267,10 +242,6 @@ class _ParametricNLP:
         opts = self.backend.options(config)
         if self.backend.plugin == "fatrop":
             opts["equality"] = [bool(lo == hi) for lo, hi in zip(lbg, ubg)]
-        self._deadline = None
-        if self.backend.deadline_callback:
-            self._deadline = _Deadline()
-            opts["iteration_callback"] = self._deadline
         if self.backend.via_opti:
             self._build_opti(w, p, f, g, opts)
         else:
@@ -322,8 +293,6 @@ class _ParametricNLP:
             args["lam_g0"][:], args["lam_x0"][:] = lam_g0, lam_x0
         else:
             args["lam_g0"][:], args["lam_x0"][:] = 0.0, 0.0
-        if self._deadline is not None:
-            self._deadline.deadline = start + self.config.max_time_s
         self._evaluate()
         out = {name: value.copy() for name, value in self._res.items()}  # the buffers are reused
         out["f"] = float(out["f"][0])
@@ -332,13 +301,13 @@ class _ParametricNLP:
 
     def _capped(self, stats: dict, elapsed: float) -> dict:
         """A plan that arrives after its deadline is not used, whichever back-end made it
-        (fatrop has no time option, and the deadline callback is checked per iteration).
+        (only IPOPT stops itself at the deadline; see ``Backend``).
         fatrop reports a bare return code; it is put into words here."""
         status = str(stats.get("return_status", ""))
         if self.backend.plugin == "fatrop" and status.lstrip("-").isdigit():
             status = "Solve_Succeeded" if status == "0" else f"fatrop return code {status}"
             stats = {**stats, "return_status": status}
-        if elapsed > self.config.max_time_s or status == "User_Requested_Stop" or "callback" in status.lower():
+        if elapsed > self.config.max_time_s:
             return {**stats, "return_status": f"time cap of {self.config.max_time_s} s reached "
                     f"({elapsed:.3f} s)", "success": False}
         return stats
