@@ -288,7 +288,7 @@ class _Run:
 
     def _observe(self, t_now: float, ball_true: np.ndarray) -> None:
         p = np.asarray(self.loop.observer(ball_true.copy(), self.rng), dtype=float)
-        if p.shape == (3,) and math.isfinite(p.sum()):  # a nan or inf anywhere makes the sum so
+        if p.shape == (3,) and math.isfinite(p.sum()):  # any nan or inf makes the sum non-finite
             self.obs_t[self.n_obs], self.obs_p[self.n_obs] = t_now, p
             self.n_obs += 1
         else:

@@ -252,8 +252,8 @@ class _ParametricNLP:
     def _bind_buffers(self) -> None:
         """Evaluate the solver on preallocated NumPy arrays (``Function.buffer``).
 
-        A plain call converts every argument from NumPy to a CasADi matrix and back, which
-        costs about 25 us per vector, as much as a third of a warm SQP solve.  The buffers
+        A plain call converts every argument from NumPy to a CasADi matrix and back, about
+        25 us per vector: for the six inputs, a quarter of a warm SQP solve.  The buffers
         are bound once; the constant bounds are written once; a solve only copies x0, p and
         the duals in and the results out."""
         s = self.solver
