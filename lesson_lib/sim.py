@@ -61,7 +61,6 @@ class World:
         links = {pb.getJointInfo(self.robot, j, physicsClientId=c)[12].decode(): j
                  for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
         self.joints = [names[n] for n in JOINT_NAMES]
-        self._forces = [max_force] * len(self.joints)
         self.ee_link = links[END_EFFECTOR_LINK]
         for j in range(-1, pb.getNumJoints(self.robot, physicsClientId=c)):
             pb.changeDynamics(self.robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
@@ -119,7 +118,7 @@ class World:
         next step (within ``max_force``), so the joint moves by qdot_target dt."""
         pb.setJointMotorControlArray(self.robot, self.joints, pb.VELOCITY_CONTROL,
                                      targetVelocities=np.asarray(qdot_target, dtype=float).tolist(),
-                                     forces=self._forces, physicsClientId=self.client)
+                                     forces=[self.max_force] * len(self.joints), physicsClientId=self.client)
 
     def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
         """The velocity that lands each joint on q_next at the end of the next step:

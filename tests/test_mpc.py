@@ -94,11 +94,11 @@ def test_every_backend_refuses_a_plan_after_its_time_cap(arm, backend):
 def test_a_plan_is_not_overwritten_by_the_next_solve(arm, mpc):
     """The solver's output buffers are reused; each result must own its arrays."""
     first = mpc.solve(X0, TARGET, 0.8, q_goal=arm.ik_nearest(TARGET).q)
-    X, w = first.X.copy(), first.w.copy()
+    kept = {name: getattr(first, name).copy() for name in ("w", "lam_g", "lam_x")}
     other = mpc.solve(X0, TARGET - 0.3, 0.6, q_goal=arm.ik_nearest(TARGET - 0.3).q)
-    assert other.success and not np.allclose(other.X, X)
-    np.testing.assert_array_equal(first.X, X)
-    np.testing.assert_array_equal(first.w, w)
+    assert other.success and not np.allclose(other.w, kept["w"])
+    for name, value in kept.items():
+        np.testing.assert_array_equal(getattr(first, name), value, err_msg=name)
 
 
 def test_invalid_data_gives_a_failed_result(mpc):
