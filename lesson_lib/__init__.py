@@ -1,16 +1,27 @@
 """lesson_lib: the library of the course "Intercepting a thrown ball with a planar arm and
 model predictive control".
 
-The pipeline, one module a stage:
+Each file is one role; data flows one way (the README's "Architecture" section):
 
+    scenarios    the set-up's constants: start pose, demo throw, throw distribution, radii, window
+    outcomes     the vocabulary of results: Outcome and Reason
     robot        the arm from its URDF: FK (NumPy and CasADi), Jacobian, IK, reachable set
-    ballistics   the ball in flight, PyBullet's integrator, the plane crossing
-    estimation   least-squares fit of noisy observations, the predicted crossing
+    dynamics     the joints' double integrator: one step, rollouts, the reachable interval
+    ballistics   the ball in flight, PyBullet's integrator, the plane crossing (and its interpolation)
+    observer     the sensor: noisy observations of the ball
+    estimation   least-squares fit, the predicted crossing, the Estimator the controller uses
     feasibility  can this throw be intercepted from this state, and why not
-    mpc          fixed-time and free-time MPC, solver back-ends, warm starts
+    mpc/         one OCP transcription; fixed-time, closest-approach and free-time MPC; solver back-ends
+    control      the interceptor: decide, re-plan (the policy), command; it never sees the simulator
+    referee      the truth: the true crossing, the miss, the verdict
+    episode      the record of a throw, its JSON row and its report
+    config       LoopConfig, the loop's schedule
+    loop         wires world, observer, controller and referee for one throw after another
     sim          the PyBullet world: arm, ball, stepping, state, motors
-    controller   the receding-horizon loop and its Episode record
-    campaign     many throws, outcomes, summary tables
+    campaign     many throws, serial or parallel; the summary
+    bench        speed of the back-ends, the loop and campaigns
+    viz/         plots, meshcat scenes and animations, the classroom panel (read records only)
+    grading      the exercises' checks, adapters and the instructor's commands
 """
 from .robot import ArmModel, IKResult, JointLimits, load_arm, urdf_path
 

@@ -1,4 +1,5 @@
-"""Command line: ``python -m lesson_lib demo | campaign | bench``."""
+"""Command line: ``python -m lesson_lib demo | campaign | bench | grade``: argument parsing, and
+each command handed to the module that does the work."""
 from __future__ import annotations
 
 import argparse
@@ -9,12 +10,12 @@ from typing import Sequence
 
 import numpy as np
 
-DEMO_THROW = ((4.0, 3.0, 1.5), (-4.0, -3.0, 5.0))  # the write-up's example throw
 
 
 def _demo(args: argparse.Namespace) -> int:
     from .ballistics import BallState
-    from .controller import InterceptionLoop, LoopConfig
+    from .episode import format_episode
+    from .loop import InterceptionLoop, LoopConfig
 
     throw = BallState(np.array(args.p0), np.array(args.v0))
     with InterceptionLoop(config=LoopConfig(backend=args.backend)) as loop:
@@ -27,35 +28,9 @@ def _demo(args: argparse.Namespace) -> int:
     return 0 if episode.outcome.value != "error" else 1
 
 
-def format_episode(episode) -> str:  # type: ignore[no-untyped-def]
-    """The demo's short report of one episode."""
-    rec = episode.to_record()
-    lines = [f"throw: p0 = {_vec(rec['p0'])} m, v0 = {_vec(rec['v0'])} m/s (noise seed {episode.seed})"]
-    if rec["t_cross_predicted"] is not None:
-        lines.append(f"predicted crossing: t = {rec['t_cross_predicted']:.4f} s at (x, z) = "
-                     f"({rec['crossing_predicted'][0]:.4f}, {rec['crossing_predicted'][2]:.4f}) m")
-    if rec["t_cross_true"] is not None:
-        b = rec["ball_at_crossing"]
-        lines.append(f"true crossing:      t = {rec['t_cross_true']:.4f} s at (x, z) = ({b[0]:.4f}, {b[2]:.4f}) m")
-    if rec["outcome"] in ("intercepted", "missed"):
-        lines.append(f"outcome: {rec['outcome']}")
-        lines.append(f"miss: {1e3 * rec['miss_m']:.2f} mm, end effector to ball at the true crossing")
-    else:
-        lines.append(f"outcome: {rec['outcome']} ({rec['reason']}): {rec['message']}")
-    if rec["solve_ms"]:
-        ms = np.array(rec["solve_ms"])
-        lines.append(f"MPC solves: {len(ms)} ({rec['n_failed_solves']} failed), solve time median "
-                     f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.config.backend}]")
-    return "\n".join(lines)
-
-
-def _vec(v: Sequence[float]) -> str:
-    return "(" + ", ".join(f"{x:.3f}" for x in v) + ")"
-
-
 def _campaign(args: argparse.Namespace) -> int:
     from .campaign import format_summary, run_campaign
-    from .controller import LoopConfig
+    from .loop import LoopConfig
 
     if args.n < 1:
         print("campaign: --n must be at least 1", file=sys.stderr)
@@ -80,7 +55,8 @@ def _grade(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from .mpc import BACKENDS, DEFAULT_BACKEND
+    from .mpc.backends import BACKENDS, DEFAULT_BACKEND
+    from .scenarios import DEMO_P0, DEMO_V0
 
     parser = argparse.ArgumentParser(prog="python -m lesson_lib",
                                      description="Intercept a thrown ball with a planar arm and MPC.")
@@ -88,9 +64,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     demo = sub.add_parser("demo", help="run one interception and print a short report")
     demo.add_argument("--seed", type=int, default=0, help="observation-noise seed (default 0)")
-    demo.add_argument("--p0", type=float, nargs=3, default=DEMO_THROW[0], metavar=("X", "Y", "Z"),
+    demo.add_argument("--p0", type=float, nargs=3, default=DEMO_P0, metavar=("X", "Y", "Z"),
                       help="ball spawn point, m (default: the write-up's 4 3 1.5)")
-    demo.add_argument("--v0", type=float, nargs=3, default=DEMO_THROW[1], metavar=("VX", "VY", "VZ"),
+    demo.add_argument("--v0", type=float, nargs=3, default=DEMO_V0, metavar=("VX", "VY", "VZ"),
                       help="ball velocity, m/s (default: -4 -3 5)")
     demo.add_argument("--html", help="also write the episode's animation as a self-contained HTML page")
     demo.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)

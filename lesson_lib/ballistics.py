@@ -19,8 +19,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-GRAVITY = np.array([0.0, 0.0, -9.81])
-PHYSICS_DT = 1.0 / 240.0
+STANDARD_GRAVITY = 9.81  # g, m/s^2: the one gravity constant of the course
+GRAVITY = np.array([0.0, 0.0, -STANDARD_GRAVITY])  # the world's gravity vector (z up)
+PHYSICS_DT = 1.0 / 240.0  # PyBullet's step, s
 
 
 class NoCrossing(ValueError):
@@ -101,3 +102,16 @@ def discrete_plane_crossing(ball: BallState, y_plane: float = 0.0, dt: float = P
     a, b = propagate_discrete(ball, n, dt), propagate_discrete(ball, n + 1, dt)
     s = t / dt - n
     return PlaneCrossing(t, a + s * (b - a))
+
+
+def crossing_fraction(gap_before: float, gap_after: float) -> float | None:
+    """Where in a step the ball crossed the plane, from its signed distance to the plane
+    before (``gap_before``) and after (``gap_after``) the step: the fraction
+    s = gap_before / (gap_before - gap_after) in (0, 1], or None when it did not cross.
+
+    A ball already on the plane before the step (gap_before = 0) crossed in an earlier
+    step.  Every interpolated crossing (the referee's, the exercises') uses this, then
+    interpolates whatever it needs as (1 - s) a + s b."""
+    if gap_before == 0.0 or gap_before * gap_after > 0.0:
+        return None
+    return gap_before / (gap_before - gap_after)

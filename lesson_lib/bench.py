@@ -30,15 +30,16 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from . import campaign as _campaign
 from .ballistics import PHYSICS_DT, BallState, propagate_discrete
-from .campaign import Job, _chunks, _worker_init, make_jobs
-from .controller import Episode, InterceptionLoop, LoopConfig
-from .estimation import OBSERVATION_SIGMA, fit_trajectory, predict_crossing
+from .campaign import Job, chunks, init_worker, make_jobs, run_jobs
+from .episode import Episode, EpisodeRecord
+from .estimation import fit_trajectory, predict_crossing
 from .feasibility import check_interception
+from .loop import InterceptionLoop, LoopConfig
 from .mpc import (BACKENDS, FixedTimeMPC, FreeTimeMPC, FreeTimeResult, MPCConfig, MPCResult, fit_coefficients_from_now,
                   shifted_guess, straight_line_guess)
 from .robot import load_arm
+from .scenarios import OBSERVATION_SIGMA, OBSERVATION_WINDOW_S
 
 BASELINE = "opti-ipopt"
 
@@ -82,7 +83,7 @@ def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
         t0, previous = earlier[-1]
         warm = mpc.solve(prob.x0, prob.target_xz, prob.T,
                          warm_start=shifted_guess(previous, prob.t - t0, prob.x0, prob.T), previous=previous)
-        q_goal = check_interception(arm, prob.x0[:3], prob.x0[3:], prob.target_xz, prob.T, ball_radius=-np.inf).q_goal
+        q_goal = check_interception(arm, prob.x0[:3], prob.x0[3:], prob.target_xz, prob.T, check_ground=False).q_goal
         if q_goal is None:
             q_goal = arm.ik_nearest(prob.target_xz, prob.x0[0]).q
         cold = mpc.solve(prob.x0, prob.target_xz, prob.T,
@@ -107,7 +108,7 @@ class FreeFixedPair:
 
 
 def free_versus_fixed(arm: Any, throws: Sequence[BallState], free_mpc: FreeTimeMPC, fixed_mpc: FixedTimeMPC,
-                      x_start: np.ndarray, window_steps: int = 36, T_guess: float = 0.5,
+                      x_start: np.ndarray, window_steps: int = LoopConfig().window_samples, T_guess: float = 0.5,
                       gravity_prior_std: float | None = LoopConfig().gravity_prior_std) -> list[FreeFixedPair]:
     """Lesson 04's comparison.  Throw i is observed for ``window_steps`` physics steps with
     5 mm noise (seed i) and fitted; a throw the feasibility check finds interceptable from
@@ -201,8 +202,8 @@ def _stats(ms: Sequence[float]) -> dict[str, float]:
             "p99": float(np.percentile(a, 99)), "max": float(a.max())}
 
 
-def _worker_run_rss(jobs: Sequence[Job]) -> tuple[list[dict[str, Any]], int, float]:
-    records = _campaign._worker_run(jobs)
+def _worker_run_rss(jobs: Sequence[Job]) -> tuple[list[EpisodeRecord], int, float]:
+    records = run_jobs(jobs)
     return records, os.getpid(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
 
 
@@ -212,10 +213,10 @@ def campaign_throughput(n: int, workers: int, seed: int, config: LoopConfig) -> 
     peak: dict[int, float] = {}
     max_solve = 0.0
     start = time.perf_counter()
-    with ProcessPoolExecutor(workers, initializer=_worker_init, initargs=(config,)) as pool:
-        for records, pid, rss in pool.map(_worker_run_rss, _chunks(jobs, 8)):
+    with ProcessPoolExecutor(workers, initializer=init_worker, initargs=(config,)) as pool:
+        for records, pid, rss in pool.map(_worker_run_rss, chunks(jobs, 8)):
             peak[pid] = max(peak.get(pid, 0.0), rss)
-            max_solve = max([max_solve] + [t for r in records for t in r["solve_ms"]])
+            max_solve = max([max_solve] + [t for r in records for t in r.solve_ms])
     wall = time.perf_counter() - start
     return {"workers": workers, "throws": n, "wall_s": wall, "throws_per_min": 60.0 * n / wall,
             "peak_rss_mb_per_worker": sorted(peak.values()), "max_solve_ms": max_solve}
@@ -239,13 +240,13 @@ def run_bench(n_episodes: int = 12, n_throws: int = 1000, seed: int = 7,
     slowest = max([max(r["ms"]) for r in replayed.values()] + [c["max_solve_ms"] for c in throughput])
     return {"cap_s": config.mpc.max_time_s, "slowest_solve_ms": slowest,
             "problems": sum(len(p) for _, p in sequences),
-            "near_end_problems": sum(p.T < 0.15 for _, ps in sequences for p in ps),
+            "near_end_problems": sum(p.T < OBSERVATION_WINDOW_S for _, ps in sequences for p in ps),
             "backends": table, "loop": loop, "campaign": throughput, "default_backend": config.backend}
 
 
 def format_bench(result: dict[str, Any]) -> str:
     lines = [f"MPC back-ends over {result['problems']} recorded closed-loop problems "
-             f"({result['near_end_problems']} with T_remain < 0.15 s), solve time in ms:",
+             f"({result['near_end_problems']} with T_remain < {OBSERVATION_WINDOW_S} s), solve time in ms:",
              f"{'back-end':<12} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'iters':>6} {'success':>8} {'speed-up':>9}"]
     for b, r in result["backends"].items():
         mark = " (default)" if b == result["default_backend"] else (" (baseline)" if b == BASELINE else "")

@@ -20,19 +20,24 @@ least-squares row, a prior a ~ N(-9.81, gravity_prior_std^2):
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import Callable, Protocol
 
 import numpy as np
 
-from .ballistics import NoCrossing, crossing_time
+from .ballistics import STANDARD_GRAVITY, NoCrossing, crossing_time
+from .scenarios import OBSERVATION_SIGMA
 
-MIN_OBSERVATIONS = 5
-STANDARD_GRAVITY = 9.81
-OBSERVATION_SIGMA = 0.005
+MIN_OBSERVATIONS = 5  # fewest observations a fit accepts: 3 parameters in z, and a margin
 
 
 class EstimationError(ValueError):
     """The observations cannot be fitted (too few, not finite, or degenerate in time)."""
+
+
+class AlreadyCrossed(Exception):
+    """The ball crossed the arm's plane while it was being observed: too late to act."""
 
 
 @dataclass(frozen=True)
@@ -145,5 +150,79 @@ def predict_crossing(fit: TrajectoryFit, y_plane: float = 0.0) -> PredictedCross
     return PredictedCrossing(t_cross, fit.position(t_cross))
 
 
-__all__ = ["EstimationError", "NoCrossing", "TrajectoryFit", "PredictedCrossing", "fit_trajectory",
-           "predict_crossing", "validate_observations", "MIN_OBSERVATIONS", "OBSERVATION_SIGMA"]
+Fit = Callable[..., TrajectoryFit]
+
+
+class Estimator(Protocol):
+    """What the controller needs of an estimator: observations in, a predicted crossing out.
+
+    ``update(t, p)`` takes one observation (time s, world position m) and returns whether it
+    was kept (a non-finite or malformed one is dropped and counted); ``predict(t_now)``
+    gives the predicted crossing of the arm's plane, or raises ``EstimationError`` (cannot
+    fit), ``NoCrossing`` (the ball does not approach the plane) or ``AlreadyCrossed``."""
+
+    n_observations: int
+    n_dropped: int
+
+    def update(self, t: float, p: np.ndarray) -> bool: ...
+
+    def predict(self, t_now: float) -> PredictedCrossing: ...
+
+    def observations(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+
+class BatchEstimator:
+    """The write-up's estimator: keep every observation, re-fit them all on each request.
+
+    ``fit(t, p, gravity_prior_std, sigma)`` is the least-squares fit (``fit_trajectory``, or
+    a student's); ``predict`` fits and returns ``predict_crossing`` of the fit, provided the
+    fitted ball is still approaching the plane y = y_plane at t_now."""
+
+    def __init__(self, y_plane: float = 0.0, gravity_prior_std: float | None = None,
+                 sigma: float = OBSERVATION_SIGMA, fit: Fit = fit_trajectory, capacity: int = 1024):
+        self.y_plane, self.gravity_prior_std, self.sigma, self.fit = y_plane, gravity_prior_std, sigma, fit
+        self._t, self._p = np.empty(capacity), np.empty((capacity, 3))
+        self.n_observations = 0
+        self.n_dropped = 0
+
+    def update(self, t: float, p: np.ndarray) -> bool:
+        """Keep observation (t, p) if p is a finite 3-vector; else count it as dropped."""
+        p = np.asarray(p, dtype=float)
+        if p.shape != (3,) or not math.isfinite(p.sum()):  # any nan or inf makes the sum non-finite
+            self.n_dropped += 1
+            return False
+        n = self.n_observations
+        if n == self._t.shape[0]:
+            self._t = np.concatenate([self._t, np.empty_like(self._t)])
+            self._p = np.concatenate([self._p, np.empty_like(self._p)])
+        self._t[n], self._p[n] = t, p
+        self.n_observations = n + 1
+        return True
+
+    def observations(self) -> tuple[np.ndarray, np.ndarray]:
+        """The kept observations: times (n,) and positions (n, 3) (views, not copies)."""
+        n = self.n_observations
+        return self._t[:n], self._p[:n]
+
+    def predict(self, t_now: float) -> PredictedCrossing:
+        """Fit all observations; T_cross = (y_plane - y(t_last)) / vy + t_last, if approaching."""
+        t, p = self.observations()
+        fit = self.fit(t, p, self.gravity_prior_std, self.sigma)
+        if approaching(fit, t_now, self.y_plane):
+            return predict_crossing(fit, self.y_plane)
+        side_first = np.sign(float(fit.position(t[0])[1]) - self.y_plane)
+        if side_first != np.sign(float(fit.position(t_now)[1]) - self.y_plane):
+            raise AlreadyCrossed("the ball crossed the plane during the observation window")
+        raise NoCrossing(f"the ball does not approach the arm's plane (fitted vy = {fit.cy[1]:.3f} m/s "
+                         f"at y = {fit.position(t_now)[1]:.3f} m)")
+
+
+def approaching(fit: TrajectoryFit, t_now: float, y_plane: float) -> bool:
+    """Whether the fitted ball, at t_now, is on the plane or moving towards it."""
+    gap = y_plane - float(fit.position(t_now)[1])
+    return gap == 0.0 or gap * float(fit.cy[1]) > 0.0
+
+
+__all__ = ["EstimationError", "AlreadyCrossed", "NoCrossing", "TrajectoryFit", "PredictedCrossing",
+           "fit_trajectory", "predict_crossing", "validate_observations", "approaching", "Estimator",
+           "BatchEstimator", "MIN_OBSERVATIONS", "OBSERVATION_SIGMA"]

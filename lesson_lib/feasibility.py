@@ -19,27 +19,19 @@ case of a joint that first moves away and would touch a position limit on the wa
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import Enum
 
 import numpy as np
 
-from .mpc import MPCConfig, double_integrator_step
+from .dynamics import reachable_box, reachable_interval
+from .mpc.config import MPCConfig
+from .outcomes import Reason
 from .robot import JOINT_NAMES, ArmModel
+from .scenarios import BALL_RADIUS, FAILSAFE_TIME_S
 
-BALL_RADIUS = 0.03
-FAILSAFE_TIME = 0.1
+FAILSAFE_TIME = FAILSAFE_TIME_S  # the name lessons 05 and the exercises use
 
-
-class Reason(str, Enum):
-    """Why a throw is not attempted (or, for FEASIBLE, that it is)."""
-
-    FEASIBLE = "feasible"
-    NO_CROSSING = "no_crossing"
-    BELOW_GROUND = "below_ground"
-    TOO_SOON = "too_soon"
-    OUT_OF_REACH = "out_of_reach"
-    NOT_IN_TIME = "not_in_time"
-    ESTIMATION_FAILED = "estimation_failed"
+__all__ = ["Feasibility", "Reason", "check_interception", "reachable_interval", "reachable_box",
+           "BALL_RADIUS", "FAILSAFE_TIME"]
 
 
 @dataclass(frozen=True)
@@ -56,37 +48,19 @@ class Feasibility:
         return self.reason is Reason.FEASIBLE
 
 
-def reachable_interval(q: float, qdot: float, lower: float, upper: float, v_max: float, a_max: float,
-                       T: float, N: int) -> tuple[float, float]:
-    """[q^min, q^max] where one joint can be after N steps of T / N from (q, qdot)."""
-    dt = T / N
-
-    def furthest(sign: float) -> float:
-        p, v = float(q) * sign, float(qdot) * sign
-        for _ in range(N):
-            u = min(max((v_max - v) / dt, -a_max), a_max)
-            p, v = double_integrator_step(p, v, u, dt)
-        return p * sign
-
-    hi, lo = furthest(1.0), furthest(-1.0)
-    return max(lo, lower), min(hi, upper)
-
-
-def reachable_box(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, T: float, N: int) -> np.ndarray:
-    """Per-joint reachable intervals at time T, shape (3, 2)."""
-    return np.array([reachable_interval(q[i], qdot[i], lim.lower, lim.upper, lim.velocity, lim.acceleration, T, N)
-                     for i, lim in enumerate(arm.limits)])
-
-
 def check_interception(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz: np.ndarray, T: float,
                        config: MPCConfig = MPCConfig(), failsafe_time: float = FAILSAFE_TIME,
-                       ball_radius: float = BALL_RADIUS, n_slider: int = 2001) -> Feasibility:
+                       ball_radius: float = BALL_RADIUS, n_slider: int = 2001,
+                       check_ground: bool = True) -> Feasibility:
     """Decide whether the arm, at state (q, qdot), can put its end effector on target_xz
-    in exactly T seconds under its position, velocity and acceleration limits."""
+    in exactly T seconds under its position, velocity and acceleration limits.
+
+    ``check_ground=False`` leaves out step 1: the loop judges the ground once, when it
+    decides to try, and afterwards asks only about time and reach."""
     x, z = (float(v) for v in np.asarray(target_xz, dtype=float).reshape(2))
     if not (np.isfinite(x) and np.isfinite(z) and np.isfinite(T)):
         return Feasibility(Reason.ESTIMATION_FAILED, f"the predicted crossing ({x}, {z}) at T = {T} is not finite")
-    if z < ball_radius:
+    if check_ground and z < ball_radius:
         return Feasibility(Reason.BELOW_GROUND, f"the ball reaches the plane at z = {z:.3f} m: it would hit "
                            f"the ground before it gets there")
     if T < failsafe_time:

@@ -46,7 +46,9 @@ from typing import Any, Callable, Iterator, Sequence
 
 import numpy as np
 
-from .ballistics import PHYSICS_DT, BallState, NoCrossing
+from . import scenarios
+from .ballistics import PHYSICS_DT, BallState, NoCrossing, crossing_fraction
+from .dynamics import rollout
 from .robot import JOINT_NAMES, ArmModel, load_arm
 
 EXERCISES = (
@@ -57,7 +59,7 @@ EXERCISES = (
     "05_fixed_horizon_feasibility",
     "06_receding_horizon",
 )
-DEMO_THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))  # the write-up's throw
+DEMO_THROW = scenarios.DEMO_THROW  # the write-up's throw (the name the exercises use)
 CALL_LIMIT_S = 3.0  # seconds one call of a student's function may take inside a check
 
 
@@ -318,8 +320,7 @@ def check_crossing_time_never(crossing_time: Callable) -> None:
 
 
 def _throws(n: int, seed: int) -> list[BallState]:
-    from .campaign import WRITE_UP_THROWS
-    return WRITE_UP_THROWS.sample(n, seed)
+    return scenarios.WRITE_UP_THROWS.sample(n, seed)
 
 
 def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:
@@ -364,14 +365,13 @@ def simulate_crossing(throw: BallState) -> SimulatedCrossing:
 
     arm = load_arm()
     with World(arm) as world:
-        world.reset(np.array([0.0, 1.2, -1.8]), throw)
+        world.reset(np.array(scenarios.START_POSE), throw)
         prev = world.ball_state().p
         for _ in range(int(4.0 / world.dt)):
             world.step()
             p = world.ball_state().p
-            ya, yb = prev[1] - arm.y_plane, p[1] - arm.y_plane
-            if ya != 0.0 and ya * yb <= 0.0:
-                s = ya / (ya - yb)
+            s = crossing_fraction(prev[1] - arm.y_plane, p[1] - arm.y_plane)
+            if s is not None:
                 return SimulatedCrossing(float((world.steps - 1 + s) * world.dt), prev + s * (p - prev))
             prev = p
     raise NoCrossing("the simulated ball did not cross the plane within 4 s")
@@ -393,17 +393,17 @@ class OpenLoopInterception:
         head = f"MPC towards (x, z) = {fmt(self.target_xz, 3)} m in T = {self.T:.3f} s: {self.status}"
         if self.true_crossing is None or self.ee_at_crossing is None:
             return head
-        verdict = "HIT" if self.miss_m <= 0.03 else "MISS"
+        verdict = "HIT" if self.miss_m <= scenarios.HIT_RADIUS else "MISS"
         return (head + f"\nreal crossing at t = {self.true_crossing.t:.3f} s, (x, z) = "
                 f"{fmt(self.true_crossing.point[[0, 2]], 3)} m; end effector at {fmt(self.ee_at_crossing[[0, 2]], 3)} m"
-                f"\nmiss {1e3 * self.miss_m:.1f} mm ({verdict}, ball radius 30 mm)")
+                f"\nmiss {1e3 * self.miss_m:.1f} mm ({verdict}, ball radius {1e3 * scenarios.BALL_RADIUS:.0f} mm)")
 
 
 def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: float = 0.0) -> OpenLoopInterception:
     """Plan once with lesson_lib's fixed-time MPC from the start pose towards ``target_xz`` in
     ``T`` seconds (starting ``t_start`` seconds into the flight, the arm at rest until then),
     follow the plan in PyBullet and measure the miss at the ball's real crossing."""
-    from .controller import LoopConfig
+    from .loop import LoopConfig
     from .feasibility import check_interception
     from .mpc import FixedTimeMPC
     from .sim import World
@@ -430,9 +430,8 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
             world.command(np.clip(world.deadbeat_velocity(q_next), -1.1 * arm.qdot_max, 1.1 * arm.qdot_max))
             world.step()
             ball, ee = world.ball_state().p, world.ee_position()
-            ya, yb = prev_ball[1] - arm.y_plane, ball[1] - arm.y_plane
-            if ya != 0.0 and ya * yb <= 0.0:
-                s = ya / (ya - yb)
+            s = crossing_fraction(prev_ball[1] - arm.y_plane, ball[1] - arm.y_plane)
+            if s is not None:
                 crossing = SimulatedCrossing(float((world.steps - 1 + s) * world.dt), prev_ball + s * (ball - prev_ball))
                 ee_c = prev_ee + s * (ee - prev_ee)
                 miss = float(np.linalg.norm(ee_c[[0, 2]] - crossing.point[[0, 2]]))
@@ -535,8 +534,8 @@ def run_interception(throw: BallState = DEMO_THROW, seed: int = 0, arm: ArmModel
     naming the loop's replaceable pieces: ``fit_trajectory``, ``check_interception`` and
     ``shifted_guess`` (``InterceptionLoop``'s ``fit``, ``check`` and ``warm_start``).  Prints the demo's report unless ``quiet``, draws the episode in
     the arm's plane if ``plot``; returns the Episode."""
-    from .__main__ import format_episode
-    from .controller import InterceptionLoop, LoopConfig
+    from .episode import format_episode
+    from .loop import InterceptionLoop, LoopConfig
 
     config = LoopConfig() if gravity_prior_std == "default" else LoopConfig(gravity_prior_std=gravity_prior_std)
     names = {"fit_trajectory": "fit", "check_interception": "check", "shifted_guess": "warm_start"}
@@ -627,14 +626,6 @@ def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
         raise AssertionError(f"dynamics_step must also work on CasADi symbols (use only +, -, *, /, **): {exc}") from None
 
 
-def _rollout(x0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
-    X = [x0]
-    for u in U:
-        q, qd = X[-1][:3], X[-1][3:]
-        X.append(np.concatenate([q + qd * dt + 0.5 * u * dt**2, qd + u * dt]))
-    return np.array(X)
-
-
 def _equalities_function(ocp_equalities: Callable, arm: ArmModel, N: int) -> Any:
     import casadi as ca
 
@@ -665,7 +656,7 @@ def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) ->
     x0 = np.concatenate([[0.1, 1.0, -1.5], rng.uniform(-0.5, 0.5, 3)])
     T = 0.6
     U = rng.uniform(-3, 3, (N, 3))
-    X = _rollout(x0, U, T / N)
+    X = rollout(x0, U, T / N)
     target = arm.fk(X[-1, :3])
 
     def residual(X: np.ndarray, U: np.ndarray, x0: np.ndarray, target: np.ndarray) -> float:
@@ -686,7 +677,7 @@ def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) ->
     for k in range(N):  # every interval, not only one
         Xb = X.copy()
         Xb[k + 1, :3] += 0.05
-        Xb[k + 2:] = _rollout(Xb[k + 1], U[k + 1:], T / N)[1:]
+        Xb[k + 2:] = rollout(Xb[k + 1], U[k + 1:], T / N)[1:]
         tb = arm.fk(Xb[-1, :3])
         if residual(Xb, U, x0, tb) < 1e-6:
             raise AssertionError(f"the dynamics between node {k} and node {k + 1} are not constrained: X[{k + 1}] "
@@ -725,65 +716,33 @@ def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
 
 class StudentFixedTimeMPC:
     """A fixed-time MPC built from the student's equalities and node bounds, with lesson 05's
-    cost  sum_k u_k' W u_k + 10 |qdot_N|^2  and IPOPT.  It has FixedTimeMPC's ``solve`` (same
-    arguments, an MPCResult back), so it can replace the loop's MPC."""
+    cost  sum_k u_k' W u_k + 10 |qdot_N|^2  and IPOPT: the course's own ``FixedTimeMPC``
+    (one transcription), its equalities and bounds replaced by the student's.  It has
+    ``solve`` (same arguments, an MPCResult back), so it can replace the loop's MPC."""
 
     def __init__(self, arm: ArmModel, ocp_equalities: Callable, node_bounds: Callable,
                  config: Any = None):
-        import casadi as ca
-
-        from .mpc import MPCConfig, pack
+        from .mpc import FixedTimeMPC, MPCConfig, pack
 
         self.arm, self.config = arm, config or MPCConfig()
-        N = self.config.N
-        x0, target, T = ca.MX.sym("x0", 6), ca.MX.sym("target", 2), ca.MX.sym("T")
-        Xs = [ca.MX.sym(f"x{k}", 6) for k in range(N + 1)]
-        Us = [ca.MX.sym(f"u{k}", 3) for k in range(N)]
-        W = ca.diag(ca.DM(self.config.W))
-        cost = sum(ca.mtimes([u.T, W, u]) for u in Us) + \
-            self.config.terminal_velocity_weight * ca.dot(Xs[N][3:], Xs[N][3:])
-        g = ocp_equalities(Xs, Us, x0, target, T, arm)
-        g = ca.vec(ca.vertcat(*g) if isinstance(g, (list, tuple)) else g)
-        w = ca.vertcat(*[v for k in range(N) for v in (Xs[k], Us[k])], Xs[N])
-        self.n_g = g.numel()
-        opts = {"expand": True, "print_time": False, "error_on_fail": False,
-                "ipopt": {"print_level": 0, "sb": "yes", "max_iter": self.config.max_iter,
-                          "max_wall_time": self.config.max_time_s, "tol": 1e-8, "constr_viol_tol": 1e-8}}
-        self.solver = ca.nlpsol("student_mpc", "ipopt", {"x": w, "p": ca.vertcat(x0, target, T), "f": cost, "g": g}, opts)
-        X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, N))
-        self.lbw, self.ubw = pack(X_lo, U_lo), pack(X_hi, U_hi)
-        self.backend = "ipopt (your OCP)"
+        X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, self.config.N))
+        self._mpc = FixedTimeMPC(arm, self.config, "ipopt", equalities=ocp_equalities,
+                                 bounds=(pack(X_lo, U_lo), pack(X_hi, U_hi)), label="ipopt (your OCP)")
+        self.lbw, self.ubw = self._mpc.lbw, self._mpc.ubw
+        self.backend = self._mpc.backend
 
     def solve(self, x0: np.ndarray, target_xz: np.ndarray, T: float, warm_start: np.ndarray | None = None,
               previous: Any = None, q_goal: np.ndarray | None = None) -> Any:
-        from .mpc import MPCResult, straight_line_guess, unpack
-
-        N = self.config.N
-        x0 = np.asarray(x0, dtype=float).reshape(6)
-        target_xz = np.asarray(target_xz, dtype=float).reshape(2)
-        if warm_start is None:
-            warm_start = straight_line_guess(x0, x0[:3] if q_goal is None else q_goal, T, N)
-        start = time.perf_counter()
-        out = self.solver(x0=warm_start, p=np.concatenate([x0, target_xz, [T]]), lbx=self.lbw, ubx=self.ubw,
-                          lbg=np.zeros(self.n_g), ubg=np.zeros(self.n_g))
-        elapsed = time.perf_counter() - start
-        stats = self.solver.stats()
-        w = np.asarray(out["x"]).reshape(-1)
-        X, U = unpack(w, N)
-        terminal_error = float(np.linalg.norm(self.arm.fk(X[-1, :3]) - target_xz))
-        success, status = bool(stats.get("success")), str(stats.get("return_status"))
-        if success and terminal_error > 1e-5:
-            success, status = False, f"{status} but the terminal error is {terminal_error:.2e} m"
-        return MPCResult(success=success, status=status, X=X, U=U, T=float(T), iterations=int(stats.get("iter_count", 0)),
-                         solve_time_s=elapsed, backend=self.backend, w=w, lam_g=np.asarray(out["lam_g"]).reshape(-1),
-                         lam_x=np.asarray(out["lam_x"]).reshape(-1), cost=float(out["f"]), terminal_error=terminal_error)
+        if warm_start is None and q_goal is None:
+            q_goal = np.asarray(x0, dtype=float).reshape(6)[:3]
+        return self._mpc.solve(x0, target_xz, T, warm_start=warm_start, previous=previous, q_goal=q_goal)
 
 
 def true_model_terminal_error(plan: Any, arm: ArmModel | None = None) -> float:
     """Where the end effector really ends if the plan's controls U are applied to the exact
     double integrator (what the joints do), against where the plan says it ends (m)."""
     arm = arm or load_arm()
-    X_true = _rollout(plan.X[0], plan.U, plan.T / plan.N)
+    X_true = rollout(plan.X[0], plan.U, plan.T / plan.N)
     return float(np.linalg.norm(arm.fk(X_true[-1, :3]) - arm.fk(plan.X[-1, :3])))
 
 
@@ -874,7 +833,7 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
     from .feasibility import check_interception
 
     arm = load_arm()
-    from .controller import LoopConfig
+    from .loop import LoopConfig
     q, qd = np.array(LoopConfig().q_start, dtype=float), np.zeros(3)
     cases = [(q, qd, np.array([0.3, 1.5]), 0.8), (q, qd, np.array([0.3, 0.01]), 0.8), (q, qd, np.array([0.3, 1.5]), 0.05),
              (q, qd, np.array([0.3, 2.5]), 0.8), (q, qd, np.array([1.9, 1.2]), 0.3), (q, qd, np.array([-1.5, 0.6]), 0.9),
@@ -882,7 +841,7 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
     for throw in _throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
         from .ballistics import plane_crossing
         c = plane_crossing(throw)
-        cases.append((q, qd, c.point[[0, 2]], c.t - 0.15))
+        cases.append((q, qd, c.point[[0, 2]], c.t - scenarios.OBSERVATION_WINDOW_S))
     return [(a, b, c, T, check_interception(arm, a, b, c, T).reason.value) for a, b, c, T in cases]
 
 
@@ -908,15 +867,17 @@ def student_feasibility(check_throw: Callable) -> Callable:
     from .feasibility import Feasibility, Reason, check_interception
 
     def check(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz: np.ndarray, T: float, config: Any = None,
-              failsafe_time: float = 0.1, ball_radius: float = 0.03, n_slider: int = 2001) -> Feasibility:
+              failsafe_time: float = scenarios.FAILSAFE_TIME_S, ball_radius: float = scenarios.BALL_RADIUS,
+              n_slider: int = 2001, check_ground: bool = True) -> Feasibility:
         answer = check_throw(arm, q, qdot, np.asarray(target_xz, dtype=float), T, config.N)
         verdict = str(getattr(answer, "value", answer))
-        if ball_radius == -math.inf and verdict == Reason.BELOW_GROUND.value:
+        if not check_ground and verdict == Reason.BELOW_GROUND.value:
             verdict = Reason.FEASIBLE.value  # the loop judges the ground once, when it decides to try
         reason = Reason(verdict)
         if reason is not Reason.FEASIBLE:
             return Feasibility(reason, f"your check_throw said {verdict}")
-        ours = check_interception(arm, q, qdot, target_xz, T, config, failsafe_time, -math.inf, n_slider)
+        ours = check_interception(arm, q, qdot, target_xz, T, config, failsafe_time, ball_radius, n_slider,
+                                  check_ground=False)
         q_goal = ours.q_goal if ours.feasible else arm.ik_nearest(target_xz, float(q[0])).q
         if q_goal is None or not np.all(np.isfinite(q_goal)):
             q_goal = np.asarray(q, dtype=float)
@@ -930,14 +891,14 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> l
     observation window (from the true crossing), lesson_lib's, and what really happened when
     lesson_lib's loop tried."""
     from .ballistics import propagate
-    from .controller import InterceptionLoop, LoopConfig
+    from .loop import InterceptionLoop, LoopConfig
     from .feasibility import check_interception
 
     arm, rows = load_arm(), []
     q = np.array(LoopConfig().q_start)
     with InterceptionLoop(arm) as loop:
         for i, throw in enumerate(_throws(n, seed)):
-            t_now = 0.15
+            t_now = scenarios.OBSERVATION_WINDOW_S
             y = propagate(throw, t_now)[1]
             T = max(0.0, (arm.y_plane - y) / throw.v[1]) if throw.v[1] != 0 else math.inf
             xz = propagate(throw, t_now + T)[[0, 2]]
@@ -955,7 +916,7 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> l
 @functools.lru_cache(maxsize=4)
 def reference_plan(N: int = 10) -> Any:
     """A real MPC plan (the demo's first solve, 0.15 s into the throw) to test against."""
-    from .controller import LoopConfig
+    from .loop import LoopConfig
     from .feasibility import check_interception
     from .mpc import FixedTimeMPC, MPCConfig
 
@@ -1030,7 +991,7 @@ def student_receding_horizon(plan_state_at: Callable | None, shifted_warm_start:
                              arm: ArmModel | None = None) -> dict[str, Any]:
     """The pieces for ``run_interception``: an MPC whose plans are followed with the
     student's interpolation, and the student's warm start in place of lesson_lib's."""
-    from .controller import LoopConfig
+    from .loop import LoopConfig
     from .mpc import FixedTimeMPC, MPCResult, pack
 
     class StudentPlan(MPCResult):

@@ -1,7 +1,7 @@
 """The PyBullet world: the arm, the ball, stepping, state reads and motor commands.
 Lesson 06.
 
-Two of PyBullet's defaults matter here (DESIGN.md, known facts 1 and 2):
+Two of PyBullet's defaults matter here (lesson 02 measures both):
 * every body is damped (linear and angular damping 0.04); the ball's damping is set to zero
   so that it flies ballistically, as lesson 02 measures;
 * the integrator is semi-implicit Euler at dt = 1/240 s, which ``ballistics`` models.

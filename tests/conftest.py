@@ -6,7 +6,7 @@ import pytest
 
 import lesson_lib.sim  # noqa: F401  (imports pybullet quietly before anything else does)
 from lesson_lib import load_arm
-from lesson_lib.controller import InterceptionLoop
+from lesson_lib.loop import InterceptionLoop
 
 
 @pytest.fixture(scope="session")

@@ -37,7 +37,7 @@ def test_continuous_model_is_off_by_half_g_dt_t(world):
 
 
 def test_default_damping_makes_the_ball_late_and_low(world):
-    """DESIGN.md fact 1: with PyBullet's default damping (0.04) the throw is not ballistic."""
+    """PyBullet damps every body by default: with PyBullet's default damping (0.04) the throw is not ballistic."""
     pb.changeDynamics(world.ball, -1, linearDamping=0.04, angularDamping=0.04, physicsClientId=world.client)
     try:
         sim = _fly(world, THROW, int(1.2 / PHYSICS_DT))

@@ -5,6 +5,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 from lesson_lib.mpc import BACKENDS
 
 
@@ -15,11 +17,17 @@ def test_bench_reports_every_backend(tmp_path):
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert set(data["backends"]) == set(BACKENDS)
-    assert data["backends"]["opti-ipopt"]["speedup_vs_baseline"] == 1.0
+    baseline = data["backends"]["opti-ipopt"]["median"]
     for name, row in data["backends"].items():
+        assert row["speedup_vs_baseline"] == pytest.approx(baseline / row["median"], rel=1e-12), name
         assert row["n"] == data["problems"] > 0
         assert row["median"] <= row["p90"] <= row["p99"] <= row["max"]
         assert row["success_rate"] > 0.5, name
     assert [c["workers"] for c in data["campaign"]] == [1, 2]
-    assert data["loop"]["realtime_factor"] > 0 and data["near_end_problems"] > 0
+    assert data["near_end_problems"] > 0
+    loop = data["loop"]
+    assert loop["realtime_factor_min"] <= loop["realtime_factor"] <= loop["realtime_factor_max"]
+    for c in data["campaign"]:
+        assert c["throws"] == 8 and c["throws_per_min"] == pytest.approx(60.0 * 8 / c["wall_s"])
+        assert len(c["peak_rss_mb_per_worker"]) <= c["workers"]
     assert "speed-up" in proc.stdout and "throws/min" in proc.stdout

@@ -18,9 +18,9 @@ import pytest
 
 import lesson_lib.sim  # noqa: F401  (silences pybullet's banner before anything imports it)
 from lesson_lib import load_arm
-from lesson_lib.__main__ import DEMO_THROW
 from lesson_lib.ballistics import BallState
-from lesson_lib.controller import run_episode
+from lesson_lib.scenarios import DEMO_THROW
+from lesson_lib.loop import run_episode
 from lesson_lib.viz.meshcat_scene import episode_frames, project_to_screen
 
 WIDTH, HEIGHT = 1024, 768
@@ -107,7 +107,7 @@ def test_chromium_shows_arm_and_ball(demo_page: Path, tmp_path: Path) -> None:
 def check_last_frame(img: np.ndarray) -> None:
     """The last frame of the demo: links, end effector and ball where the camera puts them."""
     arm = load_arm()
-    episode = run_episode(BallState(np.array(DEMO_THROW[0]), np.array(DEMO_THROW[1])), seed=0)
+    episode = run_episode(DEMO_THROW, seed=0)
     frames = episode_frames(episode)
     q, ball = frames.q[-1], frames.ball[-1]
     shoulder, elbow, ee = arm.shoulder_position(q), arm.elbow_position(q), arm.fk(q)

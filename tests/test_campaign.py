@@ -10,7 +10,7 @@ import pytest
 
 from lesson_lib.ballistics import PHYSICS_DT
 from lesson_lib.campaign import make_jobs, run_campaign, summarize
-from lesson_lib.controller import LoopConfig
+from lesson_lib.loop import LoopConfig
 from lesson_lib.feasibility import BALL_RADIUS
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
 
@@ -23,10 +23,10 @@ def campaign():
 
 
 def test_every_throw_predicted_feasible_is_intercepted(campaign):
-    attempted = [r for r in campaign.records if r["predicted_feasible"]]
+    attempted = [r for r in campaign.records if r.predicted_feasible]
     assert len(attempted) >= 20
-    misses = np.array([r["miss_m"] for r in attempted])
-    bad = [(r["index"], r["outcome"], r["message"]) for r in attempted if r["outcome"] != "intercepted"]
+    misses = np.array([r.miss_m for r in attempted])
+    bad = [(r.index, r.outcome, r.message) for r in attempted if r.outcome != "intercepted"]
     assert not bad
     assert misses.max() < 0.010 and np.median(misses) < 0.003 and np.percentile(misses, 95) < 0.008
 
@@ -42,22 +42,22 @@ def test_skipped_throws_cannot_be_done_even_knowing_the_truth(arm, campaign):
     x_start = np.concatenate([config.q_start, np.zeros(3)])
     checked = {"out_of_reach": 0, "not_in_time": 0, "below_ground": 0}
     for r in campaign.records:
-        if r["outcome"] != "skipped" or r["reason"] not in checked:
+        if r.outcome != "skipped" or r.reason not in checked:
             continue
-        checked[r["reason"]] += 1
-        ball = np.array(r["ball_at_crossing"])
-        if r["reason"] == "below_ground":
-            assert ball[2] < BALL_RADIUS + 0.05, (r["index"], ball)
+        checked[r.reason] += 1
+        ball = np.array(r.ball_at_crossing)
+        if r.reason == "below_ground":
+            assert ball[2] < BALL_RADIUS + 0.05, (r.index, ball)
             continue
-        T = r["t_cross_true"] - t_decide
+        T = r.t_cross_true - t_decide
         guess = arm.ik_nearest(ball[[0, 2]]).q
         result = oracle.solve(x_start, ball[[0, 2]], T, q_goal=guess)
-        assert not result.success, f"throw {r['index']} ({r['reason']}) was solvable: {r['message']}"
+        assert not result.success, f"throw {r.index} ({r.reason}) was solvable: {r.message}"
     assert all(n > 0 for n in checked.values()), checked
 
 
 def _without_timing(records):
-    return [{k: v for k, v in r.items() if k != "solve_ms"} for r in records]
+    return [{k: v for k, v in r.to_json().items() if k != "solve_ms"} for r in records]
 
 
 def test_same_seed_same_records(campaign):
@@ -71,15 +71,25 @@ def test_throws_follow_the_writeups_distribution():
     jobs = make_jobs(500, seed=5)
     p = np.array([j.throw.p for j in jobs])
     v = np.array([j.throw.v for j in jobs])
-    assert p.min(0).round(1).tolist() >= [3.5, 2.0, 1.0] and np.all(p.max(0) <= [5.0, 4.0, 2.0])
-    assert np.all(v.min(0) >= [-5.0, -4.0, 3.0]) and np.all(v.max(0) <= [-3.0, -2.0, 6.0])
+    # every component inside its range, and 500 uniform draws come within 2 % of both ends
+    for values, low, high in ((p, [3.5, 2.0, 1.0], [5.0, 4.0, 2.0]), (v, [-5.0, -4.0, 3.0], [-3.0, -2.0, 6.0])):
+        low, high = np.array(low), np.array(high)
+        assert np.all(values >= low) and np.all(values <= high)
+        assert np.all(values.min(0) < low + 0.02 * (high - low)) and np.all(values.max(0) > high - 0.02 * (high - low))
     assert len({j.seed for j in jobs}) == 500
 
 
 def test_summary_counts_add_up(campaign):
     s = summarize(campaign.records)
-    assert sum(s["outcomes"].values()) == N_THROWS == sum(s["reasons"].values())
-    assert s["solve_ms"]["n"] == sum(r["n_solves"] for r in campaign.records)
+    assert sum(s.outcomes.values()) == N_THROWS == sum(s.reasons.values())
+    assert s.solve_ms.n == sum(r.n_solves for r in campaign.records)
+    assert s.predicted_feasible == sum(r.predicted_feasible for r in campaign.records)
+    assert s.intercepted_of_feasible == s.outcomes.get("intercepted", 0)  # every attempt caught (above)
+    misses = [1e3 * r.miss_m for r in campaign.records if r.outcome == "intercepted"]
+    assert s.miss_mm_intercepted.median == pytest.approx(np.median(misses))
+    assert s.miss_mm_intercepted.max == pytest.approx(max(misses))
+    data = s.to_json()
+    assert data["reasons"] == s.reasons and set(data["miss_mm_intercepted"]) == {"median", "p95", "max"}
 
 
 def test_cli_campaign_writes_the_json(tmp_path):
@@ -127,6 +137,6 @@ def test_every_backend_gives_the_same_answers(campaign, backend):
     """Same outcomes, misses within 0.5 mm, whichever back-end solves (on a small campaign)."""
     other = run_campaign(8, seed=0, config=LoopConfig(backend=backend))
     for a, b in zip(campaign.records[:8], other.records):
-        assert a["outcome"] == b["outcome"], (a["index"], a["message"], b["message"])
-        if a["miss_m"] is not None and a["predicted_feasible"]:
-            assert abs(a["miss_m"] - b["miss_m"]) < 5e-4
+        assert a.outcome == b.outcome, (a.index, a.message, b.message)
+        if a.miss_m is not None and a.predicted_feasible:
+            assert abs(a.miss_m - b.miss_m) < 5e-4

@@ -4,11 +4,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from lesson_lib.scenarios import DEMO_THROW
 from lesson_lib.ballistics import PHYSICS_DT, BallState
-from lesson_lib.controller import InterceptionLoop, LoopConfig, Outcome, gaussian_observer
+from lesson_lib.loop import InterceptionLoop, LoopConfig, Outcome, gaussian_observer
 from lesson_lib.estimation import fit_trajectory, predict_crossing
 
-DEMO = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
+DEMO = DEMO_THROW
 
 
 @pytest.fixture(scope="module")
@@ -58,7 +59,7 @@ def test_a_biased_sensor_biases_the_interception(arm):
 
 def test_same_seed_same_numbers(loop, demo_episode):
     again = loop.run(DEMO, seed=0)
-    assert again.to_record()["miss_m"] == demo_episode.to_record()["miss_m"]
+    assert again.to_record().miss_m == demo_episode.to_record().miss_m
     assert np.array_equal(np.array(again.q), np.array(demo_episode.q))
     other = loop.run(DEMO, seed=1)
     assert other.miss_m != demo_episode.miss_m
@@ -79,7 +80,7 @@ def test_bad_throws_are_skipped_with_their_reason(loop, p0, v0, outcome, reason,
     assert (ep.outcome.value, ep.reason) == (outcome, reason), ep.message
     assert words in ep.message
     assert not ep.solves, "nothing is solved for a skipped throw"
-    np.testing.assert_allclose(ep.q[-1], ep.config.q_start, atol=1e-6), "the arm did not move"
+    np.testing.assert_allclose(ep.q[-1], ep.config.q_start, atol=1e-6, err_msg="the arm moved for a skipped throw")
 
 
 def test_dropped_observations_are_survived(arm):
@@ -116,10 +117,11 @@ def test_an_error_inside_one_throw_is_recorded_and_the_loop_goes_on(arm):
 
 
 def test_record_has_the_documented_fields(demo_episode):
-    rec = demo_episode.to_record()
+    rec = demo_episode.to_record().to_json()
     for key in ("p0", "v0", "predicted_feasible", "reason", "outcome", "miss_m", "t_cross_true",
                 "ball_at_crossing", "ee_at_crossing", "q_at_crossing", "n_solves", "solve_ms"):
         assert key in rec
     assert len(rec["solve_ms"]) == rec["n_solves"] and rec["predicted_feasible"] is True
+    assert (rec["outcome"], rec["reason"]) == ("intercepted", "hit")
     np.testing.assert_allclose(np.hypot(*(np.array(rec["ee_at_crossing"]) - rec["ball_at_crossing"])[[0, 2]]),
                                rec["miss_m"], atol=1e-12)

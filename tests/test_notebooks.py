@@ -213,7 +213,9 @@ def test_campaign_lesson_in_full_mode(tmp_path: Path) -> None:
         else:
             os.environ["LESSON_LIB_TEST_MODE"] = env_before
     printed = "".join(o.get("text", "") for c in nb.cells if c.cell_type == "code" for o in c.outputs)
-    assert "200" in printed, "the full campaign of 200 throws ran"
+    # the full campaign ran (test mode would print "throws: 16"), and gave the figures the text quotes
+    assert "throws: 200\n" in printed, printed[:500]
+    assert "63 of 200 throws predicted feasible (32%), 63 of those intercepted" in printed, printed[:2000]
 
 
 # ------------------------------------------------------------------ regenerating the expected outputs

@@ -48,7 +48,7 @@ def test_urdf_found_from_any_directory(tmp_path, monkeypatch):
 
 
 def test_fk_matches_pybullet_end_effector(arm, world, rng):
-    """DESIGN.md fact 3: FK agrees with getLinkState to 1e-6 m over 200 random joint vectors."""
+    """The rotated URDF (pi/2 about X): FK agrees with getLinkState to 1e-6 m over 200 random joint vectors."""
     worst = 0.0
     for _ in range(200):
         q = rng.uniform(arm.q_lower, arm.q_upper)
@@ -79,17 +79,17 @@ def test_jacobian_matches_finite_differences(arm, rng):
 
 
 def test_ik_then_fk_returns_the_target(arm, rng):
-    checked = 0
+    """Every joint vector inside the limits is elbow-up (q2 < 0), so the IK given its slider
+    position must return that very joint vector; with another preferred slider it must
+    still reach the target."""
     for q in rng.uniform(arm.q_lower, arm.q_upper, size=(300, 3)):
         target = arm.fk(q)
         sol = arm.ik(target, q[0])
         assert sol.reachable, sol.reason
-        np.testing.assert_allclose(arm.fk(sol.q), target, atol=1e-9)
-        assert arm.within_limits(sol.q) and sol.q[2] < 0, "elbow-up solution within limits"
+        np.testing.assert_allclose(sol.q, q, atol=1e-7)
         nearest = arm.ik_nearest(target, q_slider_preferred=0.0)
+        assert nearest.reachable and arm.within_limits(nearest.q) and nearest.q[2] < 0
         np.testing.assert_allclose(arm.fk(nearest.q), target, atol=1e-9)
-        checked += 1
-    assert checked == 300
 
 
 @pytest.mark.parametrize("target, words", [
@@ -105,8 +105,9 @@ def test_ik_reports_unreachable(arm, target, words):
 def test_ik_with_fixed_slider_says_why(arm):
     sol = arm.ik(np.array([3.5, 0.06]), 0.0)
     assert not sol.reachable and "outside the annulus" in sol.reason
-    sol = arm.ik(np.array([0.1, 1.2]), 0.0)  # near the shoulder: needs a deep elbow
-    assert sol.reachable or "outside its limits" in sol.reason
+    sol = arm.ik(np.array([0.1, 1.2]), 0.0)  # nearly above the shoulder: the shoulder would pass its 2.0 rad limit
+    assert not sol.reachable and "shoulder would be at 2.445, outside its limits [0.05, 2.0]" in sol.reason
+    assert arm.ik(np.array([0.5, 1.5]), 0.0).reachable  # a little further out it is fine
 
 
 def test_workspace_samples_are_reachable(arm, rng):

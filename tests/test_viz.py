@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
+from lesson_lib.scenarios import DEMO_THROW
 from lesson_lib.ballistics import BallState
 from lesson_lib.viz import meshcat_scene as ms
 from lesson_lib.viz.meshcat_scene import (ArmScene, episode_frames, episode_html, read_urdf_scene,
@@ -22,7 +23,7 @@ except ImportError:  # pragma: no cover
 
 from test_notebooks import meshcat_servers
 
-DEMO = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
+DEMO = DEMO_THROW
 
 
 @pytest.fixture(scope="module")

@@ -43,8 +43,8 @@ except ImportError:  # pragma: no cover
     from meshcat import umsgpack  # type: ignore
 
 from ..ballistics import BallState
-from ..feasibility import BALL_RADIUS
-from ..robot import JOINT_NAMES, ArmModel, load_arm, urdf_path, BALL_URDF
+from ..robot import BALL_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
+from ..scenarios import BALL_RADIUS, START_POSE
 
 MESHCAT_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 ANIMATION_FPS = 60
@@ -315,7 +315,7 @@ class ArmScene:
                          g.MeshLambertMaterial(color=0x8899AA, opacity=0.12, transparent=True))
         plane.set_transform(tf.translation_matrix([(x_lo + x_hi) / 2, self.arm.y_plane,
                                                    (reach + self.arm.z_base + 0.5) / 2]))
-        self.set_arm(np.array([0.0, 1.2, -1.8]))
+        self.set_arm(np.array(START_POSE))
 
     def set_camera(self, view: str = "side") -> None:
         """Look at the arm's plane from the thrower's side and a little above ("side"),

@@ -6,9 +6,10 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from ..scenarios import WRITE_UP_THROWS
+
 #: Slider ranges: the write-up's throw distribution (spawn point in m, velocity in m/s).
-THROW_RANGES = {"x0": (3.5, 5.0), "y0": (2.0, 4.0), "z0": (1.0, 2.0),
-                "vx": (-5.0, -3.0), "vy": (-4.0, -2.0), "vz": (3.0, 6.0)}
+THROW_RANGES = WRITE_UP_THROWS.ranges()
 
 ThrowHandler = Callable[[np.ndarray, np.ndarray, int], None]
 

@@ -7,6 +7,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
+from ..episode import EpisodeRecord
 from ..robot import JOINT_NAMES, ArmModel
 
 JOINT_UNITS = ("m", "rad", "rad")
@@ -130,19 +131,19 @@ OUTCOME_REASON_COLOURS = {"intercepted": "tab:green", "missed": "tab:red", "aban
                           "skipped:no_crossing": "tab:pink", "error": "black"}
 
 
-def _category(record: dict) -> str:
-    return f"skipped:{record['reason']}" if record["outcome"] == "skipped" else record["outcome"]
+def _category(record: EpisodeRecord) -> str:
+    return f"skipped:{record.reason}" if record.outcome == "skipped" else record.outcome
 
 
-def plot_success_map(records: Sequence[dict], ax: Any = None, horizontal: str = "x") -> Any:
+def plot_success_map(records: Sequence[EpisodeRecord], ax: Any = None, horizontal: str = "x") -> Any:
     """Each throw at its true crossing height z against its crossing x (``horizontal="x"``)
     or its crossing time T_cross (``"t"``), coloured by outcome (skips by their reason)."""
     ax = _axes(ax, (7, 4.5))
     for category, colour in OUTCOME_REASON_COLOURS.items():
-        rows = [r for r in records if _category(r) == category and r["t_cross_true"] is not None]
+        rows = [r for r in records if _category(r) == category and r.ball_at_crossing is not None]
         if rows:
-            h = [r["ball_at_crossing"][0] if horizontal == "x" else r["t_cross_true"] for r in rows]
-            ax.scatter(h, [r["ball_at_crossing"][2] for r in rows],
+            h = [r.ball_at_crossing[0] if horizontal == "x" else r.t_cross_true for r in rows]
+            ax.scatter(h, [r.ball_at_crossing[2] for r in rows],
                        c=colour, s=18, label=f"{category} ({len(rows)})", alpha=0.8)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_ylim(bottom=max(ax.get_ylim()[0], -3.0))  # the simulator has no floor: far-below crossings are clipped
@@ -152,10 +153,10 @@ def plot_success_map(records: Sequence[dict], ax: Any = None, horizontal: str = 
     return ax
 
 
-def plot_solve_times(records: Sequence[dict], ax: Any = None, bins: int = 40) -> Any:
+def plot_solve_times(records: Sequence[EpisodeRecord], ax: Any = None, bins: int = 40) -> Any:
     """Histogram of every solve's time, on a log axis, against the 50 ms of one 20 Hz cycle."""
     ax = _axes(ax, (6, 3.5))
-    ms = np.array([t for r in records for t in r["solve_ms"]])
+    ms = np.array([t for r in records for t in r.solve_ms])
     edges = np.logspace(np.log10(max(ms.min(), 1e-3)), np.log10(max(ms.max(), 60.0)), bins)
     ax.hist(ms, bins=edges, color="tab:blue")
     ax.set_xscale("log")

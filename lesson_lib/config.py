@@ -1,0 +1,51 @@
+"""The loop's schedule and set-up, ``LoopConfig``: one frozen dataclass that the loop, the
+controller and the Episode record share.  Its defaults come from ``scenarios``."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .ballistics import PHYSICS_DT
+from .mpc.backends import DEFAULT_BACKEND
+from .mpc.config import MPCConfig
+from .scenarios import (FAILSAFE_TIME_S, GRAVITY_PRIOR_STD, HIT_RADIUS, OBSERVATION_SIGMA, OBSERVATION_WINDOW_S,
+                        SOLVE_RATE_HZ, START_POSE)
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    """The loop's schedule and set-up.
+
+    * ``observation_window_s``: watch this long (s) before the first decision;
+    * ``solve_rate_hz``: re-plan this often;  ``failsafe_time_s``: stop re-planning with
+      less than this (s) to go and let the last plan play out;
+    * ``noise_sigma``: the sensor's noise per axis (m), also the fit's weight;
+      ``gravity_prior_std``: the estimator's prior on g (m/s^2; None for the plain fit);
+    * ``q_start``: the arm's joint vector at the start, at rest;
+    * ``hit_radius``: an end effector this close (m) to the ball at the crossing hits it;
+    * ``hold_after_s``: keep simulating this long after the crossing;  ``t_max_s``: the
+      longest episode (s);
+    * ``mpc``: the MPC's horizon, weights and caps;  ``backend``: its solver;
+      ``fallback_backend``: the solver tried when the first fails on a possible problem."""
+
+    observation_window_s: float = OBSERVATION_WINDOW_S
+    solve_rate_hz: float = SOLVE_RATE_HZ
+    failsafe_time_s: float = FAILSAFE_TIME_S
+    noise_sigma: float = OBSERVATION_SIGMA
+    gravity_prior_std: float | None = GRAVITY_PRIOR_STD
+    q_start: tuple[float, float, float] = START_POSE
+    hit_radius: float = HIT_RADIUS
+    hold_after_s: float = 0.1
+    t_max_s: float = 4.0
+    mpc: MPCConfig = MPCConfig()
+    backend: str = DEFAULT_BACKEND
+    fallback_backend: str | None = "fatrop"
+
+    @property
+    def steps_per_solve(self) -> int:
+        """Physics steps between two re-plans: 240 Hz / 20 Hz = 12."""
+        return max(1, round(1.0 / (self.solve_rate_hz * PHYSICS_DT)))
+
+    @property
+    def window_samples(self) -> int:
+        """Physics steps in the observation window: 0.15 s x 240 Hz = 36."""
+        return max(1, round(self.observation_window_s / PHYSICS_DT))

@@ -1,0 +1,61 @@
+"""The joints' model: each is a double integrator driven by its acceleration.  Lessons 04-05.
+
+State x = [q; qdot], control u = qddot.  Held constant over a step of length dt, u moves a
+joint exactly as
+
+    q+    = q + qdot dt + u dt^2 / 2
+    qdot+ = qdot + u dt
+
+``rollout`` applies this over a sequence of controls; ``reachable_interval`` asks how far one
+joint can get in N such steps under its limits.  The MPC's equality constraints, the plan's
+interpolation between nodes, the feasibility check and the exercises' checks all use these
+functions, so there is one model of the dynamics.
+"""
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+
+def double_integrator_step(q: Any, qdot: Any, u: Any, dt: Any) -> tuple[Any, Any]:
+    """q+ = q + qdot dt + u dt^2 / 2,  qdot+ = qdot + u dt  (NumPy or CasADi)."""
+    return q + qdot * dt + 0.5 * u * dt**2, qdot + u * dt
+
+
+def rollout(x0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
+    """States X (N+1, 6) from x0 = [q; qdot] under controls U (N, 3), each held for dt."""
+    x0 = np.asarray(x0, dtype=float).reshape(6)
+    U = np.asarray(U, dtype=float)
+    X = np.empty((U.shape[0] + 1, 6))
+    X[0] = x0
+    for k, u in enumerate(U):
+        q_next, qdot_next = double_integrator_step(X[k, :3], X[k, 3:], u, dt)
+        X[k + 1, :3], X[k + 1, 3:] = q_next, qdot_next
+    return X
+
+
+def reachable_interval(q: float, qdot: float, lower: float, upper: float, v_max: float, a_max: float,
+                       T: float, N: int) -> tuple[float, float]:
+    """[q^min, q^max] where one joint can be after N steps of T / N from (q, qdot).
+
+    The extremes come from accelerating as hard as the limits allow as early as possible
+    (the weight of u_k in q_N falls with k), on the MPC's grid:
+    u_k = clip((v_max - v_k) / dt, -a_max, a_max), then clipped to [lower, upper]."""
+    dt = T / N
+
+    def furthest(sign: float) -> float:
+        p, v = float(q) * sign, float(qdot) * sign
+        for _ in range(N):
+            u = min(max((v_max - v) / dt, -a_max), a_max)
+            p, v = double_integrator_step(p, v, u, dt)
+        return p * sign
+
+    hi, lo = furthest(1.0), furthest(-1.0)
+    return max(lo, lower), min(hi, upper)
+
+
+def reachable_box(arm: Any, q: np.ndarray, qdot: np.ndarray, T: float, N: int) -> np.ndarray:
+    """Per-joint reachable intervals at time T, shape (3, 2), for an ``ArmModel``."""
+    return np.array([reachable_interval(q[i], qdot[i], lim.lower, lim.upper, lim.velocity, lim.acceleration, T, N)
+                     for i, lim in enumerate(arm.limits)])

@@ -1,0 +1,201 @@
+"""The record of one throw: what the loop wrote down while it ran, and its summary.
+
+The loop fills an ``Episode`` (time series, the controller's estimates, plans and solves,
+the referee's true crossing and verdict); ``Episode.to_record()`` condenses it into an
+``EpisodeRecord``, the row a campaign keeps and writes as JSON; ``format_episode`` is the
+demo's short report.  The visualiser reads these and changes nothing.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+from typing import TYPE_CHECKING, Any, Sequence
+
+import numpy as np
+
+from .ballistics import BallState
+from .feasibility import Feasibility
+from .mpc.plans import MPCResult
+from .outcomes import Outcome, Reason
+
+if TYPE_CHECKING:  # the loop's configuration; only a type here (loop imports this module)
+    from .loop import LoopConfig
+
+
+@dataclass(frozen=True)
+class SolveRecord:
+    """One MPC cycle: when, with what horizon and target, and how the solve went."""
+
+    t: float
+    T_remain: float
+    t_cross: float
+    target_xz: np.ndarray
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    warm: bool
+
+
+@dataclass(frozen=True)
+class EstimateRecord:
+    """One prediction of the crossing: when it was made, from how many observations, and
+    the predicted time (absolute, s) and point (world, m)."""
+
+    t: float
+    n_observations: int
+    t_cross: float
+    point: np.ndarray
+
+
+@dataclass(frozen=True)
+class TrueCrossing:
+    """The ball's real crossing of the plane and where the end effector was then."""
+
+    t: float
+    ball: np.ndarray
+    ee: np.ndarray
+    q: np.ndarray
+
+    @property
+    def miss(self) -> float:
+        """In-plane distance between end effector and ball: |(x, z)_ee - (x, z)_ball|."""
+        return float(np.linalg.norm(self.ee[[0, 2]] - self.ball[[0, 2]]))
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """One throw as a campaign keeps it (world coordinates, metres, seconds); the JSON
+    schema is documented field by field in the README."""
+
+    seed: int
+    p0: list[float]
+    v0: list[float]
+    predicted_feasible: bool
+    outcome: str
+    reason: str
+    message: str
+    miss_m: float | None
+    t_cross_true: float | None
+    ball_at_crossing: list[float] | None
+    ee_at_crossing: list[float] | None
+    q_at_crossing: list[float] | None
+    t_cross_predicted: float | None
+    crossing_predicted: list[float] | None
+    abandoned_at: float | None
+    best_effort_solves: int
+    n_solves: int
+    n_failed_solves: int
+    solve_ms: list[float]
+    solve_iterations: list[int]
+    index: int | None = None
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> "EpisodeRecord":
+        return cls(**{k: data.get(k) for k in cls.__dataclass_fields__})
+
+
+@dataclass
+class Episode:
+    """Everything one throw produced: time series, estimates, plans, solves and outcome."""
+
+    throw: BallState
+    seed: int
+    config: "LoopConfig"
+    t: list[float] = field(default_factory=list)
+    q: list[np.ndarray] = field(default_factory=list)
+    qdot: list[np.ndarray] = field(default_factory=list)
+    qdot_cmd: list[np.ndarray] = field(default_factory=list)
+    ee: list[np.ndarray] = field(default_factory=list)
+    ball: list[np.ndarray] = field(default_factory=list)
+    obs_t: list[float] = field(default_factory=list)
+    obs_p: list[np.ndarray] = field(default_factory=list)
+    n_dropped_observations: int = 0
+    estimates: list[EstimateRecord] = field(default_factory=list)
+    plans: list[tuple[float, MPCResult]] = field(default_factory=list)
+    solves: list[SolveRecord] = field(default_factory=list)
+    decision: Feasibility | None = None
+    feasibility: Feasibility | None = None
+    frozen_at: float | None = None
+    abandoned_at: float | None = None
+    best_effort_solves: int = 0
+    outcome: Outcome = Outcome.ERROR
+    reason: Reason = Reason.ERROR
+    message: str = ""
+    crossing: TrueCrossing | None = None
+
+    # ------------------------------------------------------------- derived
+    @property
+    def miss_m(self) -> float:
+        return self.crossing.miss if self.crossing is not None else math.nan
+
+    @property
+    def predicted(self) -> EstimateRecord | None:
+        """The prediction the arm went for: that of the last successful solve (else the
+        latest one made)."""
+        if self.plans:
+            t_plan = self.plans[-1][0]
+            return next(e for e in reversed(self.estimates) if e.t == t_plan)
+        return self.estimates[-1] if self.estimates else None
+
+    @property
+    def predicted_feasible(self) -> bool:
+        """Whether the check at the end of the observation window decided to try."""
+        return self.decision is not None and self.decision.feasible
+
+    @property
+    def solve_times_ms(self) -> list[float]:
+        return [1e3 * s.solve_time_s for s in self.solves]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        """The time series as arrays, for plotting."""
+        return {name: np.asarray(getattr(self, name)) for name in
+                ("t", "q", "qdot", "qdot_cmd", "ee", "ball", "obs_t", "obs_p")}
+
+    def to_record(self, index: int | None = None) -> EpisodeRecord:
+        """The throw's summary row (``index``: its place in a campaign)."""
+        c, pred = self.crossing, self.predicted
+        return EpisodeRecord(
+            seed=self.seed, p0=self.throw.p.tolist(), v0=self.throw.v.tolist(),
+            predicted_feasible=self.predicted_feasible,
+            outcome=self.outcome.value, reason=Reason(self.reason).value, message=self.message,
+            miss_m=None if c is None else c.miss,
+            t_cross_true=None if c is None else c.t,
+            ball_at_crossing=None if c is None else c.ball.tolist(),
+            ee_at_crossing=None if c is None else c.ee.tolist(),
+            q_at_crossing=None if c is None else c.q.tolist(),
+            t_cross_predicted=None if pred is None else pred.t_cross,
+            crossing_predicted=None if pred is None else pred.point.tolist(),
+            abandoned_at=self.abandoned_at, best_effort_solves=self.best_effort_solves,
+            n_solves=len(self.solves), n_failed_solves=sum(not s.success for s in self.solves),
+            solve_ms=self.solve_times_ms, solve_iterations=[s.iterations for s in self.solves],
+            index=index)
+
+
+def format_episode(episode: Episode) -> str:
+    """The demo's short report of one episode."""
+    rec = episode.to_record()
+    lines = [f"throw: p0 = {_vec(rec.p0)} m, v0 = {_vec(rec.v0)} m/s (noise seed {episode.seed})"]
+    if rec.t_cross_predicted is not None and rec.crossing_predicted is not None:
+        lines.append(f"predicted crossing: t = {rec.t_cross_predicted:.4f} s at (x, z) = "
+                     f"({rec.crossing_predicted[0]:.4f}, {rec.crossing_predicted[2]:.4f}) m")
+    if rec.t_cross_true is not None and rec.ball_at_crossing is not None:
+        b = rec.ball_at_crossing
+        lines.append(f"true crossing:      t = {rec.t_cross_true:.4f} s at (x, z) = ({b[0]:.4f}, {b[2]:.4f}) m")
+    if rec.outcome in (Outcome.INTERCEPTED.value, Outcome.MISSED.value) and rec.miss_m is not None:
+        lines.append(f"outcome: {rec.outcome}")
+        lines.append(f"miss: {1e3 * rec.miss_m:.2f} mm, end effector to ball at the true crossing")
+    else:
+        lines.append(f"outcome: {rec.outcome} ({rec.reason}): {rec.message}")
+    if rec.solve_ms:
+        ms = np.array(rec.solve_ms)
+        lines.append(f"MPC solves: {len(ms)} ({rec.n_failed_solves} failed), solve time median "
+                     f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.config.backend}]")
+    return "\n".join(lines)
+
+
+def _vec(v: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{x:.3f}" for x in v) + ")"

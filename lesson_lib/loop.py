@@ -1,0 +1,156 @@
+"""The receding-horizon interception loop: it wires the pieces together.  Lesson 06.
+
+Data flows one way, every 240 Hz physics step:
+
+    throw -> World (PyBullet) -> observer (noise) -> Interceptor (estimator, decide,
+    re-plan, command) -> World's motors
+
+and beside the loop, the ``Referee`` reads the World's truth (the true crossing, the miss)
+and the ``Episode`` records everything.  The loop is the only place that holds both the
+world and the controller; the controller never sees the world.
+"""
+from __future__ import annotations
+
+from typing import Any, Callable
+
+import numpy as np
+
+from .ballistics import BallState
+from .config import LoopConfig
+from .control import Check, Interceptor, Planners, WarmStart
+from .episode import Episode
+from .estimation import BatchEstimator, Estimator, Fit, fit_trajectory
+from .feasibility import check_interception
+from .mpc.fixed_time import FixedTimeMPC
+from .mpc.plans import shifted_guess
+from .observer import Observer, gaussian_observer
+from .outcomes import Outcome, Reason
+from .referee import Referee
+from .robot import ArmModel, load_arm
+from .sim import World
+
+__all__ = ["InterceptionLoop", "LoopConfig", "run_episode", "gaussian_observer", "Outcome", "Reason", "Episode"]
+
+CLOSEST_APPROACH_BACKEND = "ipopt"  # the closest-approach MPC's solver: robust on the hard, rare cases it gets
+
+
+class InterceptionLoop:
+    """Owns a PyBullet world, the controller and the referee, built once and reused for
+    many throws."""
+
+    def __init__(self, arm: ArmModel | None = None, config: LoopConfig = LoopConfig(),
+                 observer: Observer | None = None, fit: Fit = fit_trajectory,
+                 check: Check = check_interception, warm_start: WarmStart = shifted_guess,
+                 estimator: Callable[[], Estimator] | None = None):
+        """``observer``, ``fit``, ``check``, ``warm_start`` and ``estimator`` are the loop's
+        replaceable pieces (the exercises plug the student's versions in), called as
+        ``observer(p_true, rng)``, ``fit(t, p, gravity_prior_std, sigma)``,
+        ``check(arm, q, qdot, target_xz, T, mpc_config, failsafe_time, ball_radius=...,
+        check_ground=...)``, ``warm_start(previous_plan, elapsed, x0, T)`` and
+        ``estimator()`` (a fresh ``Estimator`` for each throw; by default a
+        ``BatchEstimator`` around ``fit``)."""
+        self.arm = arm if arm is not None else load_arm()
+        self.config = config
+        self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
+        self.fit = fit
+        self.new_estimator = estimator if estimator is not None else self._batch_estimator
+        self.world = World(self.arm)
+        fallback = (FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
+                    if config.fallback_backend not in (None, config.backend) else None)
+        self.planners = Planners(FixedTimeMPC(self.arm, config.mpc, config.backend), fallback,
+                                 FixedTimeMPC(self.arm, config.mpc, CLOSEST_APPROACH_BACKEND, closest_approach=True))
+        self.controller = Interceptor(self.arm, config, self.planners, check, warm_start, self.world.dt)
+        self.referee = Referee(self.arm.y_plane, config.hit_radius, config.hold_after_s)
+
+    def _batch_estimator(self) -> Estimator:
+        cfg = self.config
+        return BatchEstimator(self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, self.fit,
+                              capacity=int(round(cfg.t_max_s / self.world.dt)) + 1)
+
+    @property
+    def mpc(self) -> Any:
+        """The primary MPC (replaceable: exercise 04 puts one built from the student's OCP here)."""
+        return self.planners.primary
+
+    @mpc.setter
+    def mpc(self, value: Any) -> None:
+        self.planners = Planners(value, self.planners.fallback, self.planners.closest)
+        self.controller.planners = self.planners
+
+    @property
+    def check(self) -> Check:
+        return self.controller.check
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> "InterceptionLoop":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def run(self, throw: BallState, seed: int = 0) -> Episode:
+        """Run one throw to its end; never raises for a bad throw, it records why."""
+        episode = Episode(throw, seed, self.config)
+        try:
+            self._execute(episode, np.random.default_rng(seed))
+        except Exception as exc:  # a campaign must survive any one throw
+            episode.outcome, episode.reason = Outcome.ERROR, Reason.ERROR
+            episode.message = f"{type(exc).__name__}: {exc}"
+        return episode
+
+    def _execute(self, ep: Episode, rng: np.random.Generator) -> None:
+        cfg, world, controller, referee = self.config, self.world, self.controller, self.referee
+        world.reset(np.array(cfg.q_start, dtype=float), ep.throw)
+        referee.reset()
+        controller.reset(self.new_estimator())
+        self._record(ep, np.zeros(3))
+        try:
+            for _ in range(int(round(cfg.t_max_s / world.dt))):
+                t_now, q, qdot = ep.t[-1], ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
+                observation = np.asarray(self.observer(ep.ball[-1].copy(), rng), dtype=float)
+                qdot_cmd = controller.step(t_now, observation, q, qdot)
+                world.command(qdot_cmd)
+                world.step()
+                self._record(ep, qdot_cmd)
+                if referee.finished(world.time):
+                    break
+        finally:
+            self._copy_log(ep)
+        log = controller.log
+        verdict = referee.judge(log.feasibility, log.abandoned_at is not None, bool(log.plans),
+                                log.solves[-1].status if log.solves else None, cfg.t_max_s)
+        ep.outcome, ep.reason, ep.message = verdict.outcome, verdict.reason, verdict.message
+
+    def _record(self, ep: Episode, qdot_cmd: np.ndarray) -> None:
+        """Write down the simulator's state after a step, and show it to the referee."""
+        world = self.world
+        q, qdot = world.joint_state()
+        ball, ee = world.ball_position(), world.ee_position()
+        ep.t.append(world.time)
+        ep.q.append(q)
+        ep.qdot.append(qdot)
+        ep.qdot_cmd.append(qdot_cmd)
+        ep.ee.append(ee)
+        ep.ball.append(ball)
+        self.referee.watch(world.time, ball, ee, q)
+        ep.crossing = self.referee.crossing
+
+    def _copy_log(self, ep: Episode) -> None:
+        log, estimator = self.controller.log, self.controller.estimator
+        ep.estimates, ep.plans, ep.solves = log.estimates, log.plans, log.solves
+        ep.decision, ep.feasibility = log.decision, log.feasibility
+        ep.frozen_at, ep.abandoned_at, ep.best_effort_solves = log.frozen_at, log.abandoned_at, log.best_effort_solves
+        if estimator is not None:
+            t, p = estimator.observations()
+            ep.obs_t, ep.obs_p = t.tolist(), list(p.copy())
+            ep.n_dropped_observations = estimator.n_dropped
+
+
+def run_episode(throw: BallState, seed: int = 0, config: LoopConfig = LoopConfig(),
+                arm: ArmModel | None = None) -> Episode:
+    """One throw in a fresh world (convenient; a campaign reuses one InterceptionLoop)."""
+    with InterceptionLoop(arm, config) as loop:
+        return loop.run(throw, seed)
+

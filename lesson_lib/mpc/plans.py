@@ -1,0 +1,112 @@
+"""Plans: what a solve returns, how it is followed between nodes, and the guesses that
+start the next solve.  Lessons 05 and 06.
+
+A plan holds the states X (N+1, 6) and controls U (N, 3) of the double integrator over a
+horizon T.  Between nodes the joints move exactly as the model says (``dynamics``), so the
+plan's state at any time is known, not interpolated linearly.  The decision vector of the
+NLP is ordered stage by stage, w = [x_0, u_0, x_1, u_1, ..., x_N] (``pack``, ``unpack``).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..dynamics import double_integrator_step
+
+NX, NU = 6, 3  # state [q; qdot] and control qddot sizes
+
+
+@dataclass
+class MPCResult:
+    """One solve: whether it succeeded and why, the plan (states X (N+1, 6), controls
+    U (N, 3)) over horizon T, iteration count and wall time, and what a warm start of the
+    next solve needs (primal w, duals lam_g and lam_x)."""
+
+    success: bool
+    status: str
+    X: np.ndarray
+    U: np.ndarray
+    T: float
+    iterations: int
+    solve_time_s: float
+    backend: str
+    w: np.ndarray = field(repr=False)
+    lam_g: np.ndarray = field(repr=False)
+    lam_x: np.ndarray = field(repr=False)
+    cost: float = math.nan
+    terminal_error: float = math.nan
+
+    @property
+    def N(self) -> int:
+        return self.U.shape[0]
+
+    @property
+    def dt(self) -> float:
+        return self.T / self.N
+
+    @property
+    def node_times(self) -> np.ndarray:
+        return np.linspace(0.0, self.T, self.N + 1)
+
+    def state_at(self, t: float | np.ndarray) -> np.ndarray:
+        """The planned state at time(s) t after the plan's start, exactly as the model
+        moves between nodes (quadratic in q, linear in qdot); held at the end."""
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.T)
+        k = np.minimum((t / self.dt).astype(int), self.N - 1)
+        tau = (t - k * self.dt)[..., None]
+        q, qdot, u = self.X[k, :3], self.X[k, 3:], self.U[k]
+        q_t, qdot_t = double_integrator_step(q, qdot, u, tau)
+        return np.concatenate([q_t, qdot_t], axis=-1)
+
+    def position_at(self, t: float) -> np.ndarray:
+        """The planned q at one time t (the loop's per-step query of ``state_at``)."""
+        t = min(max(t, 0.0), self.T)
+        k = min(int(t / self.dt), self.N - 1)
+        tau = t - k * self.dt
+        return self.X[k, :3] + self.X[k, 3:] * tau + 0.5 * self.U[k] * tau * tau
+
+    def control_at(self, t: float | np.ndarray) -> np.ndarray:
+        t = np.clip(np.asarray(t, dtype=float), 0.0, self.T)
+        k = np.minimum((t / self.dt).astype(int), self.N - 1)
+        return self.U[k]
+
+
+def pack(X: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """Stage-wise decision vector [x_0, u_0, x_1, u_1, ..., x_N]."""
+    return np.concatenate([np.hstack([X[:-1], U]).ravel(), X[-1]])
+
+
+def unpack(w: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
+    w = np.asarray(w, dtype=float).reshape(-1)
+    body = w[: N * (NX + NU)].reshape(N, NX + NU)
+    X = np.vstack([body[:, :NX], w[N * (NX + NU):][None, :]])
+    return X, body[:, NX:].copy()
+
+
+def straight_line_guess(x0: np.ndarray, q_goal: np.ndarray | None, T: float, N: int) -> np.ndarray:
+    """A cold-start guess: joints move at constant speed from x0's q to q_goal in time T
+    (or stay where they are when there is no usable q_goal)."""
+    if q_goal is None or not np.all(np.isfinite(q_goal)):
+        q_goal = x0[:3]
+    s = np.linspace(0.0, 1.0, N + 1)[:, None]
+    q = x0[:3] + s * (q_goal - x0[:3])
+    qdot = np.repeat(((q_goal - x0[:3]) / max(T, 1e-6))[None, :], N + 1, axis=0)
+    X = np.hstack([q, qdot])
+    X[0] = x0
+    return pack(X, np.zeros((N, NU)))
+
+
+def shifted_guess(previous: MPCResult, elapsed: float, x0: np.ndarray, T: float) -> np.ndarray:
+    """Warm start: the previous plan, re-sampled at the new nodes.
+
+    The new horizon starts ``elapsed`` seconds into the previous plan and lasts T; node k
+    falls at elapsed + k T / N on the previous plan's clock.  The first node is replaced by
+    the measured state x0."""
+    N = previous.N
+    t_nodes = elapsed + np.linspace(0.0, T, N + 1)
+    X = previous.state_at(t_nodes)
+    X[0] = x0
+    U = previous.control_at(t_nodes[:-1] + 0.5 * T / N)
+    return pack(X, U)

@@ -1,0 +1,85 @@
+"""The referee: the only part of the loop that reads the truth.  Lesson 06.
+
+Every physics step it is shown the simulator's ball, end effector and joints.  It finds the
+instant the ball really crosses the arm's plane, interpolating between the two steps that
+bracket it, and there measures the miss: the in-plane distance between end effector and
+ball.  Not against an estimate, and not at a later time.  At the end it gives the verdict
+(``judge``) from that crossing and from what the controller did.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .ballistics import crossing_fraction
+from .episode import TrueCrossing
+from .feasibility import Feasibility
+from .outcomes import Outcome, Reason
+
+FALLEN_BELOW_Z = -5.0  # m: a ball this far under the ground and moving away will not come back
+
+
+@dataclass(frozen=True)
+class Verdict:
+    """How the throw ended, why, and in words."""
+
+    outcome: Outcome
+    reason: Reason
+    message: str
+
+
+class Referee:
+    """Watches the simulator's truth, step by step, for one throw at a time."""
+
+    def __init__(self, y_plane: float, hit_radius: float, hold_after_s: float):
+        self.y_plane, self.hit_radius, self.hold_after_s = y_plane, hit_radius, hold_after_s
+        self.reset()
+
+    def reset(self) -> None:
+        self.crossing: TrueCrossing | None = None
+        self._before: tuple[float, np.ndarray, np.ndarray, np.ndarray] | None = None
+        self._y_before = float("nan")
+
+    def watch(self, t: float, ball: np.ndarray, ee: np.ndarray, q: np.ndarray) -> None:
+        """One physics step's truth: time, ball position, end effector and joint positions."""
+        y = float(ball[1])
+        if self.crossing is None and self._before is not None:
+            s = crossing_fraction(self._before[1][1] - self.y_plane, y - self.y_plane)
+            if s is not None:
+                t_a, ball_a, ee_a, q_a = self._before
+                self.crossing = TrueCrossing((1 - s) * t_a + s * t, (1 - s) * ball_a + s * ball,
+                                             (1 - s) * ee_a + s * ee, (1 - s) * q_a + s * q)
+        self._y_before = self._before[1][1] if self._before is not None else float("nan")
+        self._before = (t, ball, ee, q)
+
+    def finished(self, t: float) -> bool:
+        """The episode can end: the hold time after the crossing has passed, or the ball
+        will never reach the plane (moving away from it, far below the ground)."""
+        if self.crossing is not None:
+            return t >= self.crossing.t + self.hold_after_s
+        if self._before is None:
+            return False
+        y, z = float(self._before[1][1]), float(self._before[1][2])
+        receding = (self.y_plane - y) * (y - self._y_before) <= 0.0
+        return receding and z < FALLEN_BELOW_Z
+
+    def judge(self, feasibility: Feasibility | None, abandoned: bool, planned: bool, last_status: str | None,
+              t_max_s: float) -> Verdict:
+        """The verdict, from the controller's last word on feasibility, whether it abandoned
+        the attempt, whether any plan was followed, and the true crossing."""
+        if feasibility is None:
+            return Verdict(Outcome.SKIPPED, Reason.TOO_SOON,
+                           "the ball crossed the plane before the observation window closed")
+        if not feasibility.feasible:
+            outcome = Outcome.ABANDONED if abandoned else Outcome.SKIPPED
+            return Verdict(outcome, feasibility.reason, feasibility.message)
+        if not planned:
+            return Verdict(Outcome.MISSED, Reason.SOLVER_FAILED,
+                           "no MPC solve succeeded: " + (last_status or "none attempted"))
+        if self.crossing is None:
+            return Verdict(Outcome.MISSED, Reason.NO_TRUE_CROSSING,
+                           f"the ball never crossed the plane within {t_max_s} s")
+        hit = self.crossing.miss <= self.hit_radius
+        return Verdict(Outcome.INTERCEPTED if hit else Outcome.MISSED, Reason.HIT if hit else Reason.MISS,
+                       f"miss {1e3 * self.crossing.miss:.1f} mm at t = {self.crossing.t:.3f} s")
