@@ -22,6 +22,7 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     bench        speed of the back-ends, the loop and campaigns
     viz/         plots, meshcat scenes and animations, the classroom panel (read records only)
     grading      the exercises' checks, adapters and the instructor's commands
+    testmode     the one switch that shortens long sweeps when notebooks run under the tests
 """
 from .robot import ArmModel, IKResult, JointLimits, load_arm, urdf_path
 
