@@ -24,6 +24,7 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     grading      the exercises' checks, adapters and the instructor's commands
     testmode     the one switch that shortens long sweeps when notebooks run under the tests
 """
+
 from .robot import ArmModel, IKResult, JointLimits, load_arm, urdf_path
 
 __version__ = "0.1.0"

@@ -12,6 +12,7 @@ formula plus g dt t / 2 (20 mm after 1 s).
 The ball crosses the plane y = y_plane at  T_cross = (y_plane - y0) / vy  (with y_plane = 0,
 the write-up's T_cross = -y0 / vy), provided vy moves it towards the plane.
 """
+
 from __future__ import annotations
 
 import math

@@ -16,6 +16,7 @@ configurations alike:
 The side-by-side solver comparisons that lessons replay live here too:
 ``free_versus_fixed`` (lesson 04) and ``warm_versus_cold`` (lesson 06).
 """
+
 from __future__ import annotations
 
 import argparse
@@ -23,10 +24,11 @@ import json
 import os
 import resource
 import time
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -36,8 +38,17 @@ from .episode import Episode, EpisodeRecord
 from .estimation import fit_trajectory, predict_crossing
 from .feasibility import check_interception
 from .loop import InterceptionLoop, LoopConfig
-from .mpc import (BACKENDS, FixedTimeMPC, FreeTimeMPC, FreeTimeResult, MPCConfig, MPCResult, fit_coefficients_from_now,
-                  shifted_guess, straight_line_guess)
+from .mpc import (
+    BACKENDS,
+    FixedTimeMPC,
+    FreeTimeMPC,
+    FreeTimeResult,
+    MPCConfig,
+    MPCResult,
+    fit_coefficients_from_now,
+    shifted_guess,
+    straight_line_guess,
+)
 from .robot import load_arm
 from .scenarios import OBSERVATION_SIGMA, OBSERVATION_WINDOW_S
 
@@ -81,13 +92,19 @@ def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
         if not earlier:
             continue
         t0, previous = earlier[-1]
-        warm = mpc.solve(prob.x0, prob.target_xz, prob.T,
-                         warm_start=shifted_guess(previous, prob.t - t0, prob.x0, prob.T), previous=previous)
+        warm = mpc.solve(
+            prob.x0,
+            prob.target_xz,
+            prob.T,
+            warm_start=shifted_guess(previous, prob.t - t0, prob.x0, prob.T),
+            previous=previous,
+        )
         q_goal = check_interception(arm, prob.x0[:3], prob.x0[3:], prob.target_xz, prob.T, check_ground=False).q_goal
         if q_goal is None:
             q_goal = arm.ik_nearest(prob.target_xz, prob.x0[0]).q
-        cold = mpc.solve(prob.x0, prob.target_xz, prob.T,
-                         warm_start=straight_line_guess(prob.x0, q_goal, prob.T, mpc.config.N))
+        cold = mpc.solve(
+            prob.x0, prob.target_xz, prob.T, warm_start=straight_line_guess(prob.x0, q_goal, prob.T, mpc.config.N)
+        )
         pairs.append(WarmColdPair(warm, cold))
     return pairs
 
@@ -107,9 +124,16 @@ class FreeFixedPair:
         return abs(self.free.T - self.T_cross)
 
 
-def free_versus_fixed(arm: Any, throws: Sequence[BallState], free_mpc: FreeTimeMPC, fixed_mpc: FixedTimeMPC,
-                      x_start: np.ndarray, window_steps: int = LoopConfig().window_samples, T_guess: float = 0.5,
-                      gravity_prior_std: float | None = LoopConfig().gravity_prior_std) -> list[FreeFixedPair]:
+def free_versus_fixed(
+    arm: Any,
+    throws: Sequence[BallState],
+    free_mpc: FreeTimeMPC,
+    fixed_mpc: FixedTimeMPC,
+    x_start: np.ndarray,
+    window_steps: int = LoopConfig().window_samples,
+    T_guess: float = 0.5,
+    gravity_prior_std: float | None = LoopConfig().gravity_prior_std,
+) -> list[FreeFixedPair]:
     """Lesson 04's comparison.  Throw i is observed for ``window_steps`` physics steps with
     5 mm noise (seed i) and fitted; a throw the feasibility check finds interceptable from
     x_start goes to both solvers, with the same estimate and the same guess for the final
@@ -132,7 +156,9 @@ def free_versus_fixed(arm: Any, throws: Sequence[BallState], free_mpc: FreeTimeM
     return pairs
 
 
-def record_problems(n_episodes: int, seed: int, config: LoopConfig) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], list[Job]]:
+def record_problems(
+    n_episodes: int, seed: int, config: LoopConfig
+) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], list[Job]]:
     """Run throws until ``n_episodes`` were attempted; return each one's q_goal and MPC
     problems, the episodes, and the throws (jobs) they came from."""
     sequences, episodes, jobs = [], [], []
@@ -163,13 +189,23 @@ def loop_speed(jobs: Sequence[Job], config: LoopConfig, passes: int = 5) -> dict
                 wall += time.perf_counter() - start
                 simulated += ep.t[-1]
             factors.append(simulated / wall)
-    return {"episodes": len(jobs), "passes": passes, "simulated_s_per_pass": simulated,
-            "realtime_factor": float(np.median(factors)), "realtime_factor_min": min(factors),
-            "realtime_factor_max": max(factors), "backend": config.backend}
+    return {
+        "episodes": len(jobs),
+        "passes": passes,
+        "simulated_s_per_pass": simulated,
+        "realtime_factor": float(np.median(factors)),
+        "realtime_factor_min": min(factors),
+        "realtime_factor_max": max(factors),
+        "backend": config.backend,
+    }
 
 
-def replay(sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]], backends: Sequence[str],
-           arm: Any, config: MPCConfig) -> dict[str, dict[str, list]]:
+def replay(
+    sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]],
+    backends: Sequence[str],
+    arm: Any,
+    config: MPCConfig,
+) -> dict[str, dict[str, list]]:
     """Each back-end solves every recorded problem, warm-started from its own previous
     plan in the sequence; back-ends take turns on each problem (order rotating)."""
     solvers = {b: FixedTimeMPC(arm, config, b) for b in backends}
@@ -178,7 +214,7 @@ def replay(sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]], ba
     for q_goal, problems in sequences:
         previous: dict[str, tuple[float, MPCResult] | None] = {b: None for b in backends}
         for prob in problems:
-            order = list(backends[turn % len(backends):]) + list(backends[:turn % len(backends)])
+            order = list(backends[turn % len(backends) :]) + list(backends[: turn % len(backends)])
             turn += 1
             for b in order:
                 prev = previous[b]
@@ -186,8 +222,9 @@ def replay(sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]], ba
                     guess = shifted_guess(prev[1], prob.t - prev[0], prob.x0, prob.T)
                 else:
                     guess = straight_line_guess(prob.x0, q_goal, prob.T, config.N)
-                result = solvers[b].solve(prob.x0, prob.target_xz, prob.T, warm_start=guess,
-                                          previous=prev[1] if prev else None)
+                result = solvers[b].solve(
+                    prob.x0, prob.target_xz, prob.T, warm_start=guess, previous=prev[1] if prev else None
+                )
                 out[b]["ms"].append(1e3 * result.solve_time_s)
                 out[b]["iterations"].append(result.iterations)
                 out[b]["success"].append(result.success)
@@ -198,8 +235,12 @@ def replay(sequences: Sequence[tuple[np.ndarray, Sequence[RecordedProblem]]], ba
 
 def _stats(ms: Sequence[float]) -> dict[str, float]:
     a = np.asarray(ms)
-    return {"median": float(np.median(a)), "p90": float(np.percentile(a, 90)),
-            "p99": float(np.percentile(a, 99)), "max": float(a.max())}
+    return {
+        "median": float(np.median(a)),
+        "p90": float(np.percentile(a, 90)),
+        "p99": float(np.percentile(a, 99)),
+        "max": float(a.max()),
+    }
 
 
 def _worker_run_rss(jobs: Sequence[Job]) -> tuple[list[EpisodeRecord], int, float]:
@@ -218,12 +259,19 @@ def campaign_throughput(n: int, workers: int, seed: int, config: LoopConfig) -> 
             peak[pid] = max(peak.get(pid, 0.0), rss)
             max_solve = max([max_solve] + [t for r in records for t in r.solve_ms])
     wall = time.perf_counter() - start
-    return {"workers": workers, "throws": n, "wall_s": wall, "throws_per_min": 60.0 * n / wall,
-            "peak_rss_mb_per_worker": sorted(peak.values()), "max_solve_ms": max_solve}
+    return {
+        "workers": workers,
+        "throws": n,
+        "wall_s": wall,
+        "throws_per_min": 60.0 * n / wall,
+        "peak_rss_mb_per_worker": sorted(peak.values()),
+        "max_solve_ms": max_solve,
+    }
 
 
-def run_bench(n_episodes: int = 12, n_throws: int = 1000, seed: int = 7,
-              backends: Sequence[str] = tuple(BACKENDS)) -> dict[str, Any]:
+def run_bench(
+    n_episodes: int = 12, n_throws: int = 1000, seed: int = 7, backends: Sequence[str] = tuple(BACKENDS)
+) -> dict[str, Any]:
     config = LoopConfig()
     sequences, episodes, jobs = record_problems(n_episodes, seed, config)
     arm = load_arm()
@@ -232,37 +280,57 @@ def run_bench(n_episodes: int = 12, n_throws: int = 1000, seed: int = 7,
     table = {}
     for b, r in replayed.items():
         st = _stats(r["ms"])
-        table[b] = {**st, "iterations_median": float(np.median(r["iterations"])),
-                    "success_rate": float(np.mean(r["success"])), "n": len(r["ms"]),
-                    "speedup_vs_baseline": base_median / st["median"]}
+        table[b] = {
+            **st,
+            "iterations_median": float(np.median(r["iterations"])),
+            "success_rate": float(np.mean(r["success"])),
+            "n": len(r["ms"]),
+            "speedup_vs_baseline": base_median / st["median"],
+        }
     loop = loop_speed(jobs, config)
     throughput = [campaign_throughput(n_throws, w, seed, config) for w in (1, 2)]
     slowest = max([max(r["ms"]) for r in replayed.values()] + [c["max_solve_ms"] for c in throughput])
-    return {"cap_s": config.mpc.max_time_s, "slowest_solve_ms": slowest,
-            "problems": sum(len(p) for _, p in sequences),
-            "near_end_problems": sum(p.T < OBSERVATION_WINDOW_S for _, ps in sequences for p in ps),
-            "backends": table, "loop": loop, "campaign": throughput, "default_backend": config.backend}
+    return {
+        "cap_s": config.mpc.max_time_s,
+        "slowest_solve_ms": slowest,
+        "problems": sum(len(p) for _, p in sequences),
+        "near_end_problems": sum(p.T < OBSERVATION_WINDOW_S for _, ps in sequences for p in ps),
+        "backends": table,
+        "loop": loop,
+        "campaign": throughput,
+        "default_backend": config.backend,
+    }
 
 
 def format_bench(result: dict[str, Any]) -> str:
-    lines = [f"MPC back-ends over {result['problems']} recorded closed-loop problems "
-             f"({result['near_end_problems']} with T_remain < {OBSERVATION_WINDOW_S} s), solve time in ms:",
-             f"{'back-end':<12} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'iters':>6} {'success':>8} {'speed-up':>9}"]
+    lines = [
+        f"MPC back-ends over {result['problems']} recorded closed-loop problems "
+        f"({result['near_end_problems']} with T_remain < {OBSERVATION_WINDOW_S} s), solve time in ms:",
+        f"{'back-end':<12} {'median':>8} {'p90':>8} {'p99':>8} {'max':>8} {'iters':>6} {'success':>8} {'speed-up':>9}",
+    ]
     for b, r in result["backends"].items():
         mark = " (default)" if b == result["default_backend"] else (" (baseline)" if b == BASELINE else "")
-        lines.append(f"{b:<12} {r['median']:>8.3f} {r['p90']:>8.3f} {r['p99']:>8.3f} {r['max']:>8.3f} "
-                     f"{r['iterations_median']:>6.0f} {100 * r['success_rate']:>7.1f}% {r['speedup_vs_baseline']:>8.1f}x{mark}")
+        lines.append(
+            f"{b:<12} {r['median']:>8.3f} {r['p90']:>8.3f} {r['p99']:>8.3f} {r['max']:>8.3f} "
+            f"{r['iterations_median']:>6.0f} {100 * r['success_rate']:>7.1f}% {r['speedup_vs_baseline']:>8.1f}x{mark}"
+        )
     lp = result["loop"]
-    lines += ["", f"closed loop ({lp['backend']}): {lp['episodes']} episodes, {lp['simulated_s_per_pass']:.1f} simulated s, "
-              f"run {lp['passes']} times: {lp['realtime_factor']:.0f}x real time (median pass; "
-              f"{lp['realtime_factor_min']:.0f}-{lp['realtime_factor_max']:.0f}x)"]
+    lines += [
+        "",
+        f"closed loop ({lp['backend']}): {lp['episodes']} episodes, {lp['simulated_s_per_pass']:.1f} simulated s, "
+        f"run {lp['passes']} times: {lp['realtime_factor']:.0f}x real time (median pass; "
+        f"{lp['realtime_factor_min']:.0f}-{lp['realtime_factor_max']:.0f}x)",
+    ]
     for c in result["campaign"]:
-        lines.append(f"campaign, {c['workers']} worker(s): {c['throws']} throws in {c['wall_s']:.1f} s = "
-                     f"{c['throws_per_min']:.0f} throws/min; peak memory per worker "
-                     + ", ".join(f"{m:.0f} MB" for m in c["peak_rss_mb_per_worker"])
-                     + f"; slowest solve {c['max_solve_ms']:.1f} ms (cap {1e3 * result['cap_s']:.0f} ms)")
-    lines.append(f"slowest solve anywhere in this run: {result['slowest_solve_ms']:.1f} ms, "
-                 f"cap {1e3 * result['cap_s']:.0f} ms")
+        lines.append(
+            f"campaign, {c['workers']} worker(s): {c['throws']} throws in {c['wall_s']:.1f} s = "
+            f"{c['throws_per_min']:.0f} throws/min; peak memory per worker "
+            + ", ".join(f"{m:.0f} MB" for m in c["peak_rss_mb_per_worker"])
+            + f"; slowest solve {c['max_solve_ms']:.1f} ms (cap {1e3 * result['cap_s']:.0f} ms)"
+        )
+    lines.append(
+        f"slowest solve anywhere in this run: {result['slowest_solve_ms']:.1f} ms, cap {1e3 * result['cap_s']:.0f} ms"
+    )
     return "\n".join(lines)
 
 

@@ -5,14 +5,16 @@ Each throw i of a campaign with seed S gets its own noise seed from
 runs it or in which order: serial, process-pool and Dask runs give identical records.
 The throws come from ``scenarios.WRITE_UP_THROWS`` unless another distribution is given.
 """
+
 from __future__ import annotations
 
 import math
 import sys
 from collections import Counter
+from collections.abc import Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
-from typing import Any, Iterable, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -23,9 +25,24 @@ from .loop import InterceptionLoop
 from .outcomes import Outcome
 from .scenarios import WRITE_UP_THROWS, ThrowDistribution
 
-__all__ = ["Job", "make_jobs", "episode_seed", "iter_campaign", "run_campaign", "run_jobs", "chunks",
-           "CampaignResult", "CampaignSummary", "MissStats", "CountStats", "TimeStats", "summarize", "format_summary", "WRITE_UP_THROWS",
-           "ThrowDistribution"]
+__all__ = [
+    "Job",
+    "make_jobs",
+    "episode_seed",
+    "iter_campaign",
+    "run_campaign",
+    "run_jobs",
+    "chunks",
+    "CampaignResult",
+    "CampaignSummary",
+    "MissStats",
+    "CountStats",
+    "TimeStats",
+    "summarize",
+    "format_summary",
+    "WRITE_UP_THROWS",
+    "ThrowDistribution",
+]
 
 
 def episode_seed(campaign_seed: int, index: int) -> int:
@@ -68,11 +85,12 @@ def _run_job(loop: InterceptionLoop, job: Job) -> EpisodeRecord:
 
 def chunks(jobs: Sequence[Job], size: int) -> list[Sequence[Job]]:
     """The jobs cut into consecutive parts of ``size`` (the last may be shorter)."""
-    return [jobs[i:i + size] for i in range(0, len(jobs), size)]
+    return [jobs[i : i + size] for i in range(0, len(jobs), size)]
 
 
-def iter_campaign(jobs: Sequence[Job], config: LoopConfig = LoopConfig(), workers: int = 1,
-                  scheduler: str | None = None) -> Iterator[list[EpisodeRecord]]:
+def iter_campaign(
+    jobs: Sequence[Job], config: LoopConfig = LoopConfig(), workers: int = 1, scheduler: str | None = None
+) -> Iterator[list[EpisodeRecord]]:
     """Yield batches of records in job order, serially, on a local process pool
     (``workers`` > 1), or on a Dask cluster (``scheduler`` address)."""
     if scheduler is not None:
@@ -107,9 +125,15 @@ def _iter_dask(jobs: Sequence[Job], config: LoopConfig, scheduler: str) -> Itera
             yield future.result()
 
 
-def run_campaign(n: int, seed: int, config: LoopConfig = LoopConfig(), workers: int = 1,
-                 scheduler: str | None = None, distribution: ThrowDistribution = WRITE_UP_THROWS,
-                 progress: bool = False) -> "CampaignResult":
+def run_campaign(
+    n: int,
+    seed: int,
+    config: LoopConfig = LoopConfig(),
+    workers: int = 1,
+    scheduler: str | None = None,
+    distribution: ThrowDistribution = WRITE_UP_THROWS,
+    progress: bool = False,
+) -> CampaignResult:
     jobs = make_jobs(n, seed, distribution)
     records: list[EpisodeRecord] = []
     bar = _progress(n, progress)
@@ -123,11 +147,13 @@ def run_campaign(n: int, seed: int, config: LoopConfig = LoopConfig(), workers: 
 def _progress(n: int, enabled: bool) -> Any:
     if enabled:
         from tqdm import tqdm
+
         return tqdm(total=n, unit="throw", file=sys.stderr, disable=None)
 
     class _Silent:
         def update(self, k: int) -> None: ...
         def close(self) -> None: ...
+
     return _Silent()
 
 
@@ -206,15 +232,19 @@ def summarize(records: Sequence[EpisodeRecord]) -> CampaignSummary:
     smed, sp90, smx = _percentiles(solve_ms, (50, 90, 100))
     n_solves = [r.n_solves for r in attempted]
     return CampaignSummary(
-        n=len(records), outcomes=dict(outcomes), reasons=dict(sorted(reasons.items())),
+        n=len(records),
+        outcomes=dict(outcomes),
+        reasons=dict(sorted(reasons.items())),
         predicted_feasible=len(attempted),
         intercepted_of_feasible=sum(r.outcome == Outcome.INTERCEPTED.value for r in attempted),
         miss_mm_intercepted=MissStats(_mm(med), _mm(p95), _mm(mx)),
         miss_mm_attempted=MissStats(_mm(amed), _mm(ap95), _mm(amx)),
-        solves_per_attempt=CountStats(_percentiles(n_solves, (50,))[0], min(n_solves, default=None),
-                                      max(n_solves, default=None)),
+        solves_per_attempt=CountStats(
+            _percentiles(n_solves, (50,))[0], min(n_solves, default=None), max(n_solves, default=None)
+        ),
         failed_solves=sum(r.n_failed_solves for r in records),
-        solve_ms=TimeStats(len(solve_ms), smed, sp90, smx))
+        solve_ms=TimeStats(len(solve_ms), smed, sp90, smx),
+    )
 
 
 @dataclass
@@ -230,12 +260,18 @@ class CampaignResult:
         self.summary = summarize(self.records)
 
     def to_json(self) -> dict[str, Any]:
-        return {"seed": self.seed, "backend": self.backend, "n": len(self.records),
-                "records": [r.to_json() for r in self.records], "summary": self.summary.to_json()}
+        return {
+            "seed": self.seed,
+            "backend": self.backend,
+            "n": len(self.records),
+            "records": [r.to_json() for r in self.records],
+            "summary": self.summary.to_json(),
+        }
 
 
 def format_summary(summary: CampaignSummary) -> str:
     """The campaign table, as the command line prints it."""
+
     def num(v: float | None, fmt: str = ".2f") -> str:
         return "-" if v is None else format(v, fmt)
 
@@ -243,15 +279,21 @@ def format_summary(summary: CampaignSummary) -> str:
     for key, count in summary.reasons.items():
         lines.append(f"  {key:<28} {count:>5}")
     lines.append("")
-    lines.append(f"predicted feasible: {summary.predicted_feasible}, of which intercepted: "
-                 f"{summary.intercepted_of_feasible}")
-    for label, m in (("miss over intercepted (mm)", summary.miss_mm_intercepted),
-                     ("miss over attempted (mm)", summary.miss_mm_attempted)):
+    lines.append(
+        f"predicted feasible: {summary.predicted_feasible}, of which intercepted: {summary.intercepted_of_feasible}"
+    )
+    for label, m in (
+        ("miss over intercepted (mm)", summary.miss_mm_intercepted),
+        ("miss over attempted (mm)", summary.miss_mm_attempted),
+    ):
         lines.append(f"{label:<28} median {num(m.median)}  p95 {num(m.p95)}  max {num(m.max)}")
     s = summary.solves_per_attempt
-    lines.append(f"{'solves per attempt':<28} median {num(s.median, '.0f')}  min {num(s.min, '.0f')}"
-                 f"  max {num(s.max, '.0f')}")
+    lines.append(
+        f"{'solves per attempt':<28} median {num(s.median, '.0f')}  min {num(s.min, '.0f')}  max {num(s.max, '.0f')}"
+    )
     t = summary.solve_ms
-    lines.append(f"{'solve time (ms)':<28} median {num(t.median)}  p90 {num(t.p90)}  max {num(t.max)}"
-                 f"  over {t.n} solves, {summary.failed_solves} failed")
+    lines.append(
+        f"{'solve time (ms)':<28} median {num(t.median)}  p90 {num(t.p90)}  max {num(t.max)}"
+        f"  over {t.n} solves, {summary.failed_solves} failed"
+    )
     return "\n".join(lines)

@@ -1,5 +1,6 @@
 """The loop's schedule and set-up, ``LoopConfig``: one frozen dataclass that the loop, the
 controller and the Episode record share.  Its defaults come from ``scenarios``."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -7,8 +8,15 @@ from dataclasses import dataclass
 from .ballistics import PHYSICS_DT
 from .mpc.backends import DEFAULT_BACKEND
 from .mpc.config import MPCConfig
-from .scenarios import (FAILSAFE_TIME_S, GRAVITY_PRIOR_STD, HIT_RADIUS, OBSERVATION_SIGMA, OBSERVATION_WINDOW_S,
-                        SOLVE_RATE_HZ, START_POSE)
+from .scenarios import (
+    FAILSAFE_TIME_S,
+    GRAVITY_PRIOR_STD,
+    HIT_RADIUS,
+    OBSERVATION_SIGMA,
+    OBSERVATION_WINDOW_S,
+    SOLVE_RATE_HZ,
+    START_POSE,
+)
 
 
 @dataclass(frozen=True)

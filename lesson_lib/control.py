@@ -14,11 +14,13 @@ see the truth.  Its schedule:
 * under 0.1 s to go the solver freezes and the last plan plays out; afterwards the arm
   holds the plan's final pose.
 """
+
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 
@@ -67,8 +69,16 @@ class Replan:
     verdict: Feasibility | None = None
 
 
-def replan(planners: Planners, x0: np.ndarray, target_xz: np.ndarray, T: float, guess: np.ndarray,
-           previous: MPCResult | None, still_possible: Callable[[], Feasibility], hit_radius: float) -> Replan:
+def replan(
+    planners: Planners,
+    x0: np.ndarray,
+    target_xz: np.ndarray,
+    T: float,
+    guess: np.ndarray,
+    previous: MPCResult | None,
+    still_possible: Callable[[], Feasibility],
+    hit_radius: float,
+) -> Replan:
     """The re-planning policy, one cycle:
 
     1. solve the fixed-time MPC, warm-started from ``guess`` (and the previous plan's duals):
@@ -121,8 +131,15 @@ class Interceptor:
     feasibility check (``check_interception``'s signature); ``warm_start(previous_plan,
     elapsed, x0, T)`` builds the next solve's guess (``shifted_guess``)."""
 
-    def __init__(self, arm: ArmModel, config: LoopConfig, planners: Planners, check: Check,
-                 warm_start: WarmStart, dt: float = PHYSICS_DT):
+    def __init__(
+        self,
+        arm: ArmModel,
+        config: LoopConfig,
+        planners: Planners,
+        check: Check,
+        warm_start: WarmStart,
+        dt: float = PHYSICS_DT,
+    ):
         self.arm, self.config, self.planners = arm, config, planners
         self.check, self.warm_start, self.dt = check, warm_start, dt
         self.v_cmd_max = COMMAND_MARGIN * arm.qdot_max
@@ -158,8 +175,9 @@ class Interceptor:
     def _predict(self, t_now: float) -> PredictedCrossing:
         assert self.estimator is not None
         crossing = self.estimator.predict(t_now)
-        self.log.estimates.append(EstimateRecord(t_now, self.estimator.n_observations, crossing.t_cross,
-                                                 crossing.point))
+        self.log.estimates.append(
+            EstimateRecord(t_now, self.estimator.n_observations, crossing.t_cross, crossing.point)
+        )
         return crossing
 
     def _decide(self, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
@@ -174,8 +192,16 @@ class Interceptor:
         except EstimationError as exc:
             log.feasibility = Feasibility(Reason.ESTIMATION_FAILED, str(exc))
         else:
-            log.feasibility = self.check(self.arm, q, qdot, crossing.xz, crossing.t_cross - t_now, cfg.mpc,
-                                         cfg.failsafe_time_s, ball_radius=cfg.hit_radius)
+            log.feasibility = self.check(
+                self.arm,
+                q,
+                qdot,
+                crossing.xz,
+                crossing.t_cross - t_now,
+                cfg.mpc,
+                cfg.failsafe_time_s,
+                ball_radius=cfg.hit_radius,
+            )
         log.decision = log.feasibility
         self.active = log.feasibility.feasible
 
@@ -198,19 +224,40 @@ class Interceptor:
             guess, warm = straight_line_guess(x0, log.decision.q_goal, T_remain, cfg.mpc.N), False
 
         def still_possible() -> Feasibility:
-            return self.check(self.arm, q, qdot, crossing.xz, T_remain, cfg.mpc, cfg.failsafe_time_s,
-                              ball_radius=cfg.hit_radius, check_ground=False)
+            return self.check(
+                self.arm,
+                q,
+                qdot,
+                crossing.xz,
+                T_remain,
+                cfg.mpc,
+                cfg.failsafe_time_s,
+                ball_radius=cfg.hit_radius,
+                check_ground=False,
+            )
 
         outcome = replan(self.planners, x0, crossing.xz, T_remain, guess, self.plan, still_possible, cfg.hit_radius)
         for label, result in outcome.solves:
-            log.solves.append(SolveRecord(t_now, T_remain, crossing.t_cross, crossing.xz, result.success,
-                                          label + result.status, result.iterations, result.solve_time_s, warm))
+            log.solves.append(
+                SolveRecord(
+                    t_now,
+                    T_remain,
+                    crossing.t_cross,
+                    crossing.xz,
+                    result.success,
+                    label + result.status,
+                    result.iterations,
+                    result.solve_time_s,
+                    warm,
+                )
+            )
         if outcome.branch in (Branch.CLOSEST_APPROACH, Branch.ABANDON):
             log.best_effort_solves += 1
         if outcome.branch is Branch.ABANDON:
             assert outcome.verdict is not None
-            log.feasibility = Feasibility(outcome.verdict.reason,
-                                          f"re-predicted at t = {t_now:.3f} s: {outcome.verdict.message}")
+            log.feasibility = Feasibility(
+                outcome.verdict.reason, f"re-predicted at t = {t_now:.3f} s: {outcome.verdict.message}"
+            )
             log.abandoned_at, self.active = t_now, False
             self.plan, self.q_hold = None, q.copy()
         elif outcome.plan is not None:

@@ -11,6 +11,7 @@ joint can get in N such steps under its limits.  The MPC's equality constraints,
 interpolation between nodes, the feasibility check and the exercises' checks all use these
 functions, so there is one model of the dynamics.
 """
+
 from __future__ import annotations
 
 from typing import Any
@@ -35,8 +36,9 @@ def rollout(x0: np.ndarray, U: np.ndarray, dt: float) -> np.ndarray:
     return X
 
 
-def reachable_interval(q: float, qdot: float, lower: float, upper: float, v_max: float, a_max: float,
-                       T: float, N: int) -> tuple[float, float]:
+def reachable_interval(
+    q: float, qdot: float, lower: float, upper: float, v_max: float, a_max: float, T: float, N: int
+) -> tuple[float, float]:
     """[q^min, q^max] where one joint can be after N steps of T / N from (q, qdot).
 
     The extremes come from accelerating as hard as the limits allow as early as possible
@@ -57,5 +59,9 @@ def reachable_interval(q: float, qdot: float, lower: float, upper: float, v_max:
 
 def reachable_box(arm: Any, q: np.ndarray, qdot: np.ndarray, T: float, N: int) -> np.ndarray:
     """Per-joint reachable intervals at time T, shape (3, 2), for an ``ArmModel``."""
-    return np.array([reachable_interval(q[i], qdot[i], lim.lower, lim.upper, lim.velocity, lim.acceleration, T, N)
-                     for i, lim in enumerate(arm.limits)])
+    return np.array(
+        [
+            reachable_interval(q[i], qdot[i], lim.lower, lim.upper, lim.velocity, lim.acceleration, T, N)
+            for i, lim in enumerate(arm.limits)
+        ]
+    )

@@ -5,11 +5,13 @@ the referee's true crossing and verdict); ``Episode.to_record()`` condenses it i
 ``EpisodeRecord``, the row a campaign keeps and writes as JSON; ``format_episode`` is the
 demo's short report.  The visualiser reads these and changes nothing.
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import TYPE_CHECKING, Any, Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -94,7 +96,7 @@ class EpisodeRecord:
         return asdict(self)
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> "EpisodeRecord":
+    def from_json(cls, data: dict[str, Any]) -> EpisodeRecord:
         return cls(**{k: data.get(k) for k in cls.__dataclass_fields__})
 
 
@@ -104,7 +106,7 @@ class Episode:
 
     throw: BallState
     seed: int
-    config: "LoopConfig"
+    config: LoopConfig
     t: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     qdot: list[np.ndarray] = field(default_factory=list)
@@ -152,16 +154,22 @@ class Episode:
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The time series as arrays, for plotting."""
-        return {name: np.asarray(getattr(self, name)) for name in
-                ("t", "q", "qdot", "qdot_cmd", "ee", "ball", "obs_t", "obs_p")}
+        return {
+            name: np.asarray(getattr(self, name))
+            for name in ("t", "q", "qdot", "qdot_cmd", "ee", "ball", "obs_t", "obs_p")
+        }
 
     def to_record(self, index: int | None = None) -> EpisodeRecord:
         """The throw's summary row (``index``: its place in a campaign)."""
         c, pred = self.crossing, self.predicted
         return EpisodeRecord(
-            seed=self.seed, p0=self.throw.p.tolist(), v0=self.throw.v.tolist(),
+            seed=self.seed,
+            p0=self.throw.p.tolist(),
+            v0=self.throw.v.tolist(),
             predicted_feasible=self.predicted_feasible,
-            outcome=self.outcome.value, reason=Reason(self.reason).value, message=self.message,
+            outcome=self.outcome.value,
+            reason=Reason(self.reason).value,
+            message=self.message,
             miss_m=None if c is None else c.miss,
             t_cross_true=None if c is None else c.t,
             ball_at_crossing=None if c is None else c.ball.tolist(),
@@ -169,10 +177,14 @@ class Episode:
             q_at_crossing=None if c is None else c.q.tolist(),
             t_cross_predicted=None if pred is None else pred.t_cross,
             crossing_predicted=None if pred is None else pred.point.tolist(),
-            abandoned_at=self.abandoned_at, best_effort_solves=self.best_effort_solves,
-            n_solves=len(self.solves), n_failed_solves=sum(not s.success for s in self.solves),
-            solve_ms=self.solve_times_ms, solve_iterations=[s.iterations for s in self.solves],
-            index=index)
+            abandoned_at=self.abandoned_at,
+            best_effort_solves=self.best_effort_solves,
+            n_solves=len(self.solves),
+            n_failed_solves=sum(not s.success for s in self.solves),
+            solve_ms=self.solve_times_ms,
+            solve_iterations=[s.iterations for s in self.solves],
+            index=index,
+        )
 
 
 def format_episode(episode: Episode) -> str:
@@ -180,8 +192,10 @@ def format_episode(episode: Episode) -> str:
     rec = episode.to_record()
     lines = [f"throw: p0 = {_vec(rec.p0)} m, v0 = {_vec(rec.v0)} m/s (noise seed {episode.seed})"]
     if rec.t_cross_predicted is not None and rec.crossing_predicted is not None:
-        lines.append(f"predicted crossing: t = {rec.t_cross_predicted:.4f} s at (x, z) = "
-                     f"({rec.crossing_predicted[0]:.4f}, {rec.crossing_predicted[2]:.4f}) m")
+        lines.append(
+            f"predicted crossing: t = {rec.t_cross_predicted:.4f} s at (x, z) = "
+            f"({rec.crossing_predicted[0]:.4f}, {rec.crossing_predicted[2]:.4f}) m"
+        )
     if rec.t_cross_true is not None and rec.ball_at_crossing is not None:
         b = rec.ball_at_crossing
         lines.append(f"true crossing:      t = {rec.t_cross_true:.4f} s at (x, z) = ({b[0]:.4f}, {b[2]:.4f}) m")
@@ -192,8 +206,10 @@ def format_episode(episode: Episode) -> str:
         lines.append(f"outcome: {rec.outcome} ({rec.reason}): {rec.message}")
     if rec.solve_ms:
         ms = np.array(rec.solve_ms)
-        lines.append(f"MPC solves: {len(ms)} ({rec.n_failed_solves} failed), solve time median "
-                     f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.config.backend}]")
+        lines.append(
+            f"MPC solves: {len(ms)} ({rec.n_failed_solves} failed), solve time median "
+            f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.config.backend}]"
+        )
     return "\n".join(lines)
 
 

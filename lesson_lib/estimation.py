@@ -18,11 +18,13 @@ least-squares row, a prior a ~ N(-9.81, gravity_prior_std^2):
 
 (gravity_prior_std = None gives the write-up's plain fit).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Protocol
+from typing import Protocol
 
 import numpy as np
 
@@ -87,23 +89,26 @@ def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
     t = np.asarray(t, dtype=float).reshape(-1)
     p = np.asarray(p, dtype=float)
     if t.shape[0] < MIN_OBSERVATIONS:
-        raise EstimationError(f"need at least {MIN_OBSERVATIONS} observations to fit the ball's "
-                              f"trajectory, got {t.shape[0]}")
+        raise EstimationError(
+            f"need at least {MIN_OBSERVATIONS} observations to fit the ball's trajectory, got {t.shape[0]}"
+        )
     if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] != t.shape[0]:
         raise EstimationError(f"expected times (n,) and positions (n, 3), got {t.shape} and {p.shape}")
     if not np.isfinite(t.sum() + p.sum()):  # a nan or inf somewhere (or a sum that overflowed)
         bad = ~np.isfinite(t) | ~np.all(np.isfinite(p), axis=1)
         if bad.any():
             i = int(np.argmax(bad))
-            raise EstimationError(f"{int(bad.sum())} observation(s) are not finite, the first is #{i}: "
-                                  f"t = {t[i]}, p = {p[i]}")
+            raise EstimationError(
+                f"{int(bad.sum())} observation(s) are not finite, the first is #{i}: t = {t[i]}, p = {p[i]}"
+            )
     if np.ptp(t) <= 0.0:
         raise EstimationError("all observations carry the same time stamp: no velocity can be fitted")
     return t, p
 
 
-def fit_trajectory(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None,
-                   sigma: float = OBSERVATION_SIGMA) -> TrajectoryFit:
+def fit_trajectory(
+    t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = OBSERVATION_SIGMA
+) -> TrajectoryFit:
     """Least-squares fit of x, y (linear in t) and z (quadratic in t) to observations.
 
     The three axes share one design matrix A, whose rows are (1, t_i, t_i^2 / 2).  Each axis
@@ -178,8 +183,14 @@ class BatchEstimator:
     a student's); ``predict`` fits and returns ``predict_crossing`` of the fit, provided the
     fitted ball is still approaching the plane y = y_plane at t_now."""
 
-    def __init__(self, y_plane: float = 0.0, gravity_prior_std: float | None = None,
-                 sigma: float = OBSERVATION_SIGMA, fit: Fit = fit_trajectory, capacity: int = 1024):
+    def __init__(
+        self,
+        y_plane: float = 0.0,
+        gravity_prior_std: float | None = None,
+        sigma: float = OBSERVATION_SIGMA,
+        fit: Fit = fit_trajectory,
+        capacity: int = 1024,
+    ):
         self.y_plane, self.gravity_prior_std, self.sigma, self.fit = y_plane, gravity_prior_std, sigma, fit
         self._t, self._p = np.empty(capacity), np.empty((capacity, 3))
         self.n_observations = 0
@@ -213,8 +224,10 @@ class BatchEstimator:
         side_first = np.sign(float(fit.position(t[0])[1]) - self.y_plane)
         if side_first != np.sign(float(fit.position(t_now)[1]) - self.y_plane):
             raise AlreadyCrossed("the ball crossed the plane during the observation window")
-        raise NoCrossing(f"the ball does not approach the arm's plane (fitted vy = {fit.cy[1]:.3f} m/s "
-                         f"at y = {fit.position(t_now)[1]:.3f} m)")
+        raise NoCrossing(
+            f"the ball does not approach the arm's plane (fitted vy = {fit.cy[1]:.3f} m/s "
+            f"at y = {fit.position(t_now)[1]:.3f} m)"
+        )
 
 
 def approaching(fit: TrajectoryFit, t_now: float, y_plane: float) -> bool:
@@ -223,6 +236,18 @@ def approaching(fit: TrajectoryFit, t_now: float, y_plane: float) -> bool:
     return gap == 0.0 or gap * float(fit.cy[1]) > 0.0
 
 
-__all__ = ["EstimationError", "AlreadyCrossed", "NoCrossing", "TrajectoryFit", "PredictedCrossing",
-           "fit_trajectory", "predict_crossing", "validate_observations", "approaching", "Estimator",
-           "BatchEstimator", "MIN_OBSERVATIONS", "OBSERVATION_SIGMA"]
+__all__ = [
+    "EstimationError",
+    "AlreadyCrossed",
+    "NoCrossing",
+    "TrajectoryFit",
+    "PredictedCrossing",
+    "fit_trajectory",
+    "predict_crossing",
+    "validate_observations",
+    "approaching",
+    "Estimator",
+    "BatchEstimator",
+    "MIN_OBSERVATIONS",
+    "OBSERVATION_SIGMA",
+]

@@ -16,6 +16,7 @@ Checked before the MPC is asked, in this order:
 The check is exact for the MPC's discretisation (the same N, dt, limits), up to the rare
 case of a joint that first moves away and would touch a position limit on the way.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -30,8 +31,15 @@ from .scenarios import BALL_RADIUS, FAILSAFE_TIME_S
 
 FAILSAFE_TIME = FAILSAFE_TIME_S  # the name lessons 05 and the exercises use
 
-__all__ = ["Feasibility", "Reason", "check_interception", "reachable_interval", "reachable_box",
-           "BALL_RADIUS", "FAILSAFE_TIME"]
+__all__ = [
+    "Feasibility",
+    "Reason",
+    "check_interception",
+    "reachable_interval",
+    "reachable_box",
+    "BALL_RADIUS",
+    "FAILSAFE_TIME",
+]
 
 
 @dataclass(frozen=True)
@@ -48,10 +56,18 @@ class Feasibility:
         return self.reason is Reason.FEASIBLE
 
 
-def check_interception(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz: np.ndarray, T: float,
-                       config: MPCConfig = MPCConfig(), failsafe_time: float = FAILSAFE_TIME,
-                       ball_radius: float = BALL_RADIUS, n_slider: int = 2001,
-                       check_ground: bool = True) -> Feasibility:
+def check_interception(
+    arm: ArmModel,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    target_xz: np.ndarray,
+    T: float,
+    config: MPCConfig = MPCConfig(),
+    failsafe_time: float = FAILSAFE_TIME,
+    ball_radius: float = BALL_RADIUS,
+    n_slider: int = 2001,
+    check_ground: bool = True,
+) -> Feasibility:
     """Decide whether the arm, at state (q, qdot), can put its end effector on target_xz
     in exactly T seconds under its position, velocity and acceleration limits.
 
@@ -61,11 +77,15 @@ def check_interception(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz
     if not (np.isfinite(x) and np.isfinite(z) and np.isfinite(T)):
         return Feasibility(Reason.ESTIMATION_FAILED, f"the predicted crossing ({x}, {z}) at T = {T} is not finite")
     if check_ground and z < ball_radius:
-        return Feasibility(Reason.BELOW_GROUND, f"the ball reaches the plane at z = {z:.3f} m: it would hit "
-                           f"the ground before it gets there")
+        return Feasibility(
+            Reason.BELOW_GROUND,
+            f"the ball reaches the plane at z = {z:.3f} m: it would hit the ground before it gets there",
+        )
     if T < failsafe_time:
-        return Feasibility(Reason.TOO_SOON, f"only {T:.3f} s left before the crossing, under the "
-                           f"{failsafe_time} s needed to plan and move")
+        return Feasibility(
+            Reason.TOO_SOON,
+            f"only {T:.3f} s left before the crossing, under the {failsafe_time} s needed to plan and move",
+        )
     reach = arm.ik_nearest(target_xz, float(q[0]), n_slider // 2)
     if not reach.reachable:
         return Feasibility(Reason.OUT_OF_REACH, f"the crossing ({x:.3f}, {z:.3f}) m is out of reach: {reach.reason}")
@@ -82,8 +102,13 @@ def check_interception(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz
 
 
 def _too_slow_message(arm: ArmModel, q_reach: np.ndarray, box: np.ndarray, T: float, x: float, z: float) -> str:
-    worst = [f"{name} would need {q_reach[i]:.2f} but can only reach [{box[i, 0]:.2f}, {box[i, 1]:.2f}]"
-             for i, name in enumerate(JOINT_NAMES) if not box[i, 0] - 1e-9 <= q_reach[i] <= box[i, 1] + 1e-9]
+    worst = [
+        f"{name} would need {q_reach[i]:.2f} but can only reach [{box[i, 0]:.2f}, {box[i, 1]:.2f}]"
+        for i, name in enumerate(JOINT_NAMES)
+        if not box[i, 0] - 1e-9 <= q_reach[i] <= box[i, 1] + 1e-9
+    ]
     detail = "; ".join(worst) if worst else "no slider position within reach in time suits the other joints"
-    return (f"the crossing ({x:.3f}, {z:.3f}) m is within reach but not in {T:.3f} s under the joint "
-            f"velocity and acceleration limits ({detail})")
+    return (
+        f"the crossing ({x:.3f}, {z:.3f}) m is within reach but not in {T:.3f} s under the joint "
+        f"velocity and acceleration limits ({detail})"
+    )

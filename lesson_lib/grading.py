@@ -22,6 +22,7 @@ Commands
     python -m lesson_lib.grading autograder DIR    # write the autograder zips into DIR
     python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -39,10 +40,11 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterator, Sequence
+from typing import Any
 
 import numpy as np
 
@@ -129,7 +131,7 @@ def fmt(v: Any, digits: int = 4) -> str:
 
 def fmt_q(q: Sequence[float]) -> str:
     units = ("m", "rad", "rad")
-    return "(" + ", ".join(f"{n} {float(v):.3f} {u}" for n, v, u in zip(JOINT_NAMES, q, units)) + ")"
+    return "(" + ", ".join(f"{n} {float(v):.3f} {u}" for n, v, u in zip(JOINT_NAMES, q, units, strict=False)) + ")"
 
 
 def as_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
@@ -168,12 +170,12 @@ def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
         f"z is low by z_base = {arm.z_base:.3f} m: the shoulder sits z_base above the rails "
         "(add arm.z_base to z).": right - [0.0, arm.z_base],
         "x ignores the slider: the whole arm rides on the carriage, add q0 to x.": right - [q0, 0.0],
-        "the second link's angle is q1 + q2 (the elbow angle is relative to the upper arm), "
-        "not q2.": np.array([arm.x_base + q0 + arm.l1 * c(q1) + arm.l2 * c(q2),
-                             arm.z_base + arm.l1 * s(q1) + arm.l2 * s(q2)]),
+        "the second link's angle is q1 + q2 (the elbow angle is relative to the upper arm), not q2.": np.array(
+            [arm.x_base + q0 + arm.l1 * c(q1) + arm.l2 * c(q2), arm.z_base + arm.l1 * s(q1) + arm.l2 * s(q2)]
+        ),
         "cos and sin are swapped: x uses cos, z uses sin.": np.array(
-            [arm.x_base + q0 + arm.l1 * s(q1) + arm.l2 * s(q1 + q2),
-             arm.z_base + arm.l1 * c(q1) + arm.l2 * c(q1 + q2)]),
+            [arm.x_base + q0 + arm.l1 * s(q1) + arm.l2 * s(q1 + q2), arm.z_base + arm.l1 * c(q1) + arm.l2 * c(q1 + q2)]
+        ),
     }
 
 
@@ -187,8 +189,9 @@ def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 
     """fk_numpy(q, arm) must give the end effector's world (x, z) for joint values q."""
     arm = load_arm()
     for q in random_joints(n, seed, arm):
-        got = as_array(call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,),
-                       "fk_numpy(q, arm)")
+        got = as_array(
+            call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,), "fk_numpy(q, arm)"
+        )
         _require_fk(got, q, arm, atol, "forward kinematics", "fk_numpy returned")
 
 
@@ -196,8 +199,10 @@ def _require_fk(got: np.ndarray, q: np.ndarray, arm: ArmModel, atol: float, what
     """Raise, in the lesson's terms, when a student's FK point is not the FK of q."""
     expected = arm.fk(q)
     if not np.allclose(got, expected, atol=atol, rtol=0):
-        raise AssertionError(f"{what} at joint values q = {fmt_q(q)}: expected the end effector at (x, z) = "
-                             f"{fmt(expected)} m, {returned} {fmt(got)} m." + _diagnose(got, _fk_mistakes(arm, q), 1e-6))
+        raise AssertionError(
+            f"{what} at joint values q = {fmt_q(q)}: expected the end effector at (x, z) = "
+            f"{fmt(expected)} m, {returned} {fmt(got)} m." + _diagnose(got, _fk_mistakes(arm, q), 1e-6)
+        )
 
 
 def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float = 1e-9) -> None:
@@ -214,9 +219,11 @@ def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float 
                 expr = ca.vertcat(*list(np.asarray(expr, dtype=object).reshape(-1)))
             f = ca.Function("fk", [q_sym], [expr])
         except Exception as exc:
-            raise AssertionError(f"fk_casadi must return a CasADi expression built from the symbolic q "
-                                 f"(use ca.cos, ca.sin and ca.vertcat); building a Function from what it "
-                                 f"returned ({expr!r}) failed: {exc}") from None
+            raise AssertionError(
+                f"fk_casadi must return a CasADi expression built from the symbolic q "
+                f"(use ca.cos, ca.sin and ca.vertcat); building a Function from what it "
+                f"returned ({expr!r}) failed: {exc}"
+            ) from None
         if f.size_out(0) not in ((2, 1), (1, 2)):
             raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {f.size_out(0)} expression")
         for q in random_joints(n, seed, arm):
@@ -232,12 +239,15 @@ def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, at
         for q in random_joints(n, seed, arm):
             world.reset(q, DEMO_THROW)
             sim = world.ee_position()
-            got = as_array(call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,),
-                           "fk_numpy(q, arm)")
+            got = as_array(
+                call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,), "fk_numpy(q, arm)"
+            )
             if not np.allclose(got, sim[[0, 2]], atol=atol, rtol=0):
-                raise AssertionError(f"at joint values q = {fmt_q(q)} PyBullet (getLinkState) puts the end "
-                                     f"effector at (x, z) = {fmt(sim[[0, 2]])} m, fk_numpy says {fmt(got)} m."
-                                     + _diagnose(got, _fk_mistakes(arm, q), 1e-5))
+                raise AssertionError(
+                    f"at joint values q = {fmt_q(q)} PyBullet (getLinkState) puts the end "
+                    f"effector at (x, z) = {fmt(sim[[0, 2]])} m, fk_numpy says {fmt(got)} m."
+                    + _diagnose(got, _fk_mistakes(arm, q), 1e-5)
+                )
 
 
 @dataclass(frozen=True)
@@ -255,8 +265,9 @@ class StudentFKArm(ArmModel):
         if q.ndim == 1:
             return np.asarray(self.fk_numpy_fn(q, self), dtype=float).reshape(2)
         flat = q.reshape(-1, 3)
-        return np.array([np.asarray(self.fk_numpy_fn(qi, self), dtype=float).reshape(2)
-                         for qi in flat]).reshape(q.shape[:-1] + (2,))
+        return np.array([np.asarray(self.fk_numpy_fn(qi, self), dtype=float).reshape(2) for qi in flat]).reshape(
+            q.shape[:-1] + (2,)
+        )
 
     def fk_casadi(self, q: Any) -> Any:
         import casadi as ca
@@ -292,12 +303,17 @@ def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:
         got = as_array(call_student(crossing_time, y0, vy, y_plane, what=call), (), call)
         expected = reference(y0, vy, y_plane)
         if not math.isclose(float(got), expected, abs_tol=1e-9):
-            hints = {"the sign is wrong: the time is (y_plane - y0) / vy, positive for a ball moving "
-                     "towards the plane.": -expected,
-                     "y_plane is ignored: the gap to cover is y_plane - y0.": -y0 / vy}
-            raise AssertionError(f"a ball at y0 = {y0:.3f} m moving with vy = {vy:.3f} m/s reaches the plane "
-                                 f"y = {y_plane:.3f} m after T_cross = {expected:.4f} s; {call} returned "
-                                 f"{float(got):.4f} s." + _diagnose(np.array(float(got)), {k: np.array(v) for k, v in hints.items()}, 1e-9))
+            hints = {
+                "the sign is wrong: the time is (y_plane - y0) / vy, positive for a ball moving "
+                "towards the plane.": -expected,
+                "y_plane is ignored: the gap to cover is y_plane - y0.": -y0 / vy,
+            }
+            raise AssertionError(
+                f"a ball at y0 = {y0:.3f} m moving with vy = {vy:.3f} m/s reaches the plane "
+                f"y = {y_plane:.3f} m after T_cross = {expected:.4f} s; {call} returned "
+                f"{float(got):.4f} s."
+                + _diagnose(np.array(float(got)), {k: np.array(v) for k, v in hints.items()}, 1e-9)
+            )
 
 
 def check_crossing_time_never(crossing_time: Callable) -> None:
@@ -313,10 +329,14 @@ def check_crossing_time_never(crossing_time: Callable) -> None:
         except AssertionError:
             raise
         except Exception as exc:
-            raise AssertionError(f"a ball at y0 = {y0} m with vy = {vy} m/s {why}: crossing_time should raise "
-                                 f"NoCrossing, it raised {type(exc).__name__}: {exc}") from None
-        raise AssertionError(f"a ball at y0 = {y0} m with vy = {vy} m/s {why}, so it never crosses y = 0: "
-                             f"crossing_time should raise NoCrossing, it returned {got!r}")
+            raise AssertionError(
+                f"a ball at y0 = {y0} m with vy = {vy} m/s {why}: crossing_time should raise "
+                f"NoCrossing, it raised {type(exc).__name__}: {exc}"
+            ) from None
+        raise AssertionError(
+            f"a ball at y0 = {y0} m with vy = {vy} m/s {why}, so it never crosses y = 0: "
+            f"crossing_time should raise NoCrossing, it returned {got!r}"
+        )
 
 
 def _throws(n: int, seed: int) -> list[BallState]:
@@ -325,7 +345,8 @@ def _throws(n: int, seed: int) -> list[BallState]:
 
 def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:
     """plane_crossing(p0, v0, y_plane) = (T_cross, p(T_cross)) with p(t) = p0 + v0 t + g t^2/2."""
-    from .ballistics import GRAVITY, plane_crossing as reference, propagate
+    from .ballistics import GRAVITY, propagate
+    from .ballistics import plane_crossing as reference
 
     for throw in [DEMO_THROW] + _throws(n, seed):
         call = f"plane_crossing(p0 = {fmt(throw.p, 3)}, v0 = {fmt(throw.v, 3)})"
@@ -334,18 +355,24 @@ def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) ->
         point = as_array(point, (3,), call + "[1] (the point)")
         exp = reference(throw)
         if not math.isclose(t, exp.t, abs_tol=1e-9):
-            raise AssertionError(f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses y = 0 "
-                                 f"at T_cross = {exp.t:.4f} s; {call} gave t = {t:.4f} s."
-                                 + (" Probably: the sign is wrong, T_cross = (y_plane - y0) / vy." if math.isclose(t, -exp.t) else ""))
+            raise AssertionError(
+                f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses y = 0 "
+                f"at T_cross = {exp.t:.4f} s; {call} gave t = {t:.4f} s."
+                + (" Probably: the sign is wrong, T_cross = (y_plane - y0) / vy." if math.isclose(t, -exp.t) else "")
+            )
         if not np.allclose(point, exp.point, atol=1e-9, rtol=0):
             tt = exp.t
-            hints = {"gravity has the wrong sign: p(t) = p0 + v0 t + g t^2 / 2 with g = (0, 0, -9.81).":
-                     propagate(throw, tt) - GRAVITY * tt**2,
-                     "the 1/2 is missing: p(t) = p0 + v0 t + g t^2 / 2.": propagate(throw, tt) + 0.5 * GRAVITY * tt**2,
-                     "gravity is missing: p(t) = p0 + v0 t + g t^2 / 2.": throw.p + throw.v * tt}
-            raise AssertionError(f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses at "
-                                 f"(x, y, z) = {fmt(exp.point)} m after {tt:.4f} s; {call} gave {fmt(point)} m."
-                                 + _diagnose(point, hints, 1e-6))
+            hints = {
+                "gravity has the wrong sign: p(t) = p0 + v0 t + g t^2 / 2 with g = (0, 0, -9.81).": propagate(throw, tt)
+                - GRAVITY * tt**2,
+                "the 1/2 is missing: p(t) = p0 + v0 t + g t^2 / 2.": propagate(throw, tt) + 0.5 * GRAVITY * tt**2,
+                "gravity is missing: p(t) = p0 + v0 t + g t^2 / 2.": throw.p + throw.v * tt,
+            }
+            raise AssertionError(
+                f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses at "
+                f"(x, y, z) = {fmt(exp.point)} m after {tt:.4f} s; {call} gave {fmt(point)} m."
+                + _diagnose(point, hints, 1e-6)
+            )
 
 
 @dataclass(frozen=True)
@@ -394,17 +421,19 @@ class OpenLoopInterception:
         if self.true_crossing is None or self.ee_at_crossing is None:
             return head
         verdict = "HIT" if self.miss_m <= scenarios.HIT_RADIUS else "MISS"
-        return (head + f"\nreal crossing at t = {self.true_crossing.t:.3f} s, (x, z) = "
-                f"{fmt(self.true_crossing.point[[0, 2]], 3)} m; end effector at {fmt(self.ee_at_crossing[[0, 2]], 3)} m"
-                f"\nmiss {1e3 * self.miss_m:.1f} mm ({verdict}, ball radius {1e3 * scenarios.BALL_RADIUS:.0f} mm)")
+        return (
+            head + f"\nreal crossing at t = {self.true_crossing.t:.3f} s, (x, z) = "
+            f"{fmt(self.true_crossing.point[[0, 2]], 3)} m; end effector at {fmt(self.ee_at_crossing[[0, 2]], 3)} m"
+            f"\nmiss {1e3 * self.miss_m:.1f} mm ({verdict}, ball radius {1e3 * scenarios.BALL_RADIUS:.0f} mm)"
+        )
 
 
 def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: float = 0.0) -> OpenLoopInterception:
     """Plan once with lesson_lib's fixed-time MPC from the start pose towards ``target_xz`` in
     ``T`` seconds (starting ``t_start`` seconds into the flight, the arm at rest until then),
     follow the plan in PyBullet and measure the miss at the ball's real crossing."""
-    from .loop import LoopConfig
     from .feasibility import check_interception
+    from .loop import LoopConfig
     from .mpc import FixedTimeMPC
     from .sim import World
 
@@ -413,8 +442,14 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
     target = np.asarray(target_xz, dtype=float).reshape(-1)
     T = float(np.asarray(T, dtype=float).reshape(-1)[0])
     if target.shape != (2,) or not np.all(np.isfinite(target)) or not math.isfinite(T) or T <= 0:
-        return OpenLoopInterception(target, T, f"no plan: the target {target} or T = {T} s is not usable "
-                                    "(T must be positive)", None, None, math.nan)
+        return OpenLoopInterception(
+            target,
+            T,
+            f"no plan: the target {target} or T = {T} s is not usable (T must be positive)",
+            None,
+            None,
+            math.nan,
+        )
     verdict = check_interception(arm, q_start, np.zeros(3), target, T, cfg.mpc, cfg.failsafe_time_s)
     if not verdict.feasible:
         return OpenLoopInterception(target, T, f"not attempted: {verdict.message}", None, None, math.nan)
@@ -432,7 +467,9 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
             ball, ee = world.ball_state().p, world.ee_position()
             s = crossing_fraction(prev_ball[1] - arm.y_plane, ball[1] - arm.y_plane)
             if s is not None:
-                crossing = SimulatedCrossing(float((world.steps - 1 + s) * world.dt), prev_ball + s * (ball - prev_ball))
+                crossing = SimulatedCrossing(
+                    float((world.steps - 1 + s) * world.dt), prev_ball + s * (ball - prev_ball)
+                )
                 ee_c = prev_ee + s * (ee - prev_ee)
                 miss = float(np.linalg.norm(ee_c[[0, 2]] - crossing.point[[0, 2]]))
                 return OpenLoopInterception(target, T, "planned", crossing, ee_c, miss)
@@ -455,8 +492,11 @@ def _call_fit(fit_ball: Callable, t: np.ndarray, p: np.ndarray) -> tuple[np.ndar
     out = call_student(fit_ball, t.copy(), p.copy(), what=call)
     if not isinstance(out, (tuple, list)) or len(out) != 3:
         raise AssertionError(f"{call} must return three coefficient arrays (cx, cy, cz); it returned {out!r}")
-    return (as_array(out[0], (2,), call + ": cx = (x0, vx)"), as_array(out[1], (2,), call + ": cy = (y0, vy)"),
-            as_array(out[2], (3,), call + ": cz = (z0, vz, a)"))
+    return (
+        as_array(out[0], (2,), call + ": cx = (x0, vx)"),
+        as_array(out[1], (2,), call + ": cy = (y0, vy)"),
+        as_array(out[2], (3,), call + ": cz = (z0, vz, a)"),
+    )
 
 
 def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
@@ -467,11 +507,16 @@ def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
         got = np.concatenate([cx, cy, cz])
         expected = np.array([throw.p[0], throw.v[0], throw.p[1], throw.v[1], throw.p[2], throw.v[2], -9.81])
         if not np.allclose(got, expected, atol=1e-6, rtol=0):
-            hints = {"z was fitted as z0 + vz t + a t^2 (the model is z0 + vz t + a t^2 / 2: the column of a is t^2 / 2).":
-                     np.concatenate([expected[:6], [-9.81 / 2]])}
-            raise AssertionError(f"noise-free observations (0.15 s) of the ball thrown from {fmt(throw.p, 3)} m at "
-                                 f"{fmt(throw.v, 3)} m/s: expected (x0, vx, y0, vy, z0, vz, a) = {fmt(expected, 3)}, "
-                                 f"fit_ball gave {fmt(got, 3)}." + _diagnose(got, hints, 1e-4))
+            hints = {
+                "z was fitted as z0 + vz t + a t^2 (the model is z0 + vz t + a t^2 / 2: the column of a is t^2 / 2).": np.concatenate(
+                    [expected[:6], [-9.81 / 2]]
+                )
+            }
+            raise AssertionError(
+                f"noise-free observations (0.15 s) of the ball thrown from {fmt(throw.p, 3)} m at "
+                f"{fmt(throw.v, 3)} m/s: expected (x0, vx, y0, vy, z0, vz, a) = {fmt(expected, 3)}, "
+                f"fit_ball gave {fmt(got, 3)}." + _diagnose(got, hints, 1e-4)
+            )
 
 
 def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> None:
@@ -485,9 +530,11 @@ def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> 
         ref = fit_trajectory(t, p, None)
         got, expected = np.concatenate([cx, cy, cz]), np.concatenate([ref.cx, ref.cy, ref.cz])
         if not np.allclose(got, expected, atol=1e-6, rtol=1e-6):
-            raise AssertionError(f"48 observations with 5 mm noise (seed {seed}): the least-squares coefficients "
-                                 f"(x0, vx, y0, vy, z0, vz, a) are {fmt(expected, 4)}, fit_ball gave {fmt(got, 4)} "
-                                 f"(fit x and y linear in t, z quadratic, each by np.linalg.lstsq).")
+            raise AssertionError(
+                f"48 observations with 5 mm noise (seed {seed}): the least-squares coefficients "
+                f"(x0, vx, y0, vy, z0, vz, a) are {fmt(expected, 4)}, fit_ball gave {fmt(got, 4)} "
+                f"(fit x and y linear in t, z quadratic, each by np.linalg.lstsq)."
+            )
 
 
 def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] = (0,)) -> None:
@@ -496,7 +543,10 @@ def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] 
 
     for seed in seeds:
         rng = np.random.default_rng(seed)
-        cx, cy = np.array([rng.uniform(3.5, 5), rng.uniform(-5, -3)]), np.array([rng.uniform(2, 4), rng.uniform(-4, -2)])
+        cx, cy = (
+            np.array([rng.uniform(3.5, 5), rng.uniform(-5, -3)]),
+            np.array([rng.uniform(2, 4), rng.uniform(-4, -2)]),
+        )
         cz = np.array([rng.uniform(1, 2), rng.uniform(3, 6), -9.81 + rng.normal(0, 0.3)])
         fitted = f"cx = {fmt(cx, 3)}, cy = {fmt(cy, 3)}, cz = {fmt(cz, 3)}"
         call = f"predicted_crossing({fitted})"
@@ -504,17 +554,25 @@ def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] 
         t, point = float(as_array(t, (), call + ": the time")), as_array(point, (3,), call + ": the point")
         ref = predict_crossing(TrajectoryFit(cx, cy, cz, 0.0, 10, 0.0))
         if not math.isclose(t, ref.t_cross, abs_tol=1e-9) or not np.allclose(point, ref.point, atol=1e-9, rtol=0):
-            hint = " Probably: the sign of T_cross is wrong: T_cross = (y_plane - y0) / vy." if math.isclose(t, -ref.t_cross) else ""
-            raise AssertionError(f"the fitted ball {fitted} crosses y = 0 at T_cross = {ref.t_cross:.4f} s, at "
-                                 f"(x, y, z) = {fmt(ref.point)} m; predicted_crossing gave t = {t:.4f} s, "
-                                 f"{fmt(point)} m.{hint}")
+            hint = (
+                " Probably: the sign of T_cross is wrong: T_cross = (y_plane - y0) / vy."
+                if math.isclose(t, -ref.t_cross)
+                else ""
+            )
+            raise AssertionError(
+                f"the fitted ball {fitted} crosses y = 0 at T_cross = {ref.t_cross:.4f} s, at "
+                f"(x, y, z) = {fmt(ref.point)} m; predicted_crossing gave t = {t:.4f} s, "
+                f"{fmt(point)} m.{hint}"
+            )
 
 
 def student_estimator(fit_ball: Callable) -> Callable:
     """The student's fit with estimation.fit_trajectory's signature, so the loop can use it."""
     from .estimation import TrajectoryFit, validate_observations
 
-    def fit(t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = 0.005) -> TrajectoryFit:
+    def fit(
+        t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = 0.005
+    ) -> TrajectoryFit:
         t, p = validate_observations(t, p)
         cx, cy, cz = (np.asarray(c, dtype=float).reshape(-1) for c in fit_ball(t, p))
         model = TrajectoryFit(cx, cy, cz, 0.0, int(len(t)), float(t[-1]))
@@ -525,15 +583,23 @@ def student_estimator(fit_ball: Callable) -> Callable:
 
 
 # ============================================================ plugging code into the loop
-def run_interception(throw: BallState = DEMO_THROW, seed: int = 0, arm: ArmModel | None = None,
-                     mpc: Any = None, gravity_prior_std: float | None | str = "default", quiet: bool = False,
-                     plot: bool = False, **plugs: Callable) -> Any:
+def run_interception(
+    throw: BallState = DEMO_THROW,
+    seed: int = 0,
+    arm: ArmModel | None = None,
+    mpc: Any = None,
+    gravity_prior_std: float | None | str = "default",
+    quiet: bool = False,
+    plot: bool = False,
+    **plugs: Callable,
+) -> Any:
     """One throw through the whole loop (PyBullet, estimator, feasibility, MPC), with any of
     the student's pieces plugged in: ``arm`` (e.g. with the student's FK), ``mpc`` (a
     FixedTimeMPC-like object, or a function of the arm that builds one), and ``plugs``
     naming the loop's replaceable pieces: ``fit_trajectory``, ``check_interception`` and
-    ``shifted_guess`` (``InterceptionLoop``'s ``fit``, ``check`` and ``warm_start``).  Prints the demo's report unless ``quiet``, draws the episode in
-    the arm's plane if ``plot``; returns the Episode."""
+    ``shifted_guess`` (``InterceptionLoop``'s ``fit``, ``check`` and ``warm_start``).
+    Prints the demo's report unless ``quiet``, draws the episode in the arm's plane if
+    ``plot``; returns the Episode."""
     from .episode import format_episode
     from .loop import InterceptionLoop, LoopConfig
 
@@ -555,9 +621,11 @@ def run_interception(throw: BallState = DEMO_THROW, seed: int = 0, arm: ArmModel
         print(format_episode(episode))
         failed = [s for s in episode.solves if not s.success and not s.status.startswith("closest approach")]
         if mpc is not None and episode.solves and len(failed) > len(episode.solves) / 2:
-            print(f"note: {len(failed)} of {len(episode.solves)} solves of the MPC built from your code failed, "
-                  f"so the arm hardly moved: the outcome above says more about your code than about "
-                  f"the throw (first failure: {failed[0].status})")
+            print(
+                f"note: {len(failed)} of {len(episode.solves)} solves of the MPC built from your code failed, "
+                f"so the arm hardly moved: the outcome above says more about your code than about "
+                f"the throw (first failure: {failed[0].status})"
+            )
     if plot:
         plot_episode_xz(episode)
     return episode
@@ -591,10 +659,12 @@ def plot_episode_xz(episode: Any, ax: Any = None) -> Any:
 # ============================================================ 04 dynamics and constraints
 def _step_mistakes(q: np.ndarray, qdot: np.ndarray, u: np.ndarray, dt: float) -> dict[str, np.ndarray]:
     return {
-        "this is the Euler step q + qdot dt: under a constant acceleration u the position also gains u dt^2 / 2.":
-            np.concatenate([q + qdot * dt, qdot + u * dt]),
-        "the position gains u dt^2 (it is u dt^2 / 2: the semi-implicit q + qdot_next dt overshoots).":
-            np.concatenate([q + qdot * dt + u * dt**2, qdot + u * dt]),
+        "this is the Euler step q + qdot dt: under a constant acceleration u the position also gains u dt^2 / 2.": np.concatenate(
+            [q + qdot * dt, qdot + u * dt]
+        ),
+        "the position gains u dt^2 (it is u dt^2 / 2: the semi-implicit q + qdot_next dt overshoots).": np.concatenate(
+            [q + qdot * dt + u * dt**2, qdot + u * dt]
+        ),
         "the velocity is not updated: qdot+ = qdot + u dt.": np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot]),
     }
 
@@ -612,10 +682,12 @@ def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
         got = np.concatenate([as_array(qn, (3,), call + ": q+"), as_array(qdn, (3,), call + ": qdot+")])
         expected = np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot + u * dt])
         if not np.allclose(got, expected, atol=1e-12, rtol=1e-12):
-            raise AssertionError(f"one step of the double integrator from q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)} "
-                                 f"with u = {fmt(u, 3)} for dt = {dt:.3f} s: expected q+ = {fmt(expected[:3])}, "
-                                 f"qdot+ = {fmt(expected[3:])}; dynamics_step gave q+ = {fmt(got[:3])}, "
-                                 f"qdot+ = {fmt(got[3:])}." + _diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12))
+            raise AssertionError(
+                f"one step of the double integrator from q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)} "
+                f"with u = {fmt(u, 3)} for dt = {dt:.3f} s: expected q+ = {fmt(expected[:3])}, "
+                f"qdot+ = {fmt(expected[3:])}; dynamics_step gave q+ = {fmt(got[:3])}, "
+                f"qdot+ = {fmt(got[3:])}." + _diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12)
+            )
     x, u, dt = ca.SX.sym("x", 6), ca.SX.sym("u", 3), ca.SX.sym("dt")
     out = call_student(step, x[:3], x[3:], u, dt, what="dynamics_step on CasADi symbols (as the OCP calls it)")
     try:
@@ -623,7 +695,9 @@ def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
     except AssertionError:
         raise
     except Exception as exc:
-        raise AssertionError(f"dynamics_step must also work on CasADi symbols (use only +, -, *, /, **): {exc}") from None
+        raise AssertionError(
+            f"dynamics_step must also work on CasADi symbols (use only +, -, *, /, **): {exc}"
+        ) from None
 
 
 def _equalities_function(ocp_equalities: Callable, arm: ArmModel, N: int) -> Any:
@@ -632,17 +706,22 @@ def _equalities_function(ocp_equalities: Callable, arm: ArmModel, N: int) -> Any
     X = [ca.MX.sym(f"x{k}", 6) for k in range(N + 1)]
     U = [ca.MX.sym(f"u{k}", 3) for k in range(N)]
     x0, target, T = ca.MX.sym("x0", 6), ca.MX.sym("target", 2), ca.MX.sym("T")
-    g = call_student(ocp_equalities, X, U, x0, target, T, arm,
-                     what=f"ocp_equalities(X, U, x0, target, T, arm) with N = {N}")
+    g = call_student(
+        ocp_equalities, X, U, x0, target, T, arm, what=f"ocp_equalities(X, U, x0, target, T, arm) with N = {N}"
+    )
     try:
         g = ca.vertcat(*g) if isinstance(g, (list, tuple)) else g
         f = ca.Function("g", [ca.vertcat(*X, *U), x0, target, T], [ca.vec(g)])
     except Exception as exc:
-        raise AssertionError("ocp_equalities must return a list of CasADi expressions (or one vertcat) built "
-                             f"from X, U, x0, target and T: {exc}") from None
+        raise AssertionError(
+            "ocp_equalities must return a list of CasADi expressions (or one vertcat) built "
+            f"from X, U, x0, target and T: {exc}"
+        ) from None
     if f.numel_out(0) == 0:
-        raise AssertionError("ocp_equalities returned no equalities: the OCP needs x_0 = x0, the dynamics "
-                             "between every pair of nodes and FK(q_N) = target")
+        raise AssertionError(
+            "ocp_equalities returned no equalities: the OCP needs x_0 = x0, the dynamics "
+            "between every pair of nodes and FK(q_N) = target"
+        )
     return f
 
 
@@ -664,30 +743,39 @@ def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) ->
 
     r = residual(X, U, x0, target)
     if not r < 1e-9:
-        raise AssertionError(f"a trajectory that starts at x0, follows q+ = q + qdot dt + u dt^2/2, qdot+ = qdot + u dt "
-                             f"(dt = T / N = {T / N:.3f} s) and ends with FK(q_N) on the target satisfies every "
-                             f"equality, yet your equalities are off by up to {r:.3e} there (is dt = T / N? is "
-                             f"the dynamics exact? is the terminal constraint FK(q_N) - target?)")
+        raise AssertionError(
+            f"a trajectory that starts at x0, follows q+ = q + qdot dt + u dt^2/2, qdot+ = qdot + u dt "
+            f"(dt = T / N = {T / N:.3f} s) and ends with FK(q_N) on the target satisfies every "
+            f"equality, yet your equalities are off by up to {r:.3e} there (is dt = T / N? is "
+            f"the dynamics exact? is the terminal constraint FK(q_N) - target?)"
+        )
     if residual(X, U, x0 + 0.1 * np.eye(6)[0], target) < 1e-6:
-        raise AssertionError("the initial state is not constrained: the measured state x0 moved 0.1 m in the slider, "
-                             "away from X[0], but every equality is still zero (add X[0] - x0)")
+        raise AssertionError(
+            "the initial state is not constrained: the measured state x0 moved 0.1 m in the slider, "
+            "away from X[0], but every equality is still zero (add X[0] - x0)"
+        )
     if residual(X, U, x0, target + 0.1) < 1e-6:
-        raise AssertionError("the terminal constraint is missing: the target moved 0.1 m away from FK(q_N), but every "
-                             "equality is still zero (add FK(q_N) - target)")
+        raise AssertionError(
+            "the terminal constraint is missing: the target moved 0.1 m away from FK(q_N), but every "
+            "equality is still zero (add FK(q_N) - target)"
+        )
     for k in range(N):  # every interval, not only one
         Xb = X.copy()
         Xb[k + 1, :3] += 0.05
-        Xb[k + 2:] = rollout(Xb[k + 1], U[k + 1:], T / N)[1:]
+        Xb[k + 2 :] = rollout(Xb[k + 1], U[k + 1 :], T / N)[1:]
         tb = arm.fk(Xb[-1, :3])
         if residual(Xb, U, x0, tb) < 1e-6:
-            raise AssertionError(f"the dynamics between node {k} and node {k + 1} are not constrained: X[{k + 1}] "
-                                 "was moved off the integrator's prediction but every equality is still zero")
+            raise AssertionError(
+                f"the dynamics between node {k} and node {k + 1} are not constrained: X[{k + 1}] "
+                "was moved off the integrator's prediction but every equality is still zero"
+            )
 
 
 def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
     """Box limits at every node: q and qdot within their limits at nodes 1..N, u within its
     limits on every interval, and node 0 free (the initial constraint fixes it)."""
-    from .mpc import node_bounds as reference, unpack
+    from .mpc import node_bounds as reference
+    from .mpc import unpack
 
     arm = load_arm()
     call = f"node_bounds(arm, N = {N})"
@@ -701,17 +789,21 @@ def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
     eX_hi, eU_hi = unpack(hi, N)
     if np.all(np.isfinite(X_lo[0])) or np.all(np.isfinite(X_hi[0])):
         if np.allclose(X_lo[1:], eX_lo[1:]) and np.allclose(X_hi[1:], eX_hi[1:]):
-            raise AssertionError("node 0 is bounded: it is the measured state, which the initial constraint "
-                                 "X[0] = x0 already fixes; a bound on it makes the OCP infeasible whenever the "
-                                 "arm is measured just outside a limit (leave node 0 at -inf, +inf)")
+            raise AssertionError(
+                "node 0 is bounded: it is the measured state, which the initial constraint "
+                "X[0] = x0 already fixes; a bound on it makes the OCP infeasible whenever the "
+                "arm is measured just outside a limit (leave node 0 at -inf, +inf)"
+            )
     for name, got, exp in (("X_lo", X_lo, eX_lo), ("X_hi", X_hi, eX_hi), ("U_lo", U_lo, eU_lo), ("U_hi", U_hi, eU_hi)):
         if not np.allclose(got, exp):
             bad = np.argwhere(~np.isclose(got, exp))
             k, j = (int(v) for v in bad[0])
             what = ("q", "q", "q", "qdot", "qdot", "qdot")[j] if name[0] == "X" else "u"
-            raise AssertionError(f"{name}[{k}, {j}] (node {k}, {what} of the {JOINT_NAMES[j % 3]}) should be "
-                                 f"{exp[k, j]:g}, node_bounds gave {got[k, j]:g} (limits come from arm.q_lower, "
-                                 f"arm.q_upper, arm.qdot_max and arm.qddot_max)")
+            raise AssertionError(
+                f"{name}[{k}, {j}] (node {k}, {what} of the {JOINT_NAMES[j % 3]}) should be "
+                f"{exp[k, j]:g}, node_bounds gave {got[k, j]:g} (limits come from arm.q_lower, "
+                f"arm.q_upper, arm.qdot_max and arm.qddot_max)"
+            )
 
 
 class StudentFixedTimeMPC:
@@ -720,19 +812,31 @@ class StudentFixedTimeMPC:
     (one transcription), its equalities and bounds replaced by the student's.  It has
     ``solve`` (same arguments, an MPCResult back), so it can replace the loop's MPC."""
 
-    def __init__(self, arm: ArmModel, ocp_equalities: Callable, node_bounds: Callable,
-                 config: Any = None):
+    def __init__(self, arm: ArmModel, ocp_equalities: Callable, node_bounds: Callable, config: Any = None):
         from .mpc import FixedTimeMPC, MPCConfig, pack
 
         self.arm, self.config = arm, config or MPCConfig()
         X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, self.config.N))
-        self._mpc = FixedTimeMPC(arm, self.config, "ipopt", equalities=ocp_equalities,
-                                 bounds=(pack(X_lo, U_lo), pack(X_hi, U_hi)), label="ipopt (your OCP)")
+        self._mpc = FixedTimeMPC(
+            arm,
+            self.config,
+            "ipopt",
+            equalities=ocp_equalities,
+            bounds=(pack(X_lo, U_lo), pack(X_hi, U_hi)),
+            label="ipopt (your OCP)",
+        )
         self.lbw, self.ubw = self._mpc.lbw, self._mpc.ubw
         self.backend = self._mpc.backend
 
-    def solve(self, x0: np.ndarray, target_xz: np.ndarray, T: float, warm_start: np.ndarray | None = None,
-              previous: Any = None, q_goal: np.ndarray | None = None) -> Any:
+    def solve(
+        self,
+        x0: np.ndarray,
+        target_xz: np.ndarray,
+        T: float,
+        warm_start: np.ndarray | None = None,
+        previous: Any = None,
+        q_goal: np.ndarray | None = None,
+    ) -> Any:
         if warm_start is None and q_goal is None:
             q_goal = np.asarray(x0, dtype=float).reshape(6)[:3]
         return self._mpc.solve(x0, target_xz, T, warm_start=warm_start, previous=previous, q_goal=q_goal)
@@ -764,7 +868,9 @@ def student_dynamics_in_mpc(dynamics_step: Callable) -> Callable:
 
 
 # ============================================================ 05 fixed horizon and feasibility
-def check_fixed_horizon(fixed_horizon: Callable, cases: Sequence[tuple[float, float, int]] = ((1.0, 0.15, 20), (0.95, 0.45, 10))) -> None:
+def check_fixed_horizon(
+    fixed_horizon: Callable, cases: Sequence[tuple[float, float, int]] = ((1.0, 0.15, 20), (0.95, 0.45, 10))
+) -> None:
     """fixed_horizon(t_cross, t_now, N) = (T, dt): T = t_cross - t_now, the time left; dt = T / N."""
     for t_cross, t_now, N in cases:
         call = f"fixed_horizon(t_cross = {t_cross}, t_now = {t_now}, N = {N})"
@@ -777,9 +883,11 @@ def check_fixed_horizon(fixed_horizon: Callable, cases: Sequence[tuple[float, fl
                 hint = " Probably: T is the time left until the crossing, t_cross - t_now, not t_cross."
             elif math.isclose(T, eT) and math.isclose(dt, eT):
                 hint = " Probably: dt is one of the N intervals, T / N."
-            raise AssertionError(f"at t_now = {t_now} s with the ball predicted to cross at t_cross = {t_cross} s, the "
-                                 f"horizon is T = {eT:.4f} s and each of the N = {N} steps lasts dt = {eT / N:.4f} s; "
-                                 f"{call} gave T = {T:.4f} s, dt = {dt:.4f} s.{hint}")
+            raise AssertionError(
+                f"at t_now = {t_now} s with the ball predicted to cross at t_cross = {t_cross} s, the "
+                f"horizon is T = {eT:.4f} s and each of the N = {N} steps lasts dt = {eT / N:.4f} s; "
+                f"{call} gave T = {T:.4f} s, dt = {dt:.4f} s.{hint}"
+            )
 
 
 _INTERVAL_CASES = [  # q, qdot, lower, upper, v_max, a_max, T, N
@@ -804,10 +912,12 @@ def _interval_mistakes(case: tuple) -> dict[str, np.ndarray]:
 
     no_v = np.array([extreme(-1, False, True), extreme(1, False, True)])
     return {
-        "the velocity limit is ignored: a joint cannot accelerate past v_max, so u_k = min(a_max, (v_max - v_k) / dt).":
-            np.array([max(no_v[0], lower), min(no_v[1], upper)]),
-        "the position limits are ignored: clip the interval to [lower, upper].":
-            np.array([extreme(-1, True, False), extreme(1, True, False)]),
+        "the velocity limit is ignored: a joint cannot accelerate past v_max, so u_k = min(a_max, (v_max - v_k) / dt).": np.array(
+            [max(no_v[0], lower), min(no_v[1], upper)]
+        ),
+        "the position limits are ignored: clip the interval to [lower, upper].": np.array(
+            [extreme(-1, True, False), extreme(1, True, False)]
+        ),
     }
 
 
@@ -817,15 +927,19 @@ def check_reachable_interval(reachable_interval: Callable, cases: Sequence[tuple
     from .feasibility import reachable_interval as reference
 
     for case in cases:
-        call = "reachable_interval(q = {}, qdot = {}, lower = {}, upper = {}, v_max = {}, a_max = {}, T = {}, N = {})".format(*case)
+        call = "reachable_interval(q = {}, qdot = {}, lower = {}, upper = {}, v_max = {}, a_max = {}, T = {}, N = {})".format(
+            *case
+        )
         lo, hi = as_pair(call_student(reachable_interval, *case, what=call), call)
         got = np.array([float(as_array(lo, (), call)), float(as_array(hi, (), call))])
         expected = np.array(reference(*case))
         if not np.allclose(got, expected, atol=1e-9, rtol=0):
-            raise AssertionError(f"a joint at q = {case[0]} with qdot = {case[1]} (limits [{case[2]}, {case[3]}], "
-                                 f"|qdot| <= {case[4]}, |u| <= {case[5]}) can be anywhere in [{expected[0]:.4f}, "
-                                 f"{expected[1]:.4f}] after T = {case[6]} s on N = {case[7]} steps; {call[:18]} gave "
-                                 f"[{got[0]:.4f}, {got[1]:.4f}]." + _diagnose(got, _interval_mistakes(case), 1e-9))
+            raise AssertionError(
+                f"a joint at q = {case[0]} with qdot = {case[1]} (limits [{case[2]}, {case[3]}], "
+                f"|qdot| <= {case[4]}, |u| <= {case[5]}) can be anywhere in [{expected[0]:.4f}, "
+                f"{expected[1]:.4f}] after T = {case[6]} s on N = {case[7]} steps; {call[:18]} gave "
+                f"[{got[0]:.4f}, {got[1]:.4f}]." + _diagnose(got, _interval_mistakes(case), 1e-9)
+            )
 
 
 def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float, str]]:
@@ -834,12 +948,20 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
 
     arm = load_arm()
     from .loop import LoopConfig
+
     q, qd = np.array(LoopConfig().q_start, dtype=float), np.zeros(3)
-    cases = [(q, qd, np.array([0.3, 1.5]), 0.8), (q, qd, np.array([0.3, 0.01]), 0.8), (q, qd, np.array([0.3, 1.5]), 0.05),
-             (q, qd, np.array([0.3, 2.5]), 0.8), (q, qd, np.array([1.9, 1.2]), 0.3), (q, qd, np.array([-1.5, 0.6]), 0.9),
-             (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35)]
+    cases = [
+        (q, qd, np.array([0.3, 1.5]), 0.8),
+        (q, qd, np.array([0.3, 0.01]), 0.8),
+        (q, qd, np.array([0.3, 1.5]), 0.05),
+        (q, qd, np.array([0.3, 2.5]), 0.8),
+        (q, qd, np.array([1.9, 1.2]), 0.3),
+        (q, qd, np.array([-1.5, 0.6]), 0.9),
+        (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35),
+    ]
     for throw in _throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
         from .ballistics import plane_crossing
+
         c = plane_crossing(throw)
         cases.append((q, qd, c.point[[0, 2]], c.t - scenarios.OBSERVATION_WINDOW_S))
     return [(a, b, c, T, check_interception(arm, a, b, c, T).reason.value) for a, b, c, T in cases]
@@ -851,24 +973,35 @@ def check_feasibility(check_throw: Callable, cases: Sequence[tuple] | None = Non
     from .feasibility import check_interception
 
     arm = load_arm()
-    for q, qdot, target, T, expected in (cases if cases is not None else feasibility_cases()):
+    for q, qdot, target, T, expected in cases if cases is not None else feasibility_cases():
         call = f"check_throw(arm, q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, target_xz = {fmt(target, 3)}, T = {T:.3f}, N = 20)"
         got = call_student(check_throw, arm, q.copy(), qdot.copy(), target.copy(), T, 20, what=call, seconds=10)
         got = getattr(got, "value", got)
         if got != expected:
             why = check_interception(arm, q, qdot, target, T).message
-            raise AssertionError(f"the arm at q = {fmt_q(q)}, moving at qdot = {fmt(qdot, 3)}, and a crossing at "
-                                 f"(x, z) = {fmt(target, 3)} m in T = {T:.3f} s: the verdict should be {expected!r} "
-                                 f"({why}); check_throw said {got!r}.")
+            raise AssertionError(
+                f"the arm at q = {fmt_q(q)}, moving at qdot = {fmt(qdot, 3)}, and a crossing at "
+                f"(x, z) = {fmt(target, 3)} m in T = {T:.3f} s: the verdict should be {expected!r} "
+                f"({why}); check_throw said {got!r}."
+            )
 
 
 def student_feasibility(check_throw: Callable) -> Callable:
     """The student's verdict with feasibility.check_interception's signature, for the loop."""
     from .feasibility import Feasibility, Reason, check_interception
 
-    def check(arm: ArmModel, q: np.ndarray, qdot: np.ndarray, target_xz: np.ndarray, T: float, config: Any = None,
-              failsafe_time: float = scenarios.FAILSAFE_TIME_S, ball_radius: float = scenarios.BALL_RADIUS,
-              n_slider: int = 2001, check_ground: bool = True) -> Feasibility:
+    def check(
+        arm: ArmModel,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        target_xz: np.ndarray,
+        T: float,
+        config: Any = None,
+        failsafe_time: float = scenarios.FAILSAFE_TIME_S,
+        ball_radius: float = scenarios.BALL_RADIUS,
+        n_slider: int = 2001,
+        check_ground: bool = True,
+    ) -> Feasibility:
         answer = check_throw(arm, q, qdot, np.asarray(target_xz, dtype=float), T, config.N)
         verdict = str(getattr(answer, "value", answer))
         if not check_ground and verdict == Reason.BELOW_GROUND.value:
@@ -876,8 +1009,9 @@ def student_feasibility(check_throw: Callable) -> Callable:
         reason = Reason(verdict)
         if reason is not Reason.FEASIBLE:
             return Feasibility(reason, f"your check_throw said {verdict}")
-        ours = check_interception(arm, q, qdot, target_xz, T, config, failsafe_time, ball_radius, n_slider,
-                                  check_ground=False)
+        ours = check_interception(
+            arm, q, qdot, target_xz, T, config, failsafe_time, ball_radius, n_slider, check_ground=False
+        )
         q_goal = ours.q_goal if ours.feasible else arm.ik_nearest(target_xz, float(q[0])).q
         if q_goal is None or not np.all(np.isfinite(q_goal)):
             q_goal = np.asarray(q, dtype=float)
@@ -891,8 +1025,8 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> l
     observation window (from the true crossing), lesson_lib's, and what really happened when
     lesson_lib's loop tried."""
     from .ballistics import propagate
-    from .loop import InterceptionLoop, LoopConfig
     from .feasibility import check_interception
+    from .loop import InterceptionLoop, LoopConfig
 
     arm, rows = load_arm(), []
     q = np.array(LoopConfig().q_start)
@@ -906,9 +1040,17 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> l
             mine = str(getattr(answer, "value", answer))
             ours = check_interception(arm, q, np.zeros(3), xz, T).reason.value
             ep = loop.run(throw, seed=i)
-            rows.append({"throw": i, "crossing_xz": xz.round(3).tolist(), "T": round(float(T), 3), "yours": mine,
-                         "lesson_lib": ours, "episode": ep.outcome.value,
-                         "miss_mm": None if ep.crossing is None else round(1e3 * ep.miss_m, 1)})
+            rows.append(
+                {
+                    "throw": i,
+                    "crossing_xz": xz.round(3).tolist(),
+                    "T": round(float(T), 3),
+                    "yours": mine,
+                    "lesson_lib": ours,
+                    "episode": ep.outcome.value,
+                    "miss_mm": None if ep.crossing is None else round(1e3 * ep.miss_m, 1),
+                }
+            )
     return rows
 
 
@@ -916,8 +1058,8 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7) -> l
 @functools.lru_cache(maxsize=4)
 def reference_plan(N: int = 10) -> Any:
     """A real MPC plan (the demo's first solve, 0.15 s into the throw) to test against."""
-    from .loop import LoopConfig
     from .feasibility import check_interception
+    from .loop import LoopConfig
     from .mpc import FixedTimeMPC, MPCConfig
 
     arm, cfg = load_arm(), MPCConfig(N=N)
@@ -931,30 +1073,41 @@ def check_plan_state_at(plan_state_at: Callable, plan: Any = None, n: int = 25, 
     """plan_state_at(X, U, T, t): the planned state at time t after the plan's start, exactly as
     the model moves between nodes (q quadratic, qdot linear in t), clamped to [0, T]."""
     plan = plan if plan is not None else reference_plan()
-    ts = np.concatenate([[0.0, plan.dt, 0.5 * plan.dt, plan.T, plan.T + 0.2, -0.1],
-                         np.random.default_rng(seed).uniform(0, plan.T, n)])
+    ts = np.concatenate(
+        [[0.0, plan.dt, 0.5 * plan.dt, plan.T, plan.T + 0.2, -0.1], np.random.default_rng(seed).uniform(0, plan.T, n)]
+    )
     for t in ts:
         call = f"plan_state_at(X, U, T = {plan.T:.3f}, t = {t:.4f})"
-        got = as_array(call_student(plan_state_at, plan.X.copy(), plan.U.copy(), plan.T, float(t), what=call), (6,), call)
+        got = as_array(
+            call_student(plan_state_at, plan.X.copy(), plan.U.copy(), plan.T, float(t), what=call), (6,), call
+        )
         expected = plan.state_at(t)
         if not np.allclose(got, expected, atol=1e-9, rtol=0):
             if t > plan.T or t < 0:
-                hint = (" Probably: the plan is not held outside [0, T]: clamp t, so that after T the state "
-                        "stays X[N] (and before 0 it is X[0]).")
+                hint = (
+                    " Probably: the plan is not held outside [0, T]: clamp t, so that after T the state "
+                    "stays X[N] (and before 0 it is X[0])."
+                )
             else:
                 k = min(int(t / plan.dt), plan.N - 1)
                 s = (t - k * plan.dt) / plan.dt
                 linear = np.concatenate([(1 - s) * plan.X[k, :3] + s * plan.X[k + 1, :3], expected[3:]])
-                hint = (" Probably: q is interpolated linearly between the nodes; between nodes the joints "
-                        "accelerate with U[k], so q(t) = q_k + qdot_k tau + U[k] tau^2 / 2 (tau = t - k dt)."
-                        if np.allclose(got, linear, atol=1e-9) else "")
-            raise AssertionError(f"on a plan of N = {plan.N} nodes over T = {plan.T:.3f} s (dt = {plan.dt:.4f} s), at "
-                                 f"t = {t:.4f} s the planned state is q = {fmt(expected[:3])}, qdot = {fmt(expected[3:])}; "
-                                 f"plan_state_at gave q = {fmt(got[:3])}, qdot = {fmt(got[3:])}.{hint}")
+                hint = (
+                    " Probably: q is interpolated linearly between the nodes; between nodes the joints "
+                    "accelerate with U[k], so q(t) = q_k + qdot_k tau + U[k] tau^2 / 2 (tau = t - k dt)."
+                    if np.allclose(got, linear, atol=1e-9)
+                    else ""
+                )
+            raise AssertionError(
+                f"on a plan of N = {plan.N} nodes over T = {plan.T:.3f} s (dt = {plan.dt:.4f} s), at "
+                f"t = {t:.4f} s the planned state is q = {fmt(expected[:3])}, qdot = {fmt(expected[3:])}; "
+                f"plan_state_at gave q = {fmt(got[:3])}, qdot = {fmt(got[3:])}.{hint}"
+            )
 
 
-def check_shifted_warm_start(shifted_warm_start: Callable, plan: Any = None,
-                             cases: Sequence[tuple[float, float]] = ((0.05, 0.8),)) -> None:
+def check_shifted_warm_start(
+    shifted_warm_start: Callable, plan: Any = None, cases: Sequence[tuple[float, float]] = ((0.05, 0.8),)
+) -> None:
     """shifted_warm_start(X, U, T_prev, elapsed, x0, T) = (X_guess, U_guess): the previous plan
     re-sampled at the new nodes elapsed + k T / N (controls at the middle of each new interval),
     with the first node replaced by the measured state x0."""
@@ -969,26 +1122,40 @@ def check_shifted_warm_start(shifted_warm_start: Callable, plan: Any = None,
         Xg, Ug = as_array(Xg, plan.X.shape, call + ": X_guess"), as_array(Ug, plan.U.shape, call + ": U_guess")
         eX, eU = unpack(shifted_guess(plan, elapsed, x0, T), plan.N)
         if not np.allclose(Xg[0], x0, atol=1e-12):
-            raise AssertionError(f"the first node of the warm start must be the measured state x0 = {fmt(x0)} (the "
-                                 f"initial constraint fixes it); {call[:18]} has X_guess[0] = {fmt(Xg[0])}.")
+            raise AssertionError(
+                f"the first node of the warm start must be the measured state x0 = {fmt(x0)} (the "
+                f"initial constraint fixes it); {call[:18]} has X_guess[0] = {fmt(Xg[0])}."
+            )
         for k in range(1, plan.N + 1):
             if not np.allclose(Xg[k], eX[k], atol=1e-9, rtol=0):
                 no_shift = plan.state_at(np.linspace(0, T, plan.N + 1))[k]
-                hint = (" Probably: the plan is not shifted: node k of the new horizon falls at elapsed + k T / N "
-                        "on the previous plan's clock." if np.allclose(Xg[k], no_shift, atol=1e-9) else "")
-                hint = hint or (" Probably: the old nodes are reused; the new nodes are k T / N apart (T is the new "
-                                "horizon)." if np.allclose(Xg[k], plan.X[min(k + 1, plan.N)], atol=1e-9) else "")
-                raise AssertionError(f"{elapsed} s into the previous plan ({plan.T:.3f} s, N = {plan.N}) with a new horizon "
-                                     f"of T = {T} s, new node {k} falls at t = {elapsed + k * T / plan.N:.4f} s on the old "
-                                     f"plan's clock, where it planned {fmt(eX[k])}; X_guess[{k}] = {fmt(Xg[k])}.{hint}")
+                hint = (
+                    " Probably: the plan is not shifted: node k of the new horizon falls at elapsed + k T / N "
+                    "on the previous plan's clock."
+                    if np.allclose(Xg[k], no_shift, atol=1e-9)
+                    else ""
+                )
+                hint = hint or (
+                    " Probably: the old nodes are reused; the new nodes are k T / N apart (T is the new horizon)."
+                    if np.allclose(Xg[k], plan.X[min(k + 1, plan.N)], atol=1e-9)
+                    else ""
+                )
+                raise AssertionError(
+                    f"{elapsed} s into the previous plan ({plan.T:.3f} s, N = {plan.N}) with a new horizon "
+                    f"of T = {T} s, new node {k} falls at t = {elapsed + k * T / plan.N:.4f} s on the old "
+                    f"plan's clock, where it planned {fmt(eX[k])}; X_guess[{k}] = {fmt(Xg[k])}.{hint}"
+                )
         if not np.allclose(Ug, eU, atol=1e-9, rtol=0):
             k = int(np.argmax(np.any(~np.isclose(Ug, eU, atol=1e-9), axis=1)))
-            raise AssertionError(f"U_guess[{k}] should be the previous plan's control at the middle of new interval {k} "
-                                 f"(t = {elapsed + (k + 0.5) * T / plan.N:.4f} s): {fmt(eU[k])}; got {fmt(Ug[k])}.")
+            raise AssertionError(
+                f"U_guess[{k}] should be the previous plan's control at the middle of new interval {k} "
+                f"(t = {elapsed + (k + 0.5) * T / plan.N:.4f} s): {fmt(eU[k])}; got {fmt(Ug[k])}."
+            )
 
 
-def student_receding_horizon(plan_state_at: Callable | None, shifted_warm_start: Callable | None,
-                             arm: ArmModel | None = None) -> dict[str, Any]:
+def student_receding_horizon(
+    plan_state_at: Callable | None, shifted_warm_start: Callable | None, arm: ArmModel | None = None
+) -> dict[str, Any]:
     """The pieces for ``run_interception``: an MPC whose plans are followed with the
     student's interpolation, and the student's warm start in place of lesson_lib's."""
     from .loop import LoopConfig
@@ -999,8 +1166,12 @@ def student_receding_horizon(plan_state_at: Callable | None, shifted_warm_start:
             t = np.asarray(t, dtype=float)
             if t.ndim == 0:
                 return np.asarray(plan_state_at(self.X, self.U, self.T, float(t)), dtype=float).reshape(6)
-            return np.array([np.asarray(plan_state_at(self.X, self.U, self.T, float(ti)), dtype=float).reshape(6)
-                             for ti in t.reshape(-1)]).reshape(t.shape + (6,))
+            return np.array(
+                [
+                    np.asarray(plan_state_at(self.X, self.U, self.T, float(ti)), dtype=float).reshape(6)
+                    for ti in t.reshape(-1)
+                ]
+            ).reshape(t.shape + (6,))
 
     class MPCWithStudentPlans(FixedTimeMPC):
         def solve(self, *args: Any, **kwargs: Any) -> MPCResult:
@@ -1011,9 +1182,11 @@ def student_receding_horizon(plan_state_at: Callable | None, shifted_warm_start:
 
     plugs: dict[str, Any] = {"mpc": lambda arm_: MPCWithStudentPlans(arm_, LoopConfig().mpc)}
     if shifted_warm_start is not None:
+
         def guess(previous: MPCResult, elapsed: float, x0: np.ndarray, T: float) -> np.ndarray:
             X, U = shifted_warm_start(previous.X, previous.U, previous.T, elapsed, x0, T)
             return pack(np.asarray(X, dtype=float), np.asarray(U, dtype=float))
+
         plugs["shifted_guess"] = guess
     return plugs
 
@@ -1032,14 +1205,16 @@ def _normalise_notebook(nb: Any) -> Any:
 def otter_assign(master: Path, dist: Path) -> None:
     """``otter assign MASTER DIST`` (quietly); raises with otter's output if it fails."""
     dist.mkdir(parents=True, exist_ok=True)
-    proc = subprocess.run([sys.executable, "-m", "otter", "assign", str(master), str(dist)],
-                          capture_output=True, text=True)
+    proc = subprocess.run(
+        [sys.executable, "-m", "otter", "assign", str(master), str(dist)], capture_output=True, text=True
+    )
     if proc.returncode != 0:
         raise RuntimeError(f"otter assign {master.name} failed:\n{proc.stdout}\n{proc.stderr}")
 
 
-def make_student_notebooks(out_dir: Path | None = None, names: Sequence[str] = EXERCISES,
-                           workers: int = 2) -> list[Path]:
+def make_student_notebooks(
+    out_dir: Path | None = None, names: Sequence[str] = EXERCISES, workers: int = 2
+) -> list[Path]:
     """Student notebooks from the masters, into ``out_dir`` (default exercises/student/)."""
     import nbformat
 
@@ -1060,6 +1235,7 @@ def make_student_notebooks(out_dir: Path | None = None, names: Sequence[str] = E
 def make_autograders(out_dir: Path, names: Sequence[str] = EXERCISES, workers: int = 2) -> dict[str, Path]:
     """One autograder zip (and the solution and student notebooks otter made) per exercise,
     in out_dir/NAME/."""
+
     def build(name: str) -> Path:
         dist = Path(out_dir) / name
         if dist.exists():
@@ -1071,7 +1247,7 @@ def make_autograders(out_dir: Path, names: Sequence[str] = EXERCISES, workers: i
         return final
 
     with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        return dict(zip(names, pool.map(build, names)))
+        return dict(zip(names, pool.map(build, names), strict=False))
 
 
 # ============================================================ instructor: grade
@@ -1159,7 +1335,7 @@ def _grade_one_child(zip_path: str, submission: str, out_json: str, cell_timeout
         if failed:
             out["failures"][name] = _first_failure(failed[0])
     nb = getattr(results, "notebook", None)
-    for cell in (nb.cells if nb is not None else []):
+    for cell in nb.cells if nb is not None else []:
         for o in cell.get("outputs", []):
             if o.get("output_type") == "error":
                 out["errors"].append(f"{o.get('ename')}: {o.get('evalue')}"[:300])
@@ -1178,9 +1354,13 @@ def _first_failure(message: str) -> str:
 
 def grade_submission(path: Path, exercise: str, zip_path: Path, timeout: float) -> SubmissionGrade:
     """Grade one notebook in a child process with a wall-clock limit; never raises."""
-    grade = SubmissionGrade(str(path), exercise, "graded",
-                            points={q: 0.0 for q in question_points(exercise)},
-                            possible=question_points(exercise))
+    grade = SubmissionGrade(
+        str(path),
+        exercise,
+        "graded",
+        points={q: 0.0 for q in question_points(exercise)},
+        possible=question_points(exercise),
+    )
     cell_timeout = max(10.0, timeout / 4)
     start = time.perf_counter()
     with tempfile.TemporaryDirectory(prefix="lesson_lib_grade_") as tmp:
@@ -1188,11 +1368,20 @@ def grade_submission(path: Path, exercise: str, zip_path: Path, timeout: float) 
         # otter wants exactly one notebook per submission folder and reads it by its name
         sub_copy = Path(tmp) / f"{exercise}.ipynb"
         _copy_with_standard_kernel(path, sub_copy)
-        cmd = [sys.executable, "-m", "lesson_lib.grading", "_grade-one", str(zip_path), str(sub_copy),
-               str(out_json), str(cell_timeout)]
+        cmd = [
+            sys.executable,
+            "-m",
+            "lesson_lib.grading",
+            "_grade-one",
+            str(zip_path),
+            str(sub_copy),
+            str(out_json),
+            str(cell_timeout),
+        ]
         env = dict(os.environ, PYTHONWARNINGS="ignore")
-        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                                start_new_session=True, env=env, cwd=tmp)
+        proc = subprocess.Popen(
+            cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True, env=env, cwd=tmp
+        )
         try:
             _, stderr = proc.communicate(timeout=timeout)
         except subprocess.TimeoutExpired:
@@ -1221,8 +1410,11 @@ def _copy_with_standard_kernel(src: Path, dst: Path) -> None:
     Jupyter may have saved the name of a kernel this machine does not have)."""
     try:
         nb = json.loads(Path(src).read_text(encoding="utf-8"))
-        nb.setdefault("metadata", {})["kernelspec"] = {"name": "python3", "display_name": "Python 3",
-                                                       "language": "python"}
+        nb.setdefault("metadata", {})["kernelspec"] = {
+            "name": "python3",
+            "display_name": "Python 3",
+            "language": "python",
+        }
         Path(dst).write_text(json.dumps(nb), encoding="utf-8")
     except (OSError, ValueError, AttributeError):
         shutil.copy(src, dst)  # not JSON: let otter report what is wrong with it
@@ -1237,8 +1429,13 @@ def _kill_group(proc: subprocess.Popen) -> None:
     proc.wait()
 
 
-def grade_folder(submissions: Path, exercise: str | None = None, timeout: float = 300.0, workers: int = 1,
-                 autograder_dir: Path | None = None) -> tuple[list[SubmissionGrade], list[str]]:
+def grade_folder(
+    submissions: Path,
+    exercise: str | None = None,
+    timeout: float = 300.0,
+    workers: int = 1,
+    autograder_dir: Path | None = None,
+) -> tuple[list[SubmissionGrade], list[str]]:
     """Grade every .ipynb in ``submissions``; returns the grades and the files skipped (and why)."""
     paths = sorted(p for p in Path(submissions).glob("*.ipynb") if not p.name.startswith("."))
     skipped, jobs = [], []
@@ -1268,9 +1465,17 @@ def write_csv(grades: Sequence[SubmissionGrade], path: Path) -> None:
         w.writerow(["submission", "exercise", *questions, "total", "possible", "status", "notes"])
         for g in grades:
             notes = " | ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
-            w.writerow([Path(g.submission).name, g.exercise,
-                        *[_num(g.points[q]) if q in g.possible else "" for q in questions],
-                        _num(g.total), _num(g.total_possible), g.status, notes])
+            w.writerow(
+                [
+                    Path(g.submission).name,
+                    g.exercise,
+                    *[_num(g.points[q]) if q in g.possible else "" for q in questions],
+                    _num(g.total),
+                    _num(g.total_possible),
+                    g.status,
+                    notes,
+                ]
+            )
 
 
 def _num(x: float) -> str:
@@ -1282,8 +1487,10 @@ def format_summary(grades: Sequence[SubmissionGrade], skipped: Sequence[str] = (
     for name in sorted({g.exercise for g in grades}):
         gs = [g for g in grades if g.exercise == name]
         totals = np.array([g.total for g in gs])
-        lines.append(f"{name}: {len(gs)} submission(s), mean {totals.mean():.2f} / {gs[0].total_possible:g}, "
-                     f"full marks {sum(g.total == g.total_possible for g in gs)}")
+        lines.append(
+            f"{name}: {len(gs)} submission(s), mean {totals.mean():.2f} / {gs[0].total_possible:g}, "
+            f"full marks {sum(g.total == g.total_possible for g in gs)}"
+        )
         for q, pts in gs[0].possible.items():
             got = np.array([g.points.get(q, 0.0) for g in gs])
             lines.append(f"    {q:<24} mean {got.mean():.2f} / {pts:g}")
@@ -1308,9 +1515,11 @@ def cli(args: argparse.Namespace) -> int:
         return 2
     missing = [n for n in ([args.exercise] if args.exercise else EXERCISES) if not master_path(n).is_file()]
     if missing:
-        print(f"grade: the exercise masters are not in {exercises_dir() / 'masters'} (missing {', '.join(missing)}): "
-              "run from a checkout of the course, or set LESSON_LIB_EXERCISES to its exercises/ folder",
-              file=sys.stderr)
+        print(
+            f"grade: the exercise masters are not in {exercises_dir() / 'masters'} (missing {', '.join(missing)}): "
+            "run from a checkout of the course, or set LESSON_LIB_EXERCISES to its exercises/ folder",
+            file=sys.stderr,
+        )
         return 2
     workers = int(getattr(args, "workers", None) or os.environ.get("LESSON_LIB_GRADE_WORKERS", 1))
     grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers)

@@ -9,9 +9,11 @@ and beside the loop, the ``Referee`` reads the World's truth (the true crossing,
 and the ``Episode`` records everything.  The loop is the only place that holds both the
 world and the controller; the controller never sees the world.
 """
+
 from __future__ import annotations
 
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -38,10 +40,16 @@ class InterceptionLoop:
     """Owns a PyBullet world, the controller and the referee, built once and reused for
     many throws."""
 
-    def __init__(self, arm: ArmModel | None = None, config: LoopConfig = LoopConfig(),
-                 observer: Observer | None = None, fit: Fit = fit_trajectory,
-                 check: Check = check_interception, warm_start: WarmStart = shifted_guess,
-                 estimator: Callable[[], Estimator] | None = None):
+    def __init__(
+        self,
+        arm: ArmModel | None = None,
+        config: LoopConfig = LoopConfig(),
+        observer: Observer | None = None,
+        fit: Fit = fit_trajectory,
+        check: Check = check_interception,
+        warm_start: WarmStart = shifted_guess,
+        estimator: Callable[[], Estimator] | None = None,
+    ):
         """``observer``, ``fit``, ``check``, ``warm_start`` and ``estimator`` are the loop's
         replaceable pieces (the exercises plug the student's versions in), called as
         ``observer(p_true, rng)``, ``fit(t, p, gravity_prior_std, sigma)``,
@@ -55,17 +63,28 @@ class InterceptionLoop:
         self.fit = fit
         self.new_estimator = estimator if estimator is not None else self._batch_estimator
         self.world = World(self.arm)
-        fallback = (FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
-                    if config.fallback_backend not in (None, config.backend) else None)
-        self.planners = Planners(FixedTimeMPC(self.arm, config.mpc, config.backend), fallback,
-                                 FixedTimeMPC(self.arm, config.mpc, CLOSEST_APPROACH_BACKEND, closest_approach=True))
+        fallback = (
+            FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
+            if config.fallback_backend not in (None, config.backend)
+            else None
+        )
+        self.planners = Planners(
+            FixedTimeMPC(self.arm, config.mpc, config.backend),
+            fallback,
+            FixedTimeMPC(self.arm, config.mpc, CLOSEST_APPROACH_BACKEND, closest_approach=True),
+        )
         self.controller = Interceptor(self.arm, config, self.planners, check, warm_start, self.world.dt)
         self.referee = Referee(self.arm.y_plane, config.hit_radius, config.hold_after_s)
 
     def _batch_estimator(self) -> Estimator:
         cfg = self.config
-        return BatchEstimator(self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, self.fit,
-                              capacity=int(round(cfg.t_max_s / self.world.dt)) + 1)
+        return BatchEstimator(
+            self.arm.y_plane,
+            cfg.gravity_prior_std,
+            cfg.noise_sigma,
+            self.fit,
+            capacity=int(round(cfg.t_max_s / self.world.dt)) + 1,
+        )
 
     @property
     def mpc(self) -> Any:
@@ -84,7 +103,7 @@ class InterceptionLoop:
     def close(self) -> None:
         self.world.close()
 
-    def __enter__(self) -> "InterceptionLoop":
+    def __enter__(self) -> InterceptionLoop:
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -119,8 +138,13 @@ class InterceptionLoop:
         finally:
             self._copy_log(ep)
         log = controller.log
-        verdict = referee.judge(log.feasibility, log.abandoned_at is not None, bool(log.plans),
-                                log.solves[-1].status if log.solves else None, cfg.t_max_s)
+        verdict = referee.judge(
+            log.feasibility,
+            log.abandoned_at is not None,
+            bool(log.plans),
+            log.solves[-1].status if log.solves else None,
+            cfg.t_max_s,
+        )
         ep.outcome, ep.reason, ep.message = verdict.outcome, verdict.reason, verdict.message
 
     def _record(self, ep: Episode, qdot_cmd: np.ndarray) -> None:
@@ -148,9 +172,9 @@ class InterceptionLoop:
             ep.n_dropped_observations = estimator.n_dropped
 
 
-def run_episode(throw: BallState, seed: int = 0, config: LoopConfig = LoopConfig(),
-                arm: ArmModel | None = None) -> Episode:
+def run_episode(
+    throw: BallState, seed: int = 0, config: LoopConfig = LoopConfig(), arm: ArmModel | None = None
+) -> Episode:
     """One throw in a fresh world (convenient; a campaign reuses one InterceptionLoop)."""
     with InterceptionLoop(arm, config) as loop:
         return loop.run(throw, seed)
-

@@ -3,9 +3,10 @@
 An observer is called once per physics step as ``observer(p_true, rng)`` and returns what
 the sensor reports: a 3-vector, or anything else (NaN, the wrong shape) for a dropped frame.
 """
+
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -16,6 +17,8 @@ Observer = Callable[[np.ndarray, np.random.Generator], np.ndarray]
 
 def gaussian_observer(sigma: float = OBSERVATION_SIGMA) -> Observer:
     """A sensor that reports the true position plus N(0, sigma^2) noise on each axis."""
+
     def observe(p_true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         return p_true + rng.normal(0.0, sigma, size=3)
+
     return observe

@@ -4,6 +4,7 @@ One enum of reasons serves the feasibility check (why a throw is not attempted),
 (why an attempt ended as it did) and the campaign records, whose ``reason`` field holds
 ``Reason.value``.
 """
+
 from __future__ import annotations
 
 from enum import Enum

@@ -6,6 +6,7 @@ bracket it, and there measures the miss: the in-plane distance between end effec
 ball.  Not against an estimate, and not at a later time.  At the end it gives the verdict
 (``judge``) from that crossing and from what the controller did.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -48,8 +49,9 @@ class Referee:
             s = crossing_fraction(self._before[1][1] - self.y_plane, y - self.y_plane)
             if s is not None:
                 t_a, ball_a, ee_a, q_a = self._before
-                self.crossing = TrueCrossing((1 - s) * t_a + s * t, (1 - s) * ball_a + s * ball,
-                                             (1 - s) * ee_a + s * ee, (1 - s) * q_a + s * q)
+                self.crossing = TrueCrossing(
+                    (1 - s) * t_a + s * t, (1 - s) * ball_a + s * ball, (1 - s) * ee_a + s * ee, (1 - s) * q_a + s * q
+                )
         self._y_before = self._before[1][1] if self._before is not None else float("nan")
         self._before = (t, ball, ee, q)
 
@@ -64,22 +66,29 @@ class Referee:
         receding = (self.y_plane - y) * (y - self._y_before) <= 0.0
         return receding and z < FALLEN_BELOW_Z
 
-    def judge(self, feasibility: Feasibility | None, abandoned: bool, planned: bool, last_status: str | None,
-              t_max_s: float) -> Verdict:
+    def judge(
+        self, feasibility: Feasibility | None, abandoned: bool, planned: bool, last_status: str | None, t_max_s: float
+    ) -> Verdict:
         """The verdict, from the controller's last word on feasibility, whether it abandoned
         the attempt, whether any plan was followed, and the true crossing."""
         if feasibility is None:
-            return Verdict(Outcome.SKIPPED, Reason.TOO_SOON,
-                           "the ball crossed the plane before the observation window closed")
+            return Verdict(
+                Outcome.SKIPPED, Reason.TOO_SOON, "the ball crossed the plane before the observation window closed"
+            )
         if not feasibility.feasible:
             outcome = Outcome.ABANDONED if abandoned else Outcome.SKIPPED
             return Verdict(outcome, feasibility.reason, feasibility.message)
         if not planned:
-            return Verdict(Outcome.MISSED, Reason.SOLVER_FAILED,
-                           "no MPC solve succeeded: " + (last_status or "none attempted"))
+            return Verdict(
+                Outcome.MISSED, Reason.SOLVER_FAILED, "no MPC solve succeeded: " + (last_status or "none attempted")
+            )
         if self.crossing is None:
-            return Verdict(Outcome.MISSED, Reason.NO_TRUE_CROSSING,
-                           f"the ball never crossed the plane within {t_max_s} s")
+            return Verdict(
+                Outcome.MISSED, Reason.NO_TRUE_CROSSING, f"the ball never crossed the plane within {t_max_s} s"
+            )
         hit = self.crossing.miss <= self.hit_radius
-        return Verdict(Outcome.INTERCEPTED if hit else Outcome.MISSED, Reason.HIT if hit else Reason.MISS,
-                       f"miss {1e3 * self.crossing.miss:.1f} mm at t = {self.crossing.t:.3f} s")
+        return Verdict(
+            Outcome.INTERCEPTED if hit else Outcome.MISSED,
+            Reason.HIT if hit else Reason.MISS,
+            f"miss {1e3 * self.crossing.miss:.1f} mm at t = {self.crossing.t:.3f} s",
+        )

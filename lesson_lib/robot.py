@@ -11,6 +11,7 @@ and y = y_plane (zero for the URDF of the course).  The same function ``planar_f
 this in NumPy and in CasADi, so the simulator check, the plots and the MPC constraint all
 use one definition.
 """
+
 from __future__ import annotations
 
 import math
@@ -133,8 +134,8 @@ class ArmModel:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """d(x, z)/dq, a 2x3 matrix:
 
-            [[1, -l1 s1 - l2 s12, -l2 s12],
-             [0,  l1 c1 + l2 c12,  l2 c12]]
+        [[1, -l1 s1 - l2 s12, -l2 s12],
+         [0,  l1 c1 + l2 c12,  l2 c12]]
         """
         _, q1, q2 = np.asarray(q, dtype=float)
         s1, c1 = math.sin(q1), math.cos(q1)
@@ -146,7 +147,7 @@ class ArmModel:
             ]
         )
 
-    def ik(self, target_xz: np.ndarray, q0: float) -> "IKResult":
+    def ik(self, target_xz: np.ndarray, q0: float) -> IKResult:
         """Shoulder and elbow angles that put the end effector on target_xz with the slider
         at q0, elbow up (q2 < 0).  Two-link IK: with (dx, dz) from the shoulder to the target,
 
@@ -160,8 +161,12 @@ class ArmModel:
         dx, dz = x - self.x_base - q0, z - self.z_base
         c2 = (dx * dx + dz * dz - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
         if abs(c2) > 1.0:
-            return IKResult(q, False, f"target is {math.hypot(dx, dz):.3f} m from the shoulder, "
-                            f"outside the annulus [{abs(self.l1 - self.l2):.3f}, {self.l1 + self.l2:.3f}] m")
+            return IKResult(
+                q,
+                False,
+                f"target is {math.hypot(dx, dz):.3f} m from the shoulder, "
+                f"outside the annulus [{abs(self.l1 - self.l2):.3f}, {self.l1 + self.l2:.3f}] m",
+            )
         q2 = -math.acos(c2)
         q1 = math.atan2(dz, dx) - math.atan2(self.l2 * math.sin(q2), self.l1 + self.l2 * math.cos(q2))
         q = np.array([q0, q1, q2])
@@ -184,8 +189,7 @@ class ArmModel:
             ok = np.all((q >= self.q_lower - 1e-9) & (q <= self.q_upper + 1e-9), axis=-1)
         return q, ok
 
-    def ik_nearest(self, target_xz: np.ndarray, q_slider_preferred: float = 0.0,
-                   n_slider: int = 4001) -> "IKResult":
+    def ik_nearest(self, target_xz: np.ndarray, q_slider_preferred: float = 0.0, n_slider: int = 4001) -> IKResult:
         """IK with the slider chosen too: the reachable solution whose slider position is
         closest to ``q_slider_preferred`` (slider candidates on a grid over the rails,
         each solved exactly by two-link IK)."""
@@ -194,9 +198,12 @@ class ArmModel:
         if ok.any():
             return IKResult(q[int(np.argmax(ok))], True, "")
         x, z = np.asarray(target_xz, dtype=float).reshape(2)
-        return IKResult(np.full(3, np.nan), False,
-                        f"no slider position in [{self.q_lower[0]}, {self.q_upper[0]}] m puts the end "
-                        f"effector on ({x:.3f}, {z:.3f}) m within the joint limits")
+        return IKResult(
+            np.full(3, np.nan),
+            False,
+            f"no slider position in [{self.q_lower[0]}, {self.q_upper[0]}] m puts the end "
+            f"effector on ({x:.3f}, {z:.3f}) m within the joint limits",
+        )
 
     def is_reachable(self, target_xz: np.ndarray) -> bool:
         """True when some joint vector within the limits puts the end effector on target_xz."""
@@ -234,7 +241,7 @@ def slider_candidates(arm: ArmModel, preferred: float, n: int) -> np.ndarray:
 
 
 def _limit_violation(arm: ArmModel, q: np.ndarray) -> str:
-    for name, value, lim in zip(JOINT_NAMES, q, arm.limits):
+    for name, value, lim in zip(JOINT_NAMES, q, arm.limits, strict=False):
         if not lim.lower - 1e-9 <= value <= lim.upper + 1e-9:
             return f"{name} would be at {value:.3f}, outside its limits [{lim.lower}, {lim.upper}]"
     return ""
@@ -277,8 +284,9 @@ def _limits(joint: ET.Element) -> JointLimits:
     lim, acc = joint.find("limit"), joint.find("acceleration")
     if lim is None or acc is None:
         raise URDFError(f"joint {joint.get('name')!r} needs <limit> and <acceleration limit=...>")
-    return JointLimits(float(lim.get("lower")), float(lim.get("upper")),
-                       float(lim.get("velocity")), float(acc.get("limit")))
+    return JointLimits(
+        float(lim.get("lower")), float(lim.get("upper")), float(lim.get("velocity")), float(acc.get("limit"))
+    )
 
 
 def _root_joint(root: ET.Element) -> ET.Element:
@@ -322,6 +330,12 @@ def load_arm(path: str | Path | None = None) -> ArmModel:
     shoulder_world = base_xyz + rotation @ (slider_xyz + shoulder_xyz)
     shoulder_world[np.abs(shoulder_world) < 1e-12] = 0.0  # cos(pi/2) in floating point
     limits = tuple(_limits(_joint(root, name)) for name in JOINT_NAMES)
-    return ArmModel(l1=float(elbow_xyz[0]), l2=float(ee_xyz[0]), x_base=float(shoulder_world[0]),
-                    z_base=float(shoulder_world[2]), y_plane=float(shoulder_world[1]),
-                    limits=limits, urdf=path)  # type: ignore[arg-type]
+    return ArmModel(
+        l1=float(elbow_xyz[0]),
+        l2=float(ee_xyz[0]),
+        x_base=float(shoulder_world[0]),
+        z_base=float(shoulder_world[2]),
+        y_plane=float(shoulder_world[1]),
+        limits=limits,
+        urdf=path,
+    )  # type: ignore[arg-type]

@@ -20,6 +20,7 @@ described by its URDF (``robot.load_arm``), and the physics (gravity, the 240 Hz
 * ``FAILSAFE_TIME_S``: 0.1 s; with less time to go the loop stops re-planning.
 * ``SOLVE_RATE_HZ``: 20 Hz re-planning.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -64,7 +65,7 @@ class ThrowDistribution:
         """Each component's (low, high): x0, y0, z0, vx, vy, vz."""
         names = ("x0", "y0", "z0", "vx", "vy", "vz")
         lows, highs = self.p_low + self.v_low, self.p_high + self.v_high
-        return {name: (lo, hi) for name, lo, hi in zip(names, lows, highs)}
+        return {name: (lo, hi) for name, lo, hi in zip(names, lows, highs, strict=False)}
 
 
 WRITE_UP_THROWS = ThrowDistribution()

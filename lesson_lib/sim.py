@@ -7,12 +7,13 @@ Two of PyBullet's defaults matter here (lesson 02 measures both):
 * the integrator is semi-implicit Euler at dt = 1/240 s, which ``ballistics`` models.
 The ball's collisions are off, so it flies through the arm and the miss can be measured.
 """
+
 from __future__ import annotations
 
 import contextlib
 import os
 import sys
-from typing import Iterator
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -56,15 +57,18 @@ class World:
         pb.setGravity(*GRAVITY, physicsClientId=c)
         pb.setTimeStep(dt, physicsClientId=c)
         self.robot = pb.loadURDF(str(arm.urdf), useFixedBase=True, physicsClientId=c)
-        names = {pb.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j
-                 for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
-        links = {pb.getJointInfo(self.robot, j, physicsClientId=c)[12].decode(): j
-                 for j in range(pb.getNumJoints(self.robot, physicsClientId=c))}
+        names = {
+            pb.getJointInfo(self.robot, j, physicsClientId=c)[1].decode(): j
+            for j in range(pb.getNumJoints(self.robot, physicsClientId=c))
+        }
+        links = {
+            pb.getJointInfo(self.robot, j, physicsClientId=c)[12].decode(): j
+            for j in range(pb.getNumJoints(self.robot, physicsClientId=c))
+        }
         self.joints = [names[n] for n in JOINT_NAMES]
         self.ee_link = links[END_EFFECTOR_LINK]
         for j in range(-1, pb.getNumJoints(self.robot, physicsClientId=c)):
-            pb.changeDynamics(self.robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0,
-                              physicsClientId=c)
+            pb.changeDynamics(self.robot, j, linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=c)
         self.ball = pb.loadURDF(str(urdf_path(BALL_URDF)), basePosition=[0, 5, 1], physicsClientId=c)
         pb.changeDynamics(self.ball, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
         pb.setCollisionFilterGroupMask(self.ball, -1, 0, 0, physicsClientId=c)
@@ -76,7 +80,7 @@ class World:
         """Put the arm at q (at rest unless qdot is given) and the ball at its state; t = 0."""
         qdot = np.zeros(3) if qdot is None else qdot
         c = self.client
-        for j, qj, vj in zip(self.joints, q, qdot):
+        for j, qj, vj in zip(self.joints, q, qdot, strict=False):
             pb.resetJointState(self.robot, j, float(qj), float(vj), physicsClientId=c)
         pb.resetBasePositionAndOrientation(self.ball, ball.p.tolist(), [0, 0, 0, 1], physicsClientId=c)
         pb.resetBaseVelocity(self.ball, ball.v.tolist(), [0, 0, 0], physicsClientId=c)
@@ -108,17 +112,21 @@ class World:
 
     def ee_position(self) -> np.ndarray:
         """World position of the end-effector link frame, by the simulator's kinematics."""
-        state = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=True,
-                                physicsClientId=self.client)
+        state = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=True, physicsClientId=self.client)
         return np.array(state[4])
 
     # --------------------------------------------------------------- motors
     def command(self, qdot_target: np.ndarray) -> None:
         """Velocity control: each joint motor drives its velocity to qdot_target during the
         next step (within ``max_force``), so the joint moves by qdot_target dt."""
-        pb.setJointMotorControlArray(self.robot, self.joints, pb.VELOCITY_CONTROL,
-                                     targetVelocities=np.asarray(qdot_target, dtype=float).tolist(),
-                                     forces=[self.max_force] * len(self.joints), physicsClientId=self.client)
+        pb.setJointMotorControlArray(
+            self.robot,
+            self.joints,
+            pb.VELOCITY_CONTROL,
+            targetVelocities=np.asarray(qdot_target, dtype=float).tolist(),
+            forces=[self.max_force] * len(self.joints),
+            physicsClientId=self.client,
+        )
 
     def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
         """The velocity that lands each joint on q_next at the end of the next step:
@@ -131,7 +139,7 @@ class World:
             pb.disconnect(self.client)
         self.client = None
 
-    def __enter__(self) -> "World":
+    def __enter__(self) -> World:
         return self
 
     def __exit__(self, *exc: object) -> None:

@@ -3,6 +3,7 @@
 Set the environment variable ``LESSON_LIB_TEST_MODE=1`` (CI does) and notebooks that sweep
 many throws use fewer; the point of each lesson stays.  Nothing else reads this flag.
 """
+
 from __future__ import annotations
 
 import os

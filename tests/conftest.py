@@ -1,4 +1,5 @@
 """Shared fixtures: the arm model, one PyBullet world and one interception loop per session."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -17,6 +18,7 @@ def arm():
 @pytest.fixture(scope="session")
 def world(arm):
     from lesson_lib.sim import World
+
     w = World(arm)
     yield w
     w.close()

@@ -1,11 +1,21 @@
 """Ballistics: PyBullet's integrator, its damping, and the plane crossing."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import (GRAVITY, PHYSICS_DT, BallState, NoCrossing, crossing_time,
-                                   discrete_plane_crossing, plane_crossing, propagate, propagate_discrete)
+from lesson_lib.ballistics import (
+    GRAVITY,
+    PHYSICS_DT,
+    BallState,
+    NoCrossing,
+    crossing_time,
+    discrete_plane_crossing,
+    plane_crossing,
+    propagate,
+    propagate_discrete,
+)
 from lesson_lib.sim import pb
 
 THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
@@ -72,11 +82,14 @@ def test_discrete_crossing_matches_simulator(world):
     np.testing.assert_allclose(a + s * (b - a), c.point, atol=1e-9)
 
 
-@pytest.mark.parametrize("p, v, words", [
-    ([4, 3, 1.5], [-4, 0.0, 5], "vy = 0"),
-    ([4, 3, 1.5], [-4, 3.0, 5], "moves away"),
-    ([4, -3, 1.5], [-4, -3.0, 5], "moves away"),
-])
+@pytest.mark.parametrize(
+    "p, v, words",
+    [
+        ([4, 3, 1.5], [-4, 0.0, 5], "vy = 0"),
+        ([4, 3, 1.5], [-4, 3.0, 5], "moves away"),
+        ([4, -3, 1.5], [-4, -3.0, 5], "moves away"),
+    ],
+)
 def test_no_crossing_is_reported(p, v, words):
     with pytest.raises(NoCrossing, match=words):
         plane_crossing(BallState(np.array(p, float), np.array(v, float)))

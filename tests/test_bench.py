@@ -1,4 +1,5 @@
 """The benchmark command runs and reports every back-end (speed is measured by it, not here)."""
+
 from __future__ import annotations
 
 import json
@@ -12,8 +13,13 @@ from lesson_lib.mpc import BACKENDS
 
 def test_bench_reports_every_backend(tmp_path):
     out = tmp_path / "bench.json"
-    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "bench", "--episodes", "2", "--throws", "8",
-                           "--json", str(out)], capture_output=True, text=True, cwd=tmp_path, timeout=600)
+    proc = subprocess.run(
+        [sys.executable, "-m", "lesson_lib", "bench", "--episodes", "2", "--throws", "8", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     data = json.loads(out.read_text())
     assert set(data["backends"]) == set(BACKENDS)

@@ -5,9 +5,9 @@ takes a screenshot; the test then looks at the pixels where the arm's links, its
 effector and the ball must be in the last frame (projected through the page's camera) and
 requires their colours there.  A blank or broken page fails.  Skipped only when no
 Chromium is installed (CI: ``apt-get install -y chromium``)."""
+
 from __future__ import annotations
 
-import os
 import shutil
 import subprocess
 import sys
@@ -18,9 +18,8 @@ import pytest
 
 import lesson_lib.sim  # noqa: F401  (silences pybullet's banner before anything imports it)
 from lesson_lib import load_arm
-from lesson_lib.ballistics import BallState
-from lesson_lib.scenarios import DEMO_THROW
 from lesson_lib.loop import run_episode
+from lesson_lib.scenarios import DEMO_THROW
 from lesson_lib.viz.meshcat_scene import episode_frames, project_to_screen
 
 WIDTH, HEIGHT = 1024, 768
@@ -37,11 +36,25 @@ def chromium() -> str | None:
 def screenshot(page: Path, out: Path, profile: Path, budget_ms: int = 6000) -> None:
     """Render ``page`` in headless Chromium with software WebGL and save a PNG."""
     browser = chromium()
-    args = [browser, "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-            "--disable-background-networking", "--disable-component-update", "--disable-sync",
-            "--use-gl=swiftshader", "--enable-unsafe-swiftshader", "--hide-scrollbars",
-            f"--user-data-dir={profile}", f"--window-size={WIDTH},{HEIGHT}",
-            f"--virtual-time-budget={budget_ms}", f"--screenshot={out}", page.resolve().as_uri()]
+    args = [
+        browser,
+        "--headless",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--use-gl=swiftshader",
+        "--enable-unsafe-swiftshader",
+        "--hide-scrollbars",
+        f"--user-data-dir={profile}",
+        f"--window-size={WIDTH},{HEIGHT}",
+        f"--virtual-time-budget={budget_ms}",
+        f"--screenshot={out}",
+        page.resolve().as_uri(),
+    ]
     done = subprocess.run(args, capture_output=True, text=True, timeout=180)
     assert out.is_file(), f"chromium wrote no screenshot (exit {done.returncode}):\n{done.stderr[-2000:]}"
 
@@ -72,15 +85,20 @@ def is_green(px: np.ndarray) -> np.ndarray:
 
 def count_near(img: np.ndarray, xy: np.ndarray, test, radius: int = 5) -> int:
     c, r = (int(round(v)) for v in xy)
-    patch = img[max(r - radius, 0):r + radius + 1, max(c - radius, 0):c + radius + 1]
+    patch = img[max(r - radius, 0) : r + radius + 1, max(c - radius, 0) : c + radius + 1]
     return int(test(patch).sum())
 
 
 @pytest.fixture(scope="module")
 def demo_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("browser") / "demo.html"
-    done = subprocess.run([sys.executable, "-m", "lesson_lib", "demo", "--html", str(out)],
-                          capture_output=True, text=True, timeout=300, cwd=out.parent)
+    done = subprocess.run(
+        [sys.executable, "-m", "lesson_lib", "demo", "--html", str(out)],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=out.parent,
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert out.is_file() and out.stat().st_size > 100_000  # three.js is inlined
     return out
@@ -91,11 +109,13 @@ def test_demo_page_is_self_contained(demo_page: Path) -> None:
     assert "MeshCat.Viewer" in text and "handle_command_bytearray" in text
     for remote in ("http://", "https://", "ws://", "localhost", "127.0.0.1"):
         # three.js carries a few URLs in comments and strings; none may be loaded
-        assert f'src="{remote}' not in text and f"fetch(\"{remote}" not in text
+        assert f'src="{remote}' not in text and f'fetch("{remote}' not in text
 
 
-@pytest.mark.skipif(chromium() is None, reason="no Chromium found: apt-get install -y chromium "
-                                               "(the browser test needs a headless browser)")
+@pytest.mark.skipif(
+    chromium() is None,
+    reason="no Chromium found: apt-get install -y chromium (the browser test needs a headless browser)",
+)
 def test_chromium_shows_arm_and_ball(demo_page: Path, tmp_path: Path) -> None:
     png = tmp_path / "shot.png"
     screenshot(demo_page, png, tmp_path / "profile")
@@ -114,15 +134,16 @@ def check_last_frame(img: np.ndarray) -> None:
     on_plane = lambda xz: np.array([xz[0], arm.y_plane, xz[1]])  # noqa: E731
     spots = {
         "upper arm": (on_plane((shoulder + elbow) / 2), is_orange, 4),
-        "forearm": (on_plane((elbow + 0.6 * (ee - elbow))), is_orange, 4),
+        "forearm": (on_plane(elbow + 0.6 * (ee - elbow)), is_orange, 4),
         "end effector": (on_plane(ee), is_red, 4),
         "ball": (ball, is_green, 3),
     }
     for name, (point, test, minimum) in spots.items():
         xy = project_to_screen(point[None, :], arm, "side", WIDTH, HEIGHT)[0]
         found = count_near(img, xy, test)
-        assert found >= minimum, (f"the {name} should be drawn near pixel {np.round(xy)} but only {found} "
-                                  f"pixels of its colour are there")
+        assert found >= minimum, (
+            f"the {name} should be drawn near pixel {np.round(xy)} but only {found} pixels of its colour are there"
+        )
     # and the page is not one flat colour: the background is a gradient with a grid on it
     assert is_orange(img).sum() > 300, "too few orange (arm) pixels in the whole screenshot"
 

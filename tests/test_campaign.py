@@ -1,4 +1,5 @@
 """Campaigns: the acceptance figures on a sample, honest skips, determinism, the JSON."""
+
 from __future__ import annotations
 
 import json
@@ -10,8 +11,8 @@ import pytest
 
 from lesson_lib.ballistics import PHYSICS_DT
 from lesson_lib.campaign import make_jobs, run_campaign, summarize
-from lesson_lib.loop import LoopConfig
 from lesson_lib.feasibility import BALL_RADIUS
+from lesson_lib.loop import LoopConfig
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
 
 N_THROWS = 100
@@ -94,20 +95,38 @@ def test_summary_counts_add_up(campaign):
 
 def test_cli_campaign_writes_the_json(tmp_path):
     out = tmp_path / "c.json"
-    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "campaign", "--n", "6", "--seed", "2",
-                           "--json", str(out), "--quiet"], capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "lesson_lib", "campaign", "--n", "6", "--seed", "2", "--json", str(out), "--quiet"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     assert "outcome:reason" in proc.stdout and "solve time (ms)" in proc.stdout
     data = json.loads(out.read_text())
     assert len(data["records"]) == 6 and "summary" in data
-    for key in ("p0", "v0", "predicted_feasible", "reason", "outcome", "miss_m", "t_cross_true",
-                "ball_at_crossing", "ee_at_crossing", "q_at_crossing", "n_solves", "solve_ms"):
+    for key in (
+        "p0",
+        "v0",
+        "predicted_feasible",
+        "reason",
+        "outcome",
+        "miss_m",
+        "t_cross_true",
+        "ball_at_crossing",
+        "ee_at_crossing",
+        "q_at_crossing",
+        "n_solves",
+        "solve_ms",
+    ):
         assert key in data["records"][0]
 
 
 def test_cli_demo_reports(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "demo"], capture_output=True, text=True,
-                          cwd=tmp_path, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, "-m", "lesson_lib", "demo"], capture_output=True, text=True, cwd=tmp_path, timeout=300
+    )
     assert proc.returncode == 0, proc.stderr
     for words in ("predicted crossing", "true crossing", "outcome: intercepted", "miss:", "MPC solves"):
         assert words in proc.stdout
@@ -115,8 +134,13 @@ def test_cli_demo_reports(tmp_path):
 
 
 def test_cli_rejects_a_bad_count(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "lesson_lib", "campaign", "--n", "0"], capture_output=True,
-                          text=True, cwd=tmp_path, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "lesson_lib", "campaign", "--n", "0"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=120,
+    )
     assert proc.returncode == 2 and "--n must be at least 1" in proc.stderr
 
 
@@ -136,7 +160,7 @@ def test_dask_cluster_gives_the_serial_records(campaign):
 def test_every_backend_gives_the_same_answers(campaign, backend):
     """Same outcomes, misses within 0.5 mm, whichever back-end solves (on a small campaign)."""
     other = run_campaign(8, seed=0, config=LoopConfig(backend=backend))
-    for a, b in zip(campaign.records[:8], other.records):
+    for a, b in zip(campaign.records[:8], other.records, strict=False):
         assert a.outcome == b.outcome, (a.index, a.message, b.message)
         if a.miss_m is not None and a.predicted_feasible:
             assert abs(a.miss_m - b.miss_m) < 5e-4

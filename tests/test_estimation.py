@@ -1,10 +1,11 @@
 """The least-squares estimator and its crossing prediction."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import BallState, NoCrossing, PHYSICS_DT, propagate, propagate_discrete
+from lesson_lib.ballistics import PHYSICS_DT, BallState, NoCrossing, propagate, propagate_discrete
 from lesson_lib.estimation import EstimationError, fit_trajectory, predict_crossing
 
 THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))

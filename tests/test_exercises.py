@@ -10,6 +10,7 @@
 
 Everything is graded in one batch (two workers) by the instructor's own command path.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -30,59 +31,80 @@ BATCH_TIMEOUT_S = 60.0  # per submission (cells are cut off after a quarter of i
 # (exercise, {function: mistaken source}, {question: fragment of the intended message})
 MISTAKES = {
     "01_forward_kinematics": (
-        {"fk_numpy": '''
+        {
+            "fk_numpy": """
 def fk_numpy(q, arm):
     q0, q1, q2 = q
     x = arm.x_base + q0 + arm.l1 * np.cos(q1) + arm.l2 * np.cos(q1 + q2)
     z = arm.l1 * np.sin(q1) + arm.l2 * np.sin(q1 + q2)  # no z_base
     return np.array([x, z])
-''', "fk_casadi": '''
+""",
+            "fk_casadi": """
 def fk_casadi(q, arm):
     x = arm.x_base + q[0] + arm.l1 * ca.cos(q[1]) + arm.l2 * ca.cos(q[2])
     z = arm.z_base + arm.l1 * ca.sin(q[1]) + arm.l2 * ca.sin(q[2])
     return ca.vertcat(x, z)
-'''},
-        {"fk_numpy": "z is low by z_base", "fk_casadi": "the second link's angle is q1 + q2"}),
+""",
+        },
+        {"fk_numpy": "z is low by z_base", "fk_casadi": "the second link's angle is q1 + q2"},
+    ),
     "02_plane_crossing": (
-        {"crossing_time": '''
+        {
+            "crossing_time": """
 def crossing_time(y0, vy, y_plane=0.0):
     return (y0 - y_plane) / vy
-''', "plane_crossing": '''
+""",
+            "plane_crossing": """
 def plane_crossing(p0, v0, y_plane=0.0):
     t = (y_plane - p0[1]) / v0[1]
     return t, p0 + v0 * t + GRAVITY * t**2
-'''},
-        {"crossing_time": "the sign is wrong", "plane_crossing": "the 1/2 is missing"}),
+""",
+        },
+        {"crossing_time": "the sign is wrong", "plane_crossing": "the 1/2 is missing"},
+    ),
     "03_estimator": (
-        {"fit_ball": '''
+        {
+            "fit_ball": """
 def fit_ball(t, p):
     linear = np.column_stack([np.ones_like(t), t])
     quadratic = np.column_stack([np.ones_like(t), t, t**2])
     return (np.linalg.lstsq(linear, p[:, 0], rcond=None)[0], np.linalg.lstsq(linear, p[:, 1], rcond=None)[0],
             np.linalg.lstsq(quadratic, p[:, 2], rcond=None)[0])
-''', "predicted_crossing": '''
+""",
+            "predicted_crossing": """
 def predicted_crossing(cx, cy, cz, y_plane=0.0):
     t = (cy[0] - y_plane) / cy[1]
     return t, np.array([cx[0] + cx[1] * t, cy[0] + cy[1] * t, cz[0] + cz[1] * t + 0.5 * cz[2] * t**2])
-'''},
-        {"fit_ball": "the column of a is t^2 / 2", "predicted_crossing": "the sign of T_cross is wrong"}),
+""",
+        },
+        {"fit_ball": "the column of a is t^2 / 2", "predicted_crossing": "the sign of T_cross is wrong"},
+    ),
     "04_ocp_dynamics_constraints": (
-        {"dynamics_step": '''
+        {
+            "dynamics_step": """
 def dynamics_step(q, qdot, u, dt):
     return q + qdot * dt, qdot + u * dt
-''', "node_bounds": '''
+""",
+            "node_bounds": """
 def node_bounds(arm, N):
     X_lo = np.tile(np.concatenate([arm.q_lower, -arm.qdot_max]), (N + 1, 1))
     X_hi = np.tile(np.concatenate([arm.q_upper, arm.qdot_max]), (N + 1, 1))
     return X_lo, X_hi, np.tile(-arm.qddot_max, (N, 1)), np.tile(arm.qddot_max, (N, 1))
-'''},
-        {"dynamics_step": "this is the Euler step", "ocp_equalities": "is the dynamics exact?",
-         "node_bounds": "node 0 is bounded"}),
+""",
+        },
+        {
+            "dynamics_step": "this is the Euler step",
+            "ocp_equalities": "is the dynamics exact?",
+            "node_bounds": "node 0 is bounded",
+        },
+    ),
     "05_fixed_horizon_feasibility": (
-        {"fixed_horizon": '''
+        {
+            "fixed_horizon": """
 def fixed_horizon(t_cross, t_now, N):
     return t_cross, t_cross / N
-''', "reachable_interval": '''
+""",
+            "reachable_interval": """
 def reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N):
     dt = T / N
     def furthest(sign):
@@ -91,10 +113,13 @@ def reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N):
             p, v = p + v * dt + 0.5 * a_max * dt**2, v + a_max * dt
         return p * sign
     return max(furthest(-1.0), lower), min(furthest(1.0), upper)
-'''},
-        {"fixed_horizon": "T is the time left", "reachable_interval": "the velocity limit is ignored"}),
+""",
+        },
+        {"fixed_horizon": "T is the time left", "reachable_interval": "the velocity limit is ignored"},
+    ),
     "06_receding_horizon": (
-        {"plan_state_at": '''
+        {
+            "plan_state_at": """
 def plan_state_at(X, U, T, t):
     N = len(U)
     dt = T / N
@@ -102,7 +127,8 @@ def plan_state_at(X, U, T, t):
     k = min(int(t / dt), N - 1)
     s = (t - k * dt) / dt
     return np.concatenate([(1 - s) * X[k, :3] + s * X[k + 1, :3], X[k, 3:] + U[k] * (t - k * dt)])
-''', "shifted_warm_start": '''
+""",
+            "shifted_warm_start": """
 def shifted_warm_start(X, U, T_prev, elapsed, x0, T):
     N = len(U)
     t_nodes = np.arange(N + 1) * T / N  # not shifted by elapsed
@@ -118,25 +144,37 @@ def shifted_warm_start(X, U, T_prev, elapsed, x0, T):
     dt_prev = T_prev / N
     mids = np.clip(t_nodes[:-1] + 0.5 * T / N, 0.0, T_prev)
     return X_guess, np.array([U[min(int(t / dt_prev), N - 1)] for t in mids])
-'''},
-        {"plan_state_at": "q is interpolated linearly", "shifted_warm_start": "the plan is not shifted"}),
+""",
+        },
+        {"plan_state_at": "q is interpolated linearly", "shifted_warm_start": "the plan is not shifted"},
+    ),
 }
 
 # a submission whose answer cell raises before its function is defined, and one whose
 # function loops forever (and whose answer cell calls it at top level, so the cell itself hangs)
-RAISES = ("03_estimator", {"predicted_crossing": '''
+RAISES = (
+    "03_estimator",
+    {
+        "predicted_crossing": """
 t_check = 1 / 0  # a slip at the top of the cell: the def below never runs
 def predicted_crossing(cx, cy, cz, y_plane=0.0):
     t = (y_plane - cy[0]) / cy[1]
     return t, np.array([cx[0] + cx[1] * t, cy[0] + cy[1] * t, cz[0] + cz[1] * t + 0.5 * cz[2] * t**2])
-'''})
-LOOPS = ("02_plane_crossing", {"plane_crossing": '''
+"""
+    },
+)
+LOOPS = (
+    "02_plane_crossing",
+    {
+        "plane_crossing": """
 def plane_crossing(p0, v0, y_plane=0.0):
     while True:
         pass
 
 plane_crossing(np.zeros(3), np.ones(3))
-'''})
+"""
+    },
+)
 
 
 # ------------------------------------------------------------------ fixtures
@@ -201,7 +239,8 @@ def test_student_notebook_is_current(built, name):
     assert committed.is_file(), f"{committed} is missing: run python -m lesson_lib.grading assign"
     fresh = nbformat.read(built["dir"] / name / "student" / f"{name}.ipynb", as_version=4)
     assert _comparable(nbformat.read(committed, as_version=4)) == _comparable(fresh), (
-        f"{committed.name} is stale against its master: run python -m lesson_lib.grading assign")
+        f"{committed.name} is stale against its master: run python -m lesson_lib.grading assign"
+    )
 
 
 def _hidden_test_names(name):
@@ -267,7 +306,8 @@ def test_typical_mistakes_are_caught_with_their_message(batch, name):
     for question, fragment in MISTAKES[name][1].items():
         assert g.points[question] < g.possible[question], f"{name}: the mistake in {question} kept its points"
         assert fragment in g.failures.get(question, ""), (
-            f"{name}/{question}: expected a message containing {fragment!r}, got {g.failures.get(question)!r}")
+            f"{name}/{question}: expected a message containing {fragment!r}, got {g.failures.get(question)!r}"
+        )
 
 
 def test_a_submission_that_raises_keeps_what_it_did_not_break(batch):
@@ -311,7 +351,9 @@ def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
     out = tmp_path / "grades.csv"
     args = argparse.Namespace(submissions=str(folder), exercise=None, csv=str(out), timeout=120.0)
     # reuse the zips already built
-    monkeypatch.setattr(grading, "make_autograders", lambda out_dir, names=EXERCISES, workers=1: {n: built["zips"][n] for n in names})
+    monkeypatch.setattr(
+        grading, "make_autograders", lambda out_dir, names=EXERCISES, workers=1: {n: built["zips"][n] for n in names}
+    )
     code = grading.cli(args)
     rows = {r["submission"]: r for r in csv.DictReader(out.open())}
     assert code == 1  # notes.ipynb could not be matched to an exercise
@@ -334,8 +376,13 @@ def _run_in_place(notebook: Path, timeout: float = 120.0):
     from nbclient import NotebookClient
 
     nb = nbformat.read(notebook, as_version=4)
-    NotebookClient(nb, timeout=int(timeout), kernel_name="python3", allow_errors=True,
-                   resources={"metadata": {"path": str(notebook.parent)}}).execute()
+    NotebookClient(
+        nb,
+        timeout=int(timeout),
+        kernel_name="python3",
+        allow_errors=True,
+        resources={"metadata": {"path": str(notebook.parent)}},
+    ).execute()
     return nb
 
 
@@ -361,8 +408,9 @@ def test_notebooks_run_in_place_with_feedback_and_pipeline(built, tmp_path):
         kind, name = job
         folder = tmp_path / kind / name
         folder.mkdir(parents=True)
-        source = grading.student_path(name) if kind == "student" else (
-            built["dir"] / name / "autograder" / f"{name}.ipynb")
+        source = (
+            grading.student_path(name) if kind == "student" else (built["dir"] / name / "autograder" / f"{name}.ipynb")
+        )
         (folder / f"{name}.ipynb").write_bytes(source.read_bytes())
         return job, _run_in_place(folder / f"{name}.ipynb")
 

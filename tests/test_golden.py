@@ -9,6 +9,7 @@ miss within 1e-6 m.  After a deliberate change of behaviour, regenerate the file
 
 and say in the commit why the behaviour changed.
 """
+
 from __future__ import annotations
 
 import json
@@ -22,8 +23,16 @@ GOLDEN = Path(__file__).parent / "golden" / "campaign_n200_seed0.json"
 N_THROWS, SEED = 200, 0
 TIMING_FIELDS = ("solve_ms",)
 MISS_TOLERANCE_M = 1e-6
-EXACT_FIELDS = ("index", "seed", "predicted_feasible", "outcome", "reason", "n_solves",
-                "n_failed_solves", "best_effort_solves")
+EXACT_FIELDS = (
+    "index",
+    "seed",
+    "predicted_feasible",
+    "outcome",
+    "reason",
+    "n_solves",
+    "n_failed_solves",
+    "best_effort_solves",
+)
 
 
 def _campaign_records() -> list[dict]:
@@ -39,17 +48,19 @@ def differences(golden: list[dict], now: list[dict]) -> list[str]:
     found = []
     if len(golden) != len(now):
         found.append(f"{len(now)} records, the golden file has {len(golden)}")
-    for g, r in zip(golden, now):
+    for g, r in zip(golden, now, strict=False):
         for key in EXACT_FIELDS:
             if g[key] != r[key]:
                 found.append(f"throw {g['index']}: {key} {r[key]!r}, golden {g[key]!r}")
         if (g["miss_m"] is None) != (r["miss_m"] is None):
             found.append(f"throw {g['index']}: miss {r['miss_m']}, golden {g['miss_m']}")
-        elif g["miss_m"] is not None and not math.isclose(g["miss_m"], r["miss_m"], rel_tol=0.0,
-                                                           abs_tol=MISS_TOLERANCE_M):
+        elif g["miss_m"] is not None and not math.isclose(
+            g["miss_m"], r["miss_m"], rel_tol=0.0, abs_tol=MISS_TOLERANCE_M
+        ):
             found.append(f"throw {g['index']}: miss {r['miss_m']:.9f} m, golden {g['miss_m']:.9f} m")
         if (g["abandoned_at"] is None) != (r["abandoned_at"] is None) or (
-                g["abandoned_at"] is not None and abs(g["abandoned_at"] - r["abandoned_at"]) > 1e-9):
+            g["abandoned_at"] is not None and abs(g["abandoned_at"] - r["abandoned_at"]) > 1e-9
+        ):
             found.append(f"throw {g['index']}: abandoned_at {r['abandoned_at']}, golden {g['abandoned_at']}")
     return found
 
@@ -74,12 +85,22 @@ def test_the_comparison_sees_a_changed_miss_and_a_changed_reason() -> None:
 
 def _update() -> None:
     records = _campaign_records()
-    GOLDEN.write_text(json.dumps({
-        "about": ("campaign --n 200 --seed 0 on the default configuration, timing fields dropped; "
-                  "tests/test_golden.py compares every run against it. Regenerate only for a deliberate "
-                  "change of behaviour (python tests/test_golden.py --update) and say why in the commit."),
-        "command": "python -m lesson_lib campaign --n 200 --seed 0 --json PATH",
-        "n": len(records), "seed": SEED, "records": records}, indent=0))
+    GOLDEN.write_text(
+        json.dumps(
+            {
+                "about": (
+                    "campaign --n 200 --seed 0 on the default configuration, timing fields dropped; "
+                    "tests/test_golden.py compares every run against it. Regenerate only for a deliberate "
+                    "change of behaviour (python tests/test_golden.py --update) and say why in the commit."
+                ),
+                "command": "python -m lesson_lib campaign --n 200 --seed 0 --json PATH",
+                "n": len(records),
+                "seed": SEED,
+                "records": records,
+            },
+            indent=0,
+        )
+    )
     print(f"wrote {GOLDEN}")
 
 

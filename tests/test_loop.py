@@ -1,13 +1,14 @@
 """The closed loop in PyBullet: an honest miss, estimate-only targets, bad throws handled."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lesson_lib.scenarios import DEMO_THROW
 from lesson_lib.ballistics import PHYSICS_DT, BallState
-from lesson_lib.loop import InterceptionLoop, LoopConfig, Outcome, gaussian_observer
 from lesson_lib.estimation import fit_trajectory, predict_crossing
+from lesson_lib.loop import InterceptionLoop, Outcome
+from lesson_lib.scenarios import DEMO_THROW
 
 DEMO = DEMO_THROW
 
@@ -65,16 +66,19 @@ def test_same_seed_same_numbers(loop, demo_episode):
     assert other.miss_m != demo_episode.miss_m
 
 
-@pytest.mark.parametrize("p0, v0, outcome, reason, words", [
-    ([4, 3, 1.5], [-4, 0.0, 5], "skipped", "no_crossing", "does not approach"),
-    ([4, 3, 1.5], [-4, 2.0, 5], "skipped", "no_crossing", "does not approach"),
-    ([4, 0.2, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "during the observation window"),
-    ([4, 0.5, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "under the 0.1 s"),
-    ([4, 3, 1.5], [-4, -3.0, 1], "skipped", "below_ground", "hit the ground"),
-    ([4, 3, 1.5], [-4, -3.0, 9], "skipped", "out_of_reach", "out of reach"),
-    ([6, 3, 1.5], [-0.5, -3.0, 5], "skipped", "out_of_reach", "out of reach"),
-    ([3.82, 2.12, 1.02], [-4.01, -3.92, 4.17], "skipped", "not_in_time", "within reach but not in"),
-])
+@pytest.mark.parametrize(
+    "p0, v0, outcome, reason, words",
+    [
+        ([4, 3, 1.5], [-4, 0.0, 5], "skipped", "no_crossing", "does not approach"),
+        ([4, 3, 1.5], [-4, 2.0, 5], "skipped", "no_crossing", "does not approach"),
+        ([4, 0.2, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "during the observation window"),
+        ([4, 0.5, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "under the 0.1 s"),
+        ([4, 3, 1.5], [-4, -3.0, 1], "skipped", "below_ground", "hit the ground"),
+        ([4, 3, 1.5], [-4, -3.0, 9], "skipped", "out_of_reach", "out of reach"),
+        ([6, 3, 1.5], [-0.5, -3.0, 5], "skipped", "out_of_reach", "out of reach"),
+        ([3.82, 2.12, 1.02], [-4.01, -3.92, 4.17], "skipped", "not_in_time", "within reach but not in"),
+    ],
+)
 def test_bad_throws_are_skipped_with_their_reason(loop, p0, v0, outcome, reason, words):
     ep = loop.run(BallState(np.array(p0, float), np.array(v0, float)), seed=3)
     assert (ep.outcome.value, ep.reason) == (outcome, reason), ep.message
@@ -86,6 +90,7 @@ def test_bad_throws_are_skipped_with_their_reason(loop, p0, v0, outcome, reason,
 def test_dropped_observations_are_survived(arm):
     def flaky(p, rng):
         return np.full(3, np.nan) if rng.random() < 0.3 else p + rng.normal(0, 0.005, 3)
+
     with InterceptionLoop(arm, observer=flaky) as lp:
         ep = lp.run(DEMO, seed=0)
     assert ep.n_dropped_observations > 50
@@ -118,10 +123,23 @@ def test_an_error_inside_one_throw_is_recorded_and_the_loop_goes_on(arm):
 
 def test_record_has_the_documented_fields(demo_episode):
     rec = demo_episode.to_record().to_json()
-    for key in ("p0", "v0", "predicted_feasible", "reason", "outcome", "miss_m", "t_cross_true",
-                "ball_at_crossing", "ee_at_crossing", "q_at_crossing", "n_solves", "solve_ms"):
+    for key in (
+        "p0",
+        "v0",
+        "predicted_feasible",
+        "reason",
+        "outcome",
+        "miss_m",
+        "t_cross_true",
+        "ball_at_crossing",
+        "ee_at_crossing",
+        "q_at_crossing",
+        "n_solves",
+        "solve_ms",
+    ):
         assert key in rec
     assert len(rec["solve_ms"]) == rec["n_solves"] and rec["predicted_feasible"] is True
     assert (rec["outcome"], rec["reason"]) == ("intercepted", "hit")
-    np.testing.assert_allclose(np.hypot(*(np.array(rec["ee_at_crossing"]) - rec["ball_at_crossing"])[[0, 2]]),
-                               rec["miss_m"], atol=1e-12)
+    np.testing.assert_allclose(
+        np.hypot(*(np.array(rec["ee_at_crossing"]) - rec["ball_at_crossing"])[[0, 2]]), rec["miss_m"], atol=1e-12
+    )

@@ -1,11 +1,11 @@
 """The fixed-time MPC: the plan meets its constraints; warm starts help; failures are clean."""
+
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from lesson_lib.mpc import (BACKENDS, FixedTimeMPC, FreeTimeMPC, MPCConfig, double_integrator_step,
-                            shifted_guess)
+from lesson_lib.mpc import BACKENDS, FixedTimeMPC, FreeTimeMPC, MPCConfig, double_integrator_step, shifted_guess
 
 X0 = np.array([0.0, 1.2, -1.8, 0.0, 0.0, 0.0])
 TARGET = np.array([1.2, 1.4])
@@ -67,7 +67,9 @@ def test_state_at_interpolates_exactly(plan):
 def test_warm_start_needs_fewer_iterations(arm, mpc, plan):
     elapsed = 0.05
     x_now = plan.state_at(elapsed)
-    warm = mpc.solve(x_now, TARGET + 0.01, plan.T - elapsed, warm_start=shifted_guess(plan, elapsed, x_now, plan.T - elapsed))
+    warm = mpc.solve(
+        x_now, TARGET + 0.01, plan.T - elapsed, warm_start=shifted_guess(plan, elapsed, x_now, plan.T - elapsed)
+    )
     cold = mpc.solve(x_now, TARGET + 0.01, plan.T - elapsed)
     assert warm.success and cold.success
     assert warm.iterations < cold.iterations

@@ -20,6 +20,7 @@ After a deliberate change of a lesson's results, regenerate the expected outputs
 
 and review the diff of ``nbval_expected.json``.
 """
+
 from __future__ import annotations
 
 import json
@@ -72,9 +73,13 @@ def test_there_are_nine_lessons() -> None:
 @pytest.mark.parametrize("path", notebook_paths(), ids=lambda p: p.stem)
 def test_committed_without_outputs(path: Path) -> None:
     nb = nbformat.read(path, as_version=4)
-    dirty = [i for i, c in enumerate(nb.cells) if c.cell_type == "code" and (c.outputs or c.execution_count is not None)]
-    assert not dirty, (f"{path.name}: cells {dirty} carry outputs or execution counts; clear them "
-                       f"(jupyter nbconvert --clear-output --inplace {path.name})")
+    dirty = [
+        i for i, c in enumerate(nb.cells) if c.cell_type == "code" and (c.outputs or c.execution_count is not None)
+    ]
+    assert not dirty, (
+        f"{path.name}: cells {dirty} carry outputs or execution counts; clear them "
+        f"(jupyter nbconvert --clear-output --inplace {path.name})"
+    )
 
 
 @pytest.mark.parametrize("path", notebook_paths(), ids=lambda p: p.stem)
@@ -93,7 +98,8 @@ def test_expected_outputs_match_the_marked_cells() -> None:
         ids = {c.id for c in checked_cells(nbformat.read(path, as_version=4))}
         assert ids == set(expected.get(path.stem, {})), (
             f"{path.name}: marked cells {sorted(ids)} vs expected outputs {sorted(expected.get(path.stem, {}))}; "
-            f"run `LESSON_LIB_TEST_MODE=1 python tests/test_notebooks.py --update`")
+            f"run `LESSON_LIB_TEST_MODE=1 python tests/test_notebooks.py --update`"
+        )
 
 
 # ------------------------------------------------------------------ running them
@@ -121,13 +127,21 @@ def watching_kernel(folder: Path) -> dict[str, str]:
     ipykernel stops watching those descriptors when PYTEST_CURRENT_TEST is in its
     environment, which a kernel started under pytest inherits: PyBullet's banner would
     then never reach the outputs these tests check."""
-    launch = ("import os; os.environ.pop('PYTEST_CURRENT_TEST', None); "
-              "from ipykernel.kernelapp import launch_new_instance; launch_new_instance()")
+    launch = (
+        "import os; os.environ.pop('PYTEST_CURRENT_TEST', None); "
+        "from ipykernel.kernelapp import launch_new_instance; launch_new_instance()"
+    )
     spec = folder / "kernels" / WATCHING_KERNEL
     spec.mkdir(parents=True)
-    (spec / "kernel.json").write_text(json.dumps({
-        "argv": [sys.executable, "-c", launch, "-f", "{connection_file}"],
-        "display_name": "lesson_lib tests", "language": "python"}))
+    (spec / "kernel.json").write_text(
+        json.dumps(
+            {
+                "argv": [sys.executable, "-c", launch, "-f", "{connection_file}"],
+                "display_name": "lesson_lib tests",
+                "language": "python",
+            }
+        )
+    )
     return {"JUPYTER_PATH": str(folder)}
 
 
@@ -143,7 +157,9 @@ def test_pybullet_banner_stays_out_of_the_notebooks() -> None:
     lessons do, keeps it out; a bare ``import pybullet`` in a fresh kernel shows it, which
     proves this check would see it."""
     banner, pause = "pybullet build time", "import time; time.sleep(1.0)"
-    quiet = run_cells([setup_cell(), "from lesson_lib.sim import World\nwith World(arm):\n    pass", pause, "print('done')"])
+    quiet = run_cells(
+        [setup_cell(), "from lesson_lib.sim import World\nwith World(arm):\n    pass", pause, "print('done')"]
+    )
     text = "".join(o.get("text", "") for o in quiet)
     assert banner not in text, text
     assert "done" in text  # the cells did run
@@ -161,8 +177,12 @@ def prepared_copies(folder: Path) -> list[Path]:
         first = next(c for c in nb.cells if c.cell_type == "code")
         # What C code writes to a descriptor reaches the notebook a moment later; nbval drops
         # what arrives after its cell has finished, so the copy's set-up cell waits for it.
-        first.source = (MARKER + "\n# (the set-up cell must print nothing; nbval reads the marker only alone on its line)\n" + first.source
-                        + "\nimport time as _time; _time.sleep(0.5)  # (test copy only)")
+        first.source = (
+            MARKER
+            + "\n# (the set-up cell must print nothing; nbval reads the marker only alone on its line)\n"
+            + first.source
+            + "\nimport time as _time; _time.sleep(0.5)  # (test copy only)"
+        )
         first.execution_count, first.outputs = 1, []
         for cell in checked_cells(nb):
             if cell is first:
@@ -182,11 +202,33 @@ def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
     copies = prepared_copies(tmp_path)
     env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg", **watching_kernel(tmp_path / "jupyter"))
     start = time.perf_counter()
-    done = subprocess.run([sys.executable, "-m", "pytest", "--nbval-lax", "--nbval-kernel-name", WATCHING_KERNEL,
-                           "--nbval-sanitize-with", str(SANITIZE), "-p", "no:cacheprovider", "-q",
-                           "-o", "addopts=", "-o", "testpaths=", "--rootdir", str(tmp_path),
-                           *map(str, copies)],
-                          cwd=tmp_path, env=env, capture_output=True, text=True, timeout=900)
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "--nbval-lax",
+            "--nbval-kernel-name",
+            WATCHING_KERNEL,
+            "--nbval-sanitize-with",
+            str(SANITIZE),
+            "-p",
+            "no:cacheprovider",
+            "-q",
+            "-o",
+            "addopts=",
+            "-o",
+            "testpaths=",
+            "--rootdir",
+            str(tmp_path),
+            *map(str, copies),
+        ],
+        cwd=tmp_path,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     elapsed = time.perf_counter() - start
     assert done.returncode == 0, done.stdout[-20000:] + done.stderr[-5000:]
     print(f"all notebooks under nbval: {elapsed:.0f} s")
@@ -205,8 +247,9 @@ def test_campaign_lesson_in_full_mode(tmp_path: Path) -> None:
     env_before = os.environ.get("LESSON_LIB_TEST_MODE")
     os.environ["LESSON_LIB_TEST_MODE"] = "0"
     try:
-        NotebookClient(nb, timeout=600, kernel_name="python3",
-                       resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
+        NotebookClient(
+            nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
+        ).execute()
     finally:
         if env_before is None:
             os.environ.pop("LESSON_LIB_TEST_MODE", None)
@@ -227,7 +270,9 @@ def update_expected() -> None:
     expected = {}
     for path in notebook_paths():
         nb = nbformat.read(path, as_version=4)
-        NotebookClient(nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}).execute()
+        NotebookClient(
+            nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
+        ).execute()
         cells = {}
         for cell in checked_cells(nb):
             streams = [o for o in cell.outputs if o.output_type == "stream" and o.name == "stdout"]

@@ -1,4 +1,5 @@
 """A plain (non-editable) install carries every subpackage and the URDF files."""
+
 from __future__ import annotations
 
 import shutil
@@ -13,10 +14,19 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_wheel_holds_every_module_and_the_urdfs(tmp_path):
     # build from a clean copy: a stale build/ folder would hide a package missing from pyproject
     source = tmp_path / "src"
-    shutil.copytree(ROOT, source, ignore=shutil.ignore_patterns("build", "*.egg-info", ".venv", "venv", ".git",
-                                                                 "__pycache__", "notebooks", "exercises"))
-    proc = subprocess.run([sys.executable, "-m", "pip", "wheel", str(source), "--no-deps",
-                           "-q", "-w", str(tmp_path)], capture_output=True, text=True, timeout=600)
+    shutil.copytree(
+        ROOT,
+        source,
+        ignore=shutil.ignore_patterns(
+            "build", "*.egg-info", ".venv", "venv", ".git", "__pycache__", "notebooks", "exercises"
+        ),
+    )
+    proc = subprocess.run(
+        [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-q", "-w", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert proc.returncode == 0, proc.stderr
     wheel = next(tmp_path.glob("lesson_lib-*.whl"))
     names = set(zipfile.ZipFile(wheel).namelist())

@@ -6,6 +6,7 @@ would answer.  Each test drives ``replan`` down one branch and checks which solv
 made, in which order, and what the loop is told to do; the last test drives the whole loop
 down the abandon branch and checks what the arm then does.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -43,8 +44,11 @@ class FailingPlanner:
 
 @pytest.fixture(scope="module")
 def mpcs(arm):
-    return {"primary": FixedTimeMPC(arm), "fallback": FixedTimeMPC(arm, backend="fatrop"),
-            "closest": FixedTimeMPC(arm, backend="ipopt", closest_approach=True)}
+    return {
+        "primary": FixedTimeMPC(arm),
+        "fallback": FixedTimeMPC(arm, backend="fatrop"),
+        "closest": FixedTimeMPC(arm, backend="ipopt", closest_approach=True),
+    }
 
 
 def planners(mpcs, primary=0, fallback=0, closest=0, with_fallback=True):
@@ -94,8 +98,16 @@ def test_an_impossible_target_gets_the_closest_approach_when_it_is_close_enough(
     box_edge = check_interception(arm, X0[:3], X0[3:], TARGET, 0.42)
     assert box_edge.reason is Reason.NOT_IN_TIME, box_edge.message  # impossible in 0.42 s
     pl = planners(mpcs)
-    near = replan(pl, X0, TARGET, 0.42, guess(arm, T=0.42), None,
-                  lambda: check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False), 10.0)
+    near = replan(
+        pl,
+        X0,
+        TARGET,
+        0.42,
+        guess(arm, T=0.42),
+        None,
+        lambda: check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False),
+        10.0,
+    )
     assert [label for label, _ in near.solves] == ["", "closest approach: "]
     assert not near.solves[0][1].success, "the exact problem is infeasible"
     assert near.branch is Branch.CLOSEST_APPROACH and near.plan is near.solves[1][1]
@@ -103,8 +115,16 @@ def test_an_impossible_target_gets_the_closest_approach_when_it_is_close_enough(
     # the same problem with a hit radius smaller than what the closest approach achieves: abandon
     gap = near.plan.terminal_error
     assert gap > 1e-4
-    far = replan(planners(mpcs), X0, TARGET, 0.42, guess(arm, T=0.42), None,
-                 lambda: check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False), gap / 2)
+    far = replan(
+        planners(mpcs),
+        X0,
+        TARGET,
+        0.42,
+        guess(arm, T=0.42),
+        None,
+        lambda: check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False),
+        gap / 2,
+    )
     assert far.branch is Branch.ABANDON and far.plan is None
 
 
@@ -139,5 +159,5 @@ def test_the_loop_abandons_and_holds_the_arm_still(arm):
     assert [s.status.split(":")[0] for s in ep.solves[-2:]] == ["primary made to fail", "closest approach"]
     k = int(round(ep.abandoned_at / loop.world.dt))
     assert np.abs(ep.qdot[k]).max() > 0.1, "the arm was moving when the attempt was abandoned"
-    q_after = np.array(ep.q[k + 24:])  # from 0.1 s after abandoning, the arm stands still
+    q_after = np.array(ep.q[k + 24 :])  # from 0.1 s after abandoning, the arm stands still
     assert len(q_after) > 10 and np.ptp(q_after, axis=0).max() < 1e-3

@@ -1,7 +1,6 @@
 """The arm model: read from the URDF, FK against PyBullet, Jacobian, IK, reachable set."""
-from __future__ import annotations
 
-import shutil
+from __future__ import annotations
 
 import casadi as ca
 import numpy as np
@@ -24,8 +23,14 @@ def test_parameters_come_from_the_urdf(arm):
 
 
 def test_an_edited_urdf_changes_the_model(tmp_path):
-    text = urdf_path().read_text().replace('<origin xyz="1.0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n    <limit lower="-3.09"',
-                                            '<origin xyz="0.8 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n    <limit lower="-3.09"')
+    text = (
+        urdf_path()
+        .read_text()
+        .replace(
+            '<origin xyz="1.0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n    <limit lower="-3.09"',
+            '<origin xyz="0.8 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>\n    <limit lower="-3.09"',
+        )
+    )
     assert text != urdf_path().read_text()
     edited = tmp_path / "short.urdf"
     edited.write_text(text)
@@ -34,8 +39,15 @@ def test_an_edited_urdf_changes_the_model(tmp_path):
 
 
 def test_a_urdf_that_leaves_the_plane_is_refused(tmp_path):
-    text = urdf_path().read_text().replace('<origin xyz="1.0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>',
-                                            '<origin xyz="1.0 0 0.1" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>', 1)
+    text = (
+        urdf_path()
+        .read_text()
+        .replace(
+            '<origin xyz="1.0 0 0" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>',
+            '<origin xyz="1.0 0 0.1" rpy="0 0 0"/>\n    <axis xyz="0 0 1"/>',
+            1,
+        )
+    )
     bad = tmp_path / "off_plane.urdf"
     bad.write_text(text)
     with pytest.raises(URDFError, match="leaves the arm's plane"):
@@ -92,10 +104,13 @@ def test_ik_then_fk_returns_the_target(arm, rng):
         np.testing.assert_allclose(arm.fk(nearest.q), target, atol=1e-9)
 
 
-@pytest.mark.parametrize("target, words", [
-    ((0.0, 3.0), "no slider position"),       # above the reach of a 2 m arm on a 0.06 m base
-    ((5.5, 0.5), "no slider position"),       # beyond the end of the rails
-])
+@pytest.mark.parametrize(
+    "target, words",
+    [
+        ((0.0, 3.0), "no slider position"),  # above the reach of a 2 m arm on a 0.06 m base
+        ((5.5, 0.5), "no slider position"),  # beyond the end of the rails
+    ],
+)
 def test_ik_reports_unreachable(arm, target, words):
     sol = arm.ik_nearest(np.array(target))
     assert not sol.reachable and words in sol.reason

@@ -1,5 +1,6 @@
 """The layout holds: the controller cannot reach the truth, modules import without cycles,
 the code is clean under ruff, and no file leans on a document outside the repository."""
+
 from __future__ import annotations
 
 import ast
@@ -42,7 +43,9 @@ def test_the_interceptor_intercepts_without_any_simulator(arm):
     observations of the discrete ballistic flight in, and its own commands integrated as
     the joints' velocities; the end effector meets the ball's crossing within 1 cm."""
     config = LoopConfig()
-    planners = Planners(FixedTimeMPC(arm, config.mpc), None, FixedTimeMPC(arm, config.mpc, "ipopt", closest_approach=True))
+    planners = Planners(
+        FixedTimeMPC(arm, config.mpc), None, FixedTimeMPC(arm, config.mpc, "ipopt", closest_approach=True)
+    )
     controller = Interceptor(arm, config, planners, check_interception, shifted_guess)
     controller.reset(BatchEstimator(arm.y_plane, config.gravity_prior_std, config.noise_sigma))
     _no_world_inside(controller)
@@ -69,7 +72,7 @@ def _no_world_inside(obj, seen=None, depth=0):
         return
     seen.add(id(obj))
     assert not isinstance(obj, World), "the controller holds a World"
-    assert not hasattr(obj, "client") or not isinstance(getattr(obj, "client"), int), "a PyBullet client id"
+    assert not hasattr(obj, "client") or not isinstance(obj.client, int), "a PyBullet client id"
     children = vars(obj).values() if hasattr(obj, "__dict__") else ()
     if isinstance(obj, dict):
         children = obj.values()
@@ -90,9 +93,12 @@ def _imports_of(path: Path) -> set[str]:
     ``if TYPE_CHECKING:``; relative imports resolved, ``from pkg import mod`` counted as the module."""
     tree = ast.parse(path.read_text())
     package = _module_name(path) if path.name == "__init__.py" else _module_name(path).rpartition(".")[0]
-    type_only = {id(n) for node in ast.walk(tree) if isinstance(node, ast.If)
-                 and getattr(node.test, "id", getattr(node.test, "attr", "")) == "TYPE_CHECKING"
-                 for n in ast.walk(node)}
+    type_only = {
+        id(n)
+        for node in ast.walk(tree)
+        if isinstance(node, ast.If) and getattr(node.test, "id", getattr(node.test, "attr", "")) == "TYPE_CHECKING"
+        for n in ast.walk(node)
+    }
     found = set()
     for node in ast.walk(tree):
         if id(node) in type_only:
@@ -103,13 +109,14 @@ def _imports_of(path: Path) -> set[str]:
             base = node.module or ""
             if node.level:
                 anchor = package.split(".")
-                anchor = anchor[:len(anchor) - node.level + 1]
+                anchor = anchor[: len(anchor) - node.level + 1]
                 base = ".".join(anchor + ([node.module] if node.module else []))
             found.add(base)
             for alias in node.names:
                 candidate = f"{base}.{alias.name}"
-                if (ROOT / Path(*candidate.split("."))).with_suffix(".py").exists() or \
-                        (ROOT / Path(*candidate.split(".")) / "__init__.py").exists():
+                if (ROOT / Path(*candidate.split("."))).with_suffix(".py").exists() or (
+                    ROOT / Path(*candidate.split(".")) / "__init__.py"
+                ).exists():
                     found.add(candidate)
     return found
 
@@ -118,7 +125,9 @@ def import_graph() -> dict[str, set[str]]:
     modules = {_module_name(p): p for p in PACKAGE.rglob("*.py")}
     graph = {}
     for name, path in modules.items():
-        parents = {name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)}  # importing a module runs its packages
+        parents = {
+            name.rsplit(".", k)[0] for k in range(1, name.count(".") + 1)
+        }  # importing a module runs its packages
         graph[name] = {m for m in _imports_of(path) if m in modules and m not in parents and m != name}
     return graph
 
@@ -133,7 +142,7 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
         stack.append(node)
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == 1:
-                return stack[stack.index(nxt):] + [nxt]
+                return stack[stack.index(nxt) :] + [nxt]
             if nxt not in state:
                 found = visit(nxt)
                 if found:
@@ -185,8 +194,9 @@ def test_data_flows_one_way():
 # ------------------------------------------------------------------ style and self-containment
 @pytest.mark.parametrize("command", [["check"], ["format", "--check"]])
 def test_ruff_is_clean(command):
-    proc = subprocess.run([sys.executable, "-m", "ruff", *command, "."], capture_output=True, text=True,
-                          cwd=ROOT, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, "-m", "ruff", *command, "."], capture_output=True, text=True, cwd=ROOT, timeout=120
+    )
     assert proc.returncode == 0, proc.stdout[-5000:] + proc.stderr[-2000:]
 
 
@@ -194,7 +204,9 @@ def test_no_file_cites_a_document_outside_the_repository():
     tracked = subprocess.run(["git", "ls-files"], capture_output=True, text=True, cwd=ROOT).stdout.split()
     texts = [p for p in tracked if p.endswith((".py", ".ipynb", ".md", ".toml", ".urdf", ".cfg"))]
     assert texts, "git ls-files found nothing"
-    leaning = [p for p in texts if "DESIGN.md" in (ROOT / p).read_text(errors="replace") and p != "tests/test_structure.py"]
+    leaning = [
+        p for p in texts if "DESIGN.md" in (ROOT / p).read_text(errors="replace") and p != "tests/test_structure.py"
+    ]
     assert not leaning, leaning
 
 

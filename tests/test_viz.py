@@ -1,5 +1,6 @@
 """The meshcat scene and animation: built from the URDF, at the episode's own timing,
 self-contained, and without any server process."""
+
 from __future__ import annotations
 
 import base64
@@ -11,10 +12,14 @@ import pytest
 
 import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
 from lesson_lib.scenarios import DEMO_THROW
-from lesson_lib.ballistics import BallState
 from lesson_lib.viz import meshcat_scene as ms
-from lesson_lib.viz.meshcat_scene import (ArmScene, episode_frames, episode_html, read_urdf_scene,
-                                          static_visualizer, write_episode_html)
+from lesson_lib.viz.meshcat_scene import (
+    ArmScene,
+    episode_frames,
+    episode_html,
+    read_urdf_scene,
+    write_episode_html,
+)
 
 try:
     import umsgpack

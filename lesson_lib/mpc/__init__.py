@@ -1,12 +1,13 @@
 """Model predictive control of the arm towards the predicted crossing.  Lessons 04-06.
 
-    config       MPCConfig: horizon, weights, tolerances, solver caps (every constant, with its unit)
-    ocp          the one transcription of the OCP: stage variables, dynamics, terminal gap, cost, bounds
-    backends     the solver back-ends (opti-ipopt, ipopt, fatrop, sqp-qrqp), warm starts, time caps
-    plans        MPCResult (a plan and how to follow it between nodes), pack/unpack, warm-start guesses
-    fixed_time   FixedTimeMPC: reach the crossing in exactly T (and its closest-approach variant)
-    free_time    FreeTimeMPC: the write-up's first attempt, T a decision variable
+config       MPCConfig: horizon, weights, tolerances, solver caps (every constant, with its unit)
+ocp          the one transcription of the OCP: stage variables, dynamics, terminal gap, cost, bounds
+backends     the solver back-ends (opti-ipopt, ipopt, fatrop, sqp-qrqp), warm starts, time caps
+plans        MPCResult (a plan and how to follow it between nodes), pack/unpack, warm-start guesses
+fixed_time   FixedTimeMPC: reach the crossing in exactly T (and its closest-approach variant)
+free_time    FreeTimeMPC: the write-up's first attempt, T a decision variable
 """
+
 from ..dynamics import double_integrator_step
 from .backends import BACKENDS, DEFAULT_BACKEND, Backend, ParametricNLP, solver_status
 from .config import MPCConfig
@@ -15,7 +16,25 @@ from .free_time import FreeTimeMPC, FreeTimeResult, fit_coefficients_from_now
 from .ocp import node_bounds, ocp_equalities
 from .plans import NU, NX, MPCResult, pack, shifted_guess, straight_line_guess, unpack
 
-__all__ = ["BACKENDS", "DEFAULT_BACKEND", "Backend", "ParametricNLP", "solver_status", "MPCConfig",
-           "FixedTimeMPC", "FreeTimeMPC", "FreeTimeResult", "fit_coefficients_from_now", "node_bounds",
-           "ocp_equalities", "NU", "NX", "MPCResult", "pack", "shifted_guess", "straight_line_guess", "unpack",
-           "double_integrator_step"]
+__all__ = [
+    "BACKENDS",
+    "DEFAULT_BACKEND",
+    "Backend",
+    "ParametricNLP",
+    "solver_status",
+    "MPCConfig",
+    "FixedTimeMPC",
+    "FreeTimeMPC",
+    "FreeTimeResult",
+    "fit_coefficients_from_now",
+    "node_bounds",
+    "ocp_equalities",
+    "NU",
+    "NX",
+    "MPCResult",
+    "pack",
+    "shifted_guess",
+    "straight_line_guess",
+    "unpack",
+    "double_integrator_step",
+]

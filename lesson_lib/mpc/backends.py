@@ -5,11 +5,12 @@ Four back-ends solve the same parametric NLP (``lesson_lib bench`` compares them
 Function, ``fatrop`` (structure-exploiting interior point) and ``sqp-qrqp`` (SQP with an
 active-set QP solver, primal and dual warm start: the default).
 """
+
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable
 
 import casadi as ca
 import numpy as np
@@ -40,9 +41,19 @@ class Backend:
 
 def ipopt_options(cfg: MPCConfig, expand: bool = True) -> dict:
     """IPOPT, silent, capped at ``max_iter`` iterations and ``max_time_s`` of wall time."""
-    return {"expand": expand, "print_time": False, "error_on_fail": False,
-            "ipopt": {"print_level": 0, "sb": "yes", "max_iter": cfg.max_iter,
-                      "max_wall_time": cfg.max_time_s, "tol": cfg.ipopt_tol, "constr_viol_tol": cfg.ipopt_tol}}
+    return {
+        "expand": expand,
+        "print_time": False,
+        "error_on_fail": False,
+        "ipopt": {
+            "print_level": 0,
+            "sb": "yes",
+            "max_iter": cfg.max_iter,
+            "max_wall_time": cfg.max_time_s,
+            "tol": cfg.ipopt_tol,
+            "constr_viol_tol": cfg.ipopt_tol,
+        },
+    }
 
 
 def _opti_ipopt_options(cfg: MPCConfig) -> dict:
@@ -59,29 +70,61 @@ def _sqp_options(cfg: MPCConfig) -> dict:
     * at most 10 SQP iterations of at most 50 QP iterations: a warm solve takes 2-3, and
       a problem that needs more is nearly always one whose target has become impossible,
       which the loop then hands to the closest-approach MPC."""
-    return {"expand": True, "print_time": False, "error_on_fail": False, "print_header": False,
-            "print_iteration": False, "print_status": False, "max_iter": min(cfg.max_iter, cfg.sqp_max_iter),
-            "max_iter_ls": 0, "qpsol": "qrqp", "convexify_strategy": "eigen-clip",
-            "tol_pr": cfg.sqp_tol, "tol_du": cfg.sqp_tol,
-            "qpsol_options": {"print_iter": False, "print_header": False, "print_info": False,
-                              "error_on_fail": False, "max_iter": cfg.qp_max_iter}}
+    return {
+        "expand": True,
+        "print_time": False,
+        "error_on_fail": False,
+        "print_header": False,
+        "print_iteration": False,
+        "print_status": False,
+        "max_iter": min(cfg.max_iter, cfg.sqp_max_iter),
+        "max_iter_ls": 0,
+        "qpsol": "qrqp",
+        "convexify_strategy": "eigen-clip",
+        "tol_pr": cfg.sqp_tol,
+        "tol_du": cfg.sqp_tol,
+        "qpsol_options": {
+            "print_iter": False,
+            "print_header": False,
+            "print_info": False,
+            "error_on_fail": False,
+            "max_iter": cfg.qp_max_iter,
+        },
+    }
 
 
 def _fatrop_options(cfg: MPCConfig) -> dict:
-    return {"expand": True, "print_time": False, "error_on_fail": False,
-            "structure_detection": "auto", "debug": False,
-            "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.fatrop_tol}}
+    return {
+        "expand": True,
+        "print_time": False,
+        "error_on_fail": False,
+        "structure_detection": "auto",
+        "debug": False,
+        "fatrop": {"print_level": 0, "max_iter": cfg.max_iter, "tol": cfg.fatrop_tol},
+    }
 
 
 BACKENDS: dict[str, Backend] = {
-    "opti-ipopt": Backend("opti-ipopt", "ipopt", _opti_ipopt_options, via_opti=True,
-                          description="the write-up's configuration: casadi.Opti, IPOPT, primal warm start"),
-    "ipopt": Backend("ipopt", "ipopt", ipopt_options,
-                     description="IPOPT on the expanded (SX) NLP, called as a prebuilt Function"),
-    "fatrop": Backend("fatrop", "fatrop", _fatrop_options,
-                      description="fatrop, the structure-exploiting interior-point OCP solver"),
-    "sqp-qrqp": Backend("sqp-qrqp", "sqpmethod", _sqp_options, dual_warm_start=True,
-                        description="SQP with the active-set QP solver qrqp, primal and dual warm start"),
+    "opti-ipopt": Backend(
+        "opti-ipopt",
+        "ipopt",
+        _opti_ipopt_options,
+        via_opti=True,
+        description="the write-up's configuration: casadi.Opti, IPOPT, primal warm start",
+    ),
+    "ipopt": Backend(
+        "ipopt", "ipopt", ipopt_options, description="IPOPT on the expanded (SX) NLP, called as a prebuilt Function"
+    ),
+    "fatrop": Backend(
+        "fatrop", "fatrop", _fatrop_options, description="fatrop, the structure-exploiting interior-point OCP solver"
+    ),
+    "sqp-qrqp": Backend(
+        "sqp-qrqp",
+        "sqpmethod",
+        _sqp_options,
+        dual_warm_start=True,
+        description="SQP with the active-set QP solver qrqp, primal and dual warm start",
+    ),
 }
 DEFAULT_BACKEND = "sqp-qrqp"  # the fastest back-end that is as robust as IPOPT on the campaign (lesson_lib bench)
 
@@ -90,8 +133,19 @@ class ParametricNLP:
     """An NLP min f(w, p) s.t. lbw <= w <= ubw, lbg <= g(w, p) <= ubg, solved by a chosen
     back-end, with warm starts and caps.  Shared by the fixed-T and free-T problems."""
 
-    def __init__(self, w: ca.MX, p: ca.MX, f: ca.MX, g: ca.MX, lbg: np.ndarray, ubg: np.ndarray,
-                 lbw: np.ndarray, ubw: np.ndarray, config: MPCConfig, backend: str):
+    def __init__(
+        self,
+        w: ca.MX,
+        p: ca.MX,
+        f: ca.MX,
+        g: ca.MX,
+        lbg: np.ndarray,
+        ubg: np.ndarray,
+        lbw: np.ndarray,
+        ubw: np.ndarray,
+        config: MPCConfig,
+        backend: str,
+    ):
         if backend not in BACKENDS:
             raise ValueError(f"unknown MPC back-end {backend!r}; choose one of {sorted(BACKENDS)}")
         self.config, self.backend = config, BACKENDS[backend]
@@ -99,12 +153,13 @@ class ParametricNLP:
         self.n_w, self.n_g, self.n_p = w.numel(), g.numel(), p.numel()
         opts = self.backend.options(config)
         if self.backend.plugin == "fatrop":
-            opts["equality"] = [bool(lo == hi) for lo, hi in zip(lbg, ubg)]
+            opts["equality"] = [bool(lo == hi) for lo, hi in zip(lbg, ubg, strict=False)]
         if self.backend.via_opti:
             self._build_opti(w, p, f, g, opts)
         else:
-            self.solver = ca.nlpsol("mpc_" + backend.replace("-", "_"), self.backend.plugin,
-                                    {"x": w, "p": p, "f": f, "g": g}, opts)
+            self.solver = ca.nlpsol(
+                "mpc_" + backend.replace("-", "_"), self.backend.plugin, {"x": w, "p": p, "f": f, "g": g}, opts
+            )
             self._bind_buffers()
 
     def _bind_buffers(self) -> None:
@@ -134,14 +189,16 @@ class ParametricNLP:
         opti.minimize(f_o)
         self._g = g_o
         opti.subject_to(g_o == 0) if np.all(self.lbg == self.ubg) else opti.subject_to(
-            opti.bounded(self.lbg, g_o, self.ubg))
+            opti.bounded(self.lbg, g_o, self.ubg)
+        )
         finite = np.flatnonzero(np.isfinite(self.lbw) | np.isfinite(self.ubw))
         opti.subject_to(opti.bounded(self.lbw[finite], self._w[finite.tolist()], self.ubw[finite]))
         opti.solver(self.backend.plugin, {k: v for k, v in opts.items() if k != "ipopt"}, opts["ipopt"])
         self.opti = opti
 
-    def solve(self, p: np.ndarray, w0: np.ndarray, lam_g0: np.ndarray | None,
-              lam_x0: np.ndarray | None) -> tuple[dict, dict, float]:
+    def solve(
+        self, p: np.ndarray, w0: np.ndarray, lam_g0: np.ndarray | None, lam_x0: np.ndarray | None
+    ) -> tuple[dict, dict, float]:
         if self.backend.via_opti:
             return self._solve_opti(p, w0)
         args = self._args
@@ -166,8 +223,11 @@ class ParametricNLP:
             status = "Solve_Succeeded" if status == "0" else f"fatrop return code {status}"
             stats = {**stats, "return_status": status}
         if elapsed > self.config.max_time_s:
-            return {**stats, "return_status": f"time cap of {self.config.max_time_s} s reached "
-                    f"({elapsed:.3f} s)", "success": False}
+            return {
+                **stats,
+                "return_status": f"time cap of {self.config.max_time_s} s reached ({elapsed:.3f} s)",
+                "success": False,
+            }
         return stats
 
     def _solve_opti(self, p: np.ndarray, w0: np.ndarray) -> tuple[dict, dict, float]:
@@ -179,13 +239,21 @@ class ParametricNLP:
             opti.solve_limited()
         except RuntimeError:  # solve_limited raises only on errors inside CasADi itself
             pass
-        out = {"x": opti.debug.value(self._w), "g": np.atleast_1d(opti.debug.value(self._g)),
-               "lam_g": opti.debug.value(opti.lam_g),
-               "lam_x": np.zeros(self.n_w), "f": opti.debug.value(opti.f)}
+        out = {
+            "x": opti.debug.value(self._w),
+            "g": np.atleast_1d(opti.debug.value(self._g)),
+            "lam_g": opti.debug.value(opti.lam_g),
+            "lam_x": np.zeros(self.n_w),
+            "f": opti.debug.value(opti.f),
+        }
         elapsed = time.perf_counter() - start
         return out, self._capped(opti.stats(), elapsed), elapsed
 
 
 def solver_status(stats: dict) -> tuple[bool, str, int]:
     """(success, return status, iteration count) from a CasADi solver's stats."""
-    return bool(stats.get("success", False)), str(stats.get("return_status", "unknown")), int(stats.get("iter_count", 0))
+    return (
+        bool(stats.get("success", False)),
+        str(stats.get("return_status", "unknown")),
+        int(stats.get("iter_count", 0)),
+    )

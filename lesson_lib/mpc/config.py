@@ -1,4 +1,5 @@
 """Every constant of the MPC and its solvers, with its unit and meaning, in one place."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -10,10 +10,12 @@ With the horizon fixed to the time left until the ball crosses the plane, T, and
 Built once as a CasADi NLP with parameters (x_0, target, T) and re-solved every cycle from a
 warm start.  The closest-approach variant replaces the terminal equality by a cost.
 """
+
 from __future__ import annotations
 
 import math
-from typing import Any, Callable
+from collections.abc import Callable
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -21,7 +23,15 @@ import numpy as np
 from ..robot import ArmModel
 from .backends import DEFAULT_BACKEND, ParametricNLP, solver_status
 from .config import MPCConfig
-from .ocp import decision_vector, dynamics_equalities, effort_cost, node_bounds, ocp_equalities, stage_variables, terminal_gap
+from .ocp import (
+    decision_vector,
+    dynamics_equalities,
+    effort_cost,
+    node_bounds,
+    ocp_equalities,
+    stage_variables,
+    terminal_gap,
+)
 from .plans import NU, NX, MPCResult, straight_line_guess, unpack
 
 Equalities = Callable[[list, list, Any, Any, Any, ArmModel], Any]
@@ -42,9 +52,16 @@ class FixedTimeMPC:
     decision vector) replace the course's ``ocp_equalities`` and ``node_bounds``: exercise 04
     builds its MPC from a student's versions this way."""
 
-    def __init__(self, arm: ArmModel, config: MPCConfig = MPCConfig(), backend: str = DEFAULT_BACKEND,
-                 closest_approach: bool = False, equalities: Equalities | None = None,
-                 bounds: tuple[np.ndarray, np.ndarray] | None = None, label: str | None = None):
+    def __init__(
+        self,
+        arm: ArmModel,
+        config: MPCConfig = MPCConfig(),
+        backend: str = DEFAULT_BACKEND,
+        closest_approach: bool = False,
+        equalities: Equalities | None = None,
+        bounds: tuple[np.ndarray, np.ndarray] | None = None,
+        label: str | None = None,
+    ):
         self.arm, self.config, self.closest_approach = arm, config, closest_approach
         self._own_equalities = equalities is None
         x0, target, T = ca.MX.sym("x0", NX), ca.MX.sym("target", 2), ca.MX.sym("T")
@@ -57,19 +74,37 @@ class FixedTimeMPC:
         else:
             g = (ocp_equalities if equalities is None else equalities)(X, U, x0, target, T, arm)
         g = ca.vec(ca.vertcat(*g)) if isinstance(g, (list, tuple)) else ca.vec(g)
-        self.lbw, self.ubw = node_bounds(arm, config.N) if bounds is None else (np.asarray(b, dtype=float) for b in bounds)
+        self.lbw, self.ubw = (
+            node_bounds(arm, config.N) if bounds is None else (np.asarray(b, dtype=float) for b in bounds)
+        )
         n_g = g.numel()
-        self._nlp = ParametricNLP(decision_vector(X, U), ca.vertcat(x0, target, T), cost, g,
-                                  np.zeros(n_g), np.zeros(n_g), self.lbw, self.ubw, config, backend)
+        self._nlp = ParametricNLP(
+            decision_vector(X, U),
+            ca.vertcat(x0, target, T),
+            cost,
+            g,
+            np.zeros(n_g),
+            np.zeros(n_g),
+            self.lbw,
+            self.ubw,
+            config,
+            backend,
+        )
         self._label = label
 
     @property
     def backend(self) -> str:
         return self._label or self._nlp.backend.name
 
-    def solve(self, x0: np.ndarray, target_xz: np.ndarray, T: float,
-              warm_start: np.ndarray | None = None, previous: MPCResult | None = None,
-              q_goal: np.ndarray | None = None) -> MPCResult:
+    def solve(
+        self,
+        x0: np.ndarray,
+        target_xz: np.ndarray,
+        T: float,
+        warm_start: np.ndarray | None = None,
+        previous: MPCResult | None = None,
+        q_goal: np.ndarray | None = None,
+    ) -> MPCResult:
         """Solve for horizon T from state x0 to target (x, z).
 
         The initial guess is ``warm_start`` (a decision vector) when given, else a straight
@@ -96,15 +131,41 @@ class FixedTimeMPC:
             terminal_error = math.hypot(*(self.arm.fk(X[-1, :3]) - target_xz))
         else:
             terminal_error = math.hypot(*out["g"][-2:])
-        if success and not self.closest_approach and not (
-                terminal_error <= self.config.terminal_tolerance_m and math.isfinite(w.sum())):
+        if (
+            success
+            and not self.closest_approach
+            and not (terminal_error <= self.config.terminal_tolerance_m and math.isfinite(w.sum()))
+        ):
             success, status = False, f"{status} but the terminal error is {terminal_error:.2e} m"
-        return MPCResult(success, status, X, U, float(T), iterations, elapsed, self.backend, w,
-                         np.asarray(out["lam_g"]).reshape(-1), np.asarray(out["lam_x"]).reshape(-1),
-                         float(out["f"]), float(terminal_error))
+        return MPCResult(
+            success,
+            status,
+            X,
+            U,
+            float(T),
+            iterations,
+            elapsed,
+            self.backend,
+            w,
+            np.asarray(out["lam_g"]).reshape(-1),
+            np.asarray(out["lam_x"]).reshape(-1),
+            float(out["f"]),
+            float(terminal_error),
+        )
 
     def _failed(self, status: str, T: float) -> MPCResult:
         N = self.config.N
         nan = np.full(1, np.nan)
-        return MPCResult(False, status, np.full((N + 1, NX), np.nan), np.full((N, NU), np.nan),
-                         float(T), 0, 0.0, self.backend, nan, nan, nan)
+        return MPCResult(
+            False,
+            status,
+            np.full((N + 1, NX), np.nan),
+            np.full((N, NU), np.nan),
+            float(T),
+            0,
+            0.0,
+            self.backend,
+            nan,
+            nan,
+            nan,
+        )

@@ -8,11 +8,13 @@ variable.  Lesson 04.
 
 the ball given by a fitted trajectory (its coefficients are the NLP's parameters).
 """
+
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Sequence
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -43,8 +45,13 @@ class FreeTimeMPC:
     terminal constraint FK(q_N) = ball(t_now + T) in x and z, and ball_y(t_now + T) = y_plane,
     the ball given by a fitted quadratic trajectory (parameters: its coefficients)."""
 
-    def __init__(self, arm: ArmModel, config: MPCConfig = MPCConfig(),
-                 T_bounds: tuple[float, float] | None = None, backend: str = "ipopt"):
+    def __init__(
+        self,
+        arm: ArmModel,
+        config: MPCConfig = MPCConfig(),
+        T_bounds: tuple[float, float] | None = None,
+        backend: str = "ipopt",
+    ):
         self.arm, self.config = arm, config
         self.T_bounds = config.free_time_T_bounds if T_bounds is None else T_bounds
         x0 = ca.MX.sym("x0", NX)
@@ -62,11 +69,13 @@ class FreeTimeMPC:
         self.lbw = np.append(lbw, self.T_bounds[0])
         self.ubw = np.append(ubw, self.T_bounds[1])
         n_g = g.numel()
-        self._nlp = ParametricNLP(w, ca.vertcat(x0, coeffs), cost, g,
-                                  np.zeros(n_g), np.zeros(n_g), self.lbw, self.ubw, config, backend)
+        self._nlp = ParametricNLP(
+            w, ca.vertcat(x0, coeffs), cost, g, np.zeros(n_g), np.zeros(n_g), self.lbw, self.ubw, config, backend
+        )
 
-    def solve(self, x0: np.ndarray, ball_coefficients: Sequence[float], T_guess: float,
-              q_goal: np.ndarray | None = None) -> FreeTimeResult:
+    def solve(
+        self, x0: np.ndarray, ball_coefficients: Sequence[float], T_guess: float, q_goal: np.ndarray | None = None
+    ) -> FreeTimeResult:
         """Solve from state x0 for a ball x = c0 + c1 t, y = c2 + c3 t,
         z = c4 + c5 t + c6 t^2 / 2 (t from now), starting the search at T_guess."""
         x0 = np.asarray(x0, dtype=float).reshape(NX)
@@ -81,9 +90,20 @@ class FreeTimeMPC:
         w = np.asarray(out["x"]).reshape(-1)
         T = float(w[-1])
         X, U = unpack(w[:-1], N)
-        result = MPCResult(success, status, X, U, T, iterations, elapsed, self._nlp.backend.name, w,
-                           np.asarray(out["lam_g"]).reshape(-1), np.asarray(out["lam_x"]).reshape(-1),
-                           float(out["f"]))
+        result = MPCResult(
+            success,
+            status,
+            X,
+            U,
+            T,
+            iterations,
+            elapsed,
+            self._nlp.backend.name,
+            w,
+            np.asarray(out["lam_g"]).reshape(-1),
+            np.asarray(out["lam_x"]).reshape(-1),
+            float(out["f"]),
+        )
         return FreeTimeResult(result, T)
 
 

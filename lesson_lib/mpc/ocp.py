@@ -12,6 +12,7 @@ The equalities are
 and the box limits hold at every node but the first (``node_bounds``).  The fixed-time,
 closest-approach and free-time MPCs and the exercises' OCP are all built from these pieces.
 """
+
 from __future__ import annotations
 
 from typing import Any

@@ -6,6 +6,7 @@ horizon T.  Between nodes the joints move exactly as the model says (``dynamics`
 plan's state at any time is known, not interpolated linearly.  The decision vector of the
 NLP is ordered stage by stage, w = [x_0, u_0, x_1, u_1, ..., x_N] (``pack``, ``unpack``).
 """
+
 from __future__ import annotations
 
 import math
@@ -81,7 +82,7 @@ def pack(X: np.ndarray, U: np.ndarray) -> np.ndarray:
 def unpack(w: np.ndarray, N: int) -> tuple[np.ndarray, np.ndarray]:
     w = np.asarray(w, dtype=float).reshape(-1)
     body = w[: N * (NX + NU)].reshape(N, NX + NU)
-    X = np.vstack([body[:, :NX], w[N * (NX + NU):][None, :]])
+    X = np.vstack([body[:, :NX], w[N * (NX + NU) :][None, :]])
     return X, body[:, NX:].copy()
 
 

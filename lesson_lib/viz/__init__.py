@@ -6,6 +6,7 @@ Importing this package loads PyBullet through ``lesson_lib.sim``, which silences
 build banner (it redirects file descriptor 2 while PyBullet is imported, which also works in
 a Jupyter kernel).
 """
+
 from __future__ import annotations
 
 from .. import sim as _sim  # noqa: F401  (imports PyBullet quietly)

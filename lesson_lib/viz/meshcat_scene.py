@@ -15,17 +15,18 @@ them as meshcat's own self-contained page (three.js inlined), which plays offlin
 meshcat-python 0.3.2 packs data with msgpack: positions and matrices must be float64
 (float32 and integer arrays fail to pack), so every array is converted with ``_f64``.
 """
+
 from __future__ import annotations
 
 import base64
 import html as html_lib
 import math
+import warnings
 import xml.etree.ElementTree as ET
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Sequence
-
-import warnings
+from typing import Any
 
 import numpy as np
 
@@ -42,9 +43,8 @@ try:  # meshcat vendors umsgpack
 except ImportError:  # pragma: no cover
     from meshcat import umsgpack  # type: ignore
 
-from ..ballistics import BallState
 from ..robot import BALL_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
-from ..scenarios import BALL_RADIUS, START_POSE
+from ..scenarios import START_POSE
 
 MESHCAT_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 ANIMATION_FPS = 60
@@ -109,9 +109,12 @@ class StaticWindow:
 
 
 def _command_js(data: bytes) -> str:
-    return ('fetch("data:application/octet-binary;base64,{}").then(r => r.arrayBuffer())'
-            '.then(b => viewer.handle_command_bytearray(new Uint8Array(b)));\n'
-            .format(base64.b64encode(data).decode("ascii")))
+    return (
+        'fetch("data:application/octet-binary;base64,{}").then(r => r.arrayBuffer())'
+        ".then(b => viewer.handle_command_bytearray(new Uint8Array(b)));\n".format(
+            base64.b64encode(data).decode("ascii")
+        )
+    )
 
 
 _PAGE = """<!DOCTYPE html>
@@ -173,7 +176,7 @@ class URDFScene:
         """World 4x4 pose of every link for joint vector q (slider, shoulder, elbow):
         T_child = T_parent @ origin @ motion(q), motion a translation along local x for
         the prismatic joint and a rotation about local z for the revolute ones."""
-        values = dict(zip(JOINT_NAMES, np.asarray(q, dtype=float)))
+        values = dict(zip(JOINT_NAMES, np.asarray(q, dtype=float), strict=False))
         frames = {self.root: np.eye(4)}
         for joint in self.joints:
             motion = np.eye(4)
@@ -194,8 +197,11 @@ def _pose(element: ET.Element | None) -> np.ndarray:
 
 
 def _visuals(root: ET.Element) -> dict[str, tuple[LinkVisual, ...]]:
-    colours = {m.get("name"): tuple(float(c) for c in m.find("color").get("rgba").split())
-               for m in root.iter("material") if m.find("color") is not None}
+    colours = {
+        m.get("name"): tuple(float(c) for c in m.find("color").get("rgba").split())
+        for m in root.iter("material")
+        if m.find("color") is not None
+    }
     out = {}
     for link in root.findall("link"):
         items = []
@@ -205,8 +211,11 @@ def _visuals(root: ET.Element) -> dict[str, tuple[LinkVisual, ...]]:
             rgba = (0.7, 0.7, 0.7, 1.0)
             if material is not None:
                 colour = material.find("color")
-                rgba = (tuple(float(c) for c in colour.get("rgba").split()) if colour is not None
-                        else colours.get(material.get("name"), rgba))
+                rgba = (
+                    tuple(float(c) for c in colour.get("rgba").split())
+                    if colour is not None
+                    else colours.get(material.get("name"), rgba)
+                )
             origin = _pose(visual.find("origin"))
             if geom.find("box") is not None:
                 size = tuple(float(v) for v in geom.find("box").get("size").split())
@@ -220,12 +229,19 @@ def _visuals(root: ET.Element) -> dict[str, tuple[LinkVisual, ...]]:
 def read_urdf_scene(path: str | Path) -> URDFScene:
     """The joint chain and the visuals of a URDF (boxes and spheres)."""
     root = ET.parse(path).getroot()
-    joints = {j.find("child").get("link"): ChainJoint(j.get("name"), j.get("type"), j.find("parent").get("link"),
-                                                      j.find("child").get("link"), _pose(j.find("origin")))
-              for j in root.findall("joint")}
+    joints = {
+        j.find("child").get("link"): ChainJoint(
+            j.get("name"),
+            j.get("type"),
+            j.find("parent").get("link"),
+            j.find("child").get("link"),
+            _pose(j.find("origin")),
+        )
+        for j in root.findall("joint")
+    }
     children = set(joints)
-    links = [l.get("name") for l in root.findall("link")]
-    root_link = next(l for l in links if l not in children)
+    links = [link.get("name") for link in root.findall("link")]
+    root_link = next(name for name in links if name not in children)
     order, frontier = [], [root_link]
     while frontier:  # breadth first from the root: parents before children
         parent = frontier.pop(0)
@@ -274,8 +290,7 @@ def ground_grid(half_width: float = 5.0, spacing: float = 0.5) -> g.LineSegments
     segments = []
     for c in ticks:
         segments += [[c, -half_width, 0.0], [c, half_width, 0.0], [-half_width, c, 0.0], [half_width, c, 0.0]]
-    return g.LineSegments(g.PointsGeometry(_f64(segments).T.copy()),
-                          g.LineBasicMaterial(color=0x9AA0A6, linewidth=1.0))
+    return g.LineSegments(g.PointsGeometry(_f64(segments).T.copy()), g.LineBasicMaterial(color=0x9AA0A6, linewidth=1.0))
 
 
 class ArmScene:
@@ -283,8 +298,7 @@ class ArmScene:
     visualiser.  ``set_arm(q)`` and ``set_ball(p)`` pose them; ``animate(episode)``
     records an Episode as a meshcat animation; ``html()`` gives the page."""
 
-    def __init__(self, arm: ArmModel | None = None, vis: meshcat.Visualizer | None = None,
-                 camera: str = "side"):
+    def __init__(self, arm: ArmModel | None = None, vis: meshcat.Visualizer | None = None, camera: str = "side"):
         self.arm = arm if arm is not None else load_arm()
         self.urdf = read_urdf_scene(self.arm.urdf)
         self.vis = vis if vis is not None else static_visualizer()
@@ -311,10 +325,13 @@ class ArmScene:
         x_lo = self.arm.x_base + self.arm.q_lower[0] - reach
         x_hi = self.arm.x_base + self.arm.q_upper[0] + reach
         plane = vis["arm_plane"]
-        plane.set_object(g.Box([x_hi - x_lo, 0.002, reach + self.arm.z_base + 0.5]),
-                         g.MeshLambertMaterial(color=0x8899AA, opacity=0.12, transparent=True))
-        plane.set_transform(tf.translation_matrix([(x_lo + x_hi) / 2, self.arm.y_plane,
-                                                   (reach + self.arm.z_base + 0.5) / 2]))
+        plane.set_object(
+            g.Box([x_hi - x_lo, 0.002, reach + self.arm.z_base + 0.5]),
+            g.MeshLambertMaterial(color=0x8899AA, opacity=0.12, transparent=True),
+        )
+        plane.set_transform(
+            tf.translation_matrix([(x_lo + x_hi) / 2, self.arm.y_plane, (reach + self.arm.z_base + 0.5) / 2])
+        )
         self.set_arm(np.array(START_POSE))
 
     def set_camera(self, view: str = "side") -> None:
@@ -347,14 +364,15 @@ class ArmScene:
     def add_path(self, name: str, points: np.ndarray, rgb: Sequence[float], width: float = 2.0) -> None:
         """A polyline through points (n, 3), for the ball's path or a plan."""
         pts = _f64(points).T.copy()
-        self.vis["paths"][name].set_object(g.Line(g.PointsGeometry(pts),
-                                                  g.LineBasicMaterial(color=_rgb_int(rgb), linewidth=width)))
+        self.vis["paths"][name].set_object(
+            g.Line(g.PointsGeometry(pts), g.LineBasicMaterial(color=_rgb_int(rgb), linewidth=width))
+        )
 
     def html(self) -> str:
         return self.vis.static_html()
 
     # -------------------------------------------------------------- an Episode
-    def animate(self, episode: Any, fps: int = ANIMATION_FPS, show_plans: bool = True) -> "EpisodeFrames":
+    def animate(self, episode: Any, fps: int = ANIMATION_FPS, show_plans: bool = True) -> EpisodeFrames:
         """Record an Episode as an animation that plays at the episode's own timing: frame
         k shows simulation time k / fps.  The arm moves by its measured joint values (posed
         through the URDF chain), the ball by the simulator's positions, the blue sphere is
@@ -362,7 +380,7 @@ class ArmScene:
         the plan being followed.  The static pose (seen before playing) is the true crossing."""
         frames = episode_frames(episode, fps)
         anim = Animation(default_framerate=fps)
-        for k, (q, p, pred) in enumerate(zip(frames.q, frames.ball, frames.prediction)):
+        for k, (q, p, pred) in enumerate(zip(frames.q, frames.ball, frames.prediction, strict=False)):
             with anim.at_frame(self.vis, k) as frame:
                 for link, pose in self.link_frames(q).items():
                     frame["arm"][link].set_transform(_f64(pose))
@@ -382,7 +400,7 @@ class ArmScene:
         self.set_prediction(frames.prediction[-1])
         return frames
 
-    def _animate_plans(self, episode: Any, frames: "EpisodeFrames", anim: Animation) -> None:
+    def _animate_plans(self, episode: Any, frames: EpisodeFrames, anim: Animation) -> None:
         """One line per plan; a plan is in place while it is the one being followed and
         parked out of sight otherwise (position keys on neighbouring frames, so it jumps)."""
         starts = [t for t, _ in episode.plans] + [math.inf]
@@ -456,8 +474,10 @@ def iframe(page: str, height: int = 420) -> Any:
 
     with warnings.catch_warnings():  # IPython suggests IFrame, which needs a URL: srcdoc is the point here
         warnings.simplefilter("ignore", UserWarning)
-        return HTML(f'<iframe srcdoc="{html_lib.escape(page, quote=True)}" '
-                    f'style="width: 100%; height: {height}px; border: none"></iframe>')
+        return HTML(
+            f'<iframe srcdoc="{html_lib.escape(page, quote=True)}" '
+            f'style="width: 100%; height: {height}px; border: none"></iframe>'
+        )
 
 
 def show_episode(episode: Any, height: int = 420, camera: str = "side") -> Any:
@@ -466,8 +486,9 @@ def show_episode(episode: Any, height: int = 420, camera: str = "side") -> Any:
     return iframe(episode_html(episode, camera=camera), height)
 
 
-def show_arm(q: np.ndarray, arm: ArmModel | None = None, ball: np.ndarray | None = None,
-             height: int = 380, camera: str = "front") -> Any:
+def show_arm(
+    q: np.ndarray, arm: ArmModel | None = None, ball: np.ndarray | None = None, height: int = 380, camera: str = "front"
+) -> Any:
     """A still scene of the arm at q (and the ball at ``ball``) for a notebook cell."""
     scene = ArmScene(arm, camera=camera)
     scene.set_arm(q)
@@ -475,8 +496,9 @@ def show_arm(q: np.ndarray, arm: ArmModel | None = None, ball: np.ndarray | None
     return iframe(scene.html(), height)
 
 
-def project_to_screen(points: np.ndarray, arm: ArmModel, view: str = "side", width: int = 1024,
-                      height: int = 768) -> np.ndarray:
+def project_to_screen(
+    points: np.ndarray, arm: ArmModel, view: str = "side", width: int = 1024, height: int = 768
+) -> np.ndarray:
     """Pixel (column, row) of world points (n, 3) in a width x height screenshot of a page
     of this module: a pinhole camera at ``camera_pose`` looking at its target, world z up,
     meshcat's vertical field of view."""

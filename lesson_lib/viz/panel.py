@@ -1,8 +1,9 @@
 """The classroom demo's control panel (lesson 08): sliders for the throw, a noise seed and a
 Throw button.  ipywidgets is needed only here (the ``course`` extra installs it)."""
+
 from __future__ import annotations
 
-from typing import Callable, Sequence
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
@@ -20,11 +21,18 @@ def throw_panel(on_throw: ThrowHandler, initial: tuple[Sequence[float], Sequence
     import ipywidgets as widgets
 
     names = list(THROW_RANGES)
-    start = dict(zip(names, [*initial[0], *initial[1]]))
-    sliders = {name: widgets.FloatSlider(value=float(start[name]), min=lo, max=hi, step=0.1,
-                                         description=f"{name} ({'m' if name.endswith('0') else 'm/s'})",
-                                         continuous_update=False)
-               for name, (lo, hi) in THROW_RANGES.items()}
+    start = dict(zip(names, [*initial[0], *initial[1]], strict=False))
+    sliders = {
+        name: widgets.FloatSlider(
+            value=float(start[name]),
+            min=lo,
+            max=hi,
+            step=0.1,
+            description=f"{name} ({'m' if name.endswith('0') else 'm/s'})",
+            continuous_update=False,
+        )
+        for name, (lo, hi) in THROW_RANGES.items()
+    }
     seed = widgets.IntText(value=0, description="noise seed")
     button = widgets.Button(description="Throw", button_style="success")
     output = widgets.Output()
@@ -37,6 +45,7 @@ def throw_panel(on_throw: ThrowHandler, initial: tuple[Sequence[float], Sequence
             on_throw(p0, v0, int(seed.value))
 
     button.on_click(pressed)
-    columns = widgets.HBox([widgets.VBox([sliders[n] for n in ("x0", "y0", "z0")]),
-                            widgets.VBox([sliders[n] for n in ("vx", "vy", "vz")])])
+    columns = widgets.HBox(
+        [widgets.VBox([sliders[n] for n in ("x0", "y0", "z0")]), widgets.VBox([sliders[n] for n in ("vx", "vy", "vz")])]
+    )
     return widgets.VBox([columns, widgets.HBox([seed, button]), output])

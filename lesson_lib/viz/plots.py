@@ -1,9 +1,11 @@
 """The matplotlib figures the notebooks share.  Each function draws one picture on axes it
 is given (or makes its own figure) and returns what it drew on, so a notebook cell stays
 one line of plotting."""
+
 from __future__ import annotations
 
-from typing import Any, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -11,8 +13,13 @@ from ..episode import EpisodeRecord
 from ..robot import JOINT_NAMES, ArmModel
 
 JOINT_UNITS = ("m", "rad", "rad")
-OUTCOME_COLOURS = {"intercepted": "tab:green", "missed": "tab:red", "skipped": "tab:gray",
-                   "abandoned": "tab:orange", "error": "black"}
+OUTCOME_COLOURS = {
+    "intercepted": "tab:green",
+    "missed": "tab:red",
+    "skipped": "tab:gray",
+    "abandoned": "tab:orange",
+    "error": "black",
+}
 
 
 def _axes(ax: Any = None, figsize: tuple[float, float] = (6, 4)) -> Any:
@@ -23,8 +30,9 @@ def _axes(ax: Any = None, figsize: tuple[float, float] = (6, 4)) -> Any:
     return ax
 
 
-def draw_arm(ax: Any, arm: ArmModel, q: np.ndarray, colour: str = "tab:orange", alpha: float = 1.0,
-             label: str | None = None) -> Any:
+def draw_arm(
+    ax: Any, arm: ArmModel, q: np.ndarray, colour: str = "tab:orange", alpha: float = 1.0, label: str | None = None
+) -> Any:
     """The arm at q in the XZ plane: rails, carriage, upper arm, forearm, end effector."""
     q = np.asarray(q, dtype=float)
     shoulder, elbow, ee = arm.shoulder_position(q), arm.elbow_position(q), arm.fk(q)
@@ -54,8 +62,15 @@ def plot_workspace(arm: ArmModel, n: int = 20000, seed: int = 0, ax: Any = None,
         q = rng.uniform(arm.q_lower, arm.q_upper, size=(n // 4, 3))
         q[:, 0] = q_slider
         fixed = arm.fk(q)
-        ax.plot(fixed[:, 0], fixed[:, 1], ".", ms=1, color="tab:orange", alpha=0.5,
-                label=f"slider at q0 = {q_slider:+.2f} m")
+        ax.plot(
+            fixed[:, 0],
+            fixed[:, 1],
+            ".",
+            ms=1,
+            color="tab:orange",
+            alpha=0.5,
+            label=f"slider at q0 = {q_slider:+.2f} m",
+        )
     draw_rails(ax, arm)
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_aspect("equal")
@@ -71,9 +86,11 @@ def plot_plan_against_limits(result: Any, arm: ArmModel, title: str = "") -> Any
 
     fig, axes = plt.subplots(3, 3, figsize=(10, 6.5), sharex=True)
     t_nodes = result.node_times
-    rows = [("q", result.X[:, :3], arm.q_lower, arm.q_upper),
-            ("qdot", result.X[:, 3:], -arm.qdot_max, arm.qdot_max),
-            ("u = qddot", result.U, -arm.qddot_max, arm.qddot_max)]
+    rows = [
+        ("q", result.X[:, :3], arm.q_lower, arm.q_upper),
+        ("qdot", result.X[:, 3:], -arm.qdot_max, arm.qdot_max),
+        ("u = qddot", result.U, -arm.qddot_max, arm.qddot_max),
+    ]
     for r, (name, values, lo, hi) in enumerate(rows):
         for j in range(3):
             ax = axes[r, j]
@@ -125,10 +142,17 @@ def plot_episode(episode: Any, arm: ArmModel) -> Any:
     return fig
 
 
-OUTCOME_REASON_COLOURS = {"intercepted": "tab:green", "missed": "tab:red", "abandoned": "tab:purple",
-                          "skipped:below_ground": "0.6", "skipped:out_of_reach": "tab:blue",
-                          "skipped:not_in_time": "tab:orange", "skipped:too_soon": "tab:brown",
-                          "skipped:no_crossing": "tab:pink", "error": "black"}
+OUTCOME_REASON_COLOURS = {
+    "intercepted": "tab:green",
+    "missed": "tab:red",
+    "abandoned": "tab:purple",
+    "skipped:below_ground": "0.6",
+    "skipped:out_of_reach": "tab:blue",
+    "skipped:not_in_time": "tab:orange",
+    "skipped:too_soon": "tab:brown",
+    "skipped:no_crossing": "tab:pink",
+    "error": "black",
+}
 
 
 def _category(record: EpisodeRecord) -> str:
@@ -143,8 +167,9 @@ def plot_success_map(records: Sequence[EpisodeRecord], ax: Any = None, horizonta
         rows = [r for r in records if _category(r) == category and r.ball_at_crossing is not None]
         if rows:
             h = [r.ball_at_crossing[0] if horizontal == "x" else r.t_cross_true for r in rows]
-            ax.scatter(h, [r.ball_at_crossing[2] for r in rows],
-                       c=colour, s=18, label=f"{category} ({len(rows)})", alpha=0.8)
+            ax.scatter(
+                h, [r.ball_at_crossing[2] for r in rows], c=colour, s=18, label=f"{category} ({len(rows)})", alpha=0.8
+            )
     ax.axhline(0.0, color="k", lw=0.8)
     ax.set_ylim(bottom=max(ax.get_ylim()[0], -3.0))  # the simulator has no floor: far-below crossings are clipped
     ax.set_xlabel("true crossing x (m)" if horizontal == "x" else "true T_cross (s)")
