@@ -33,7 +33,9 @@ class LoopConfig:
     * ``hold_after_s``: keep simulating this long after the crossing;  ``t_max_s``: the
       longest episode (s);
     * ``mpc``: the MPC's horizon, weights and caps;  ``backend``: its solver;
-      ``fallback_backend``: the solver tried when the first fails on a possible problem."""
+      ``fallback_backend``: the solver tried when the first fails on a possible problem;
+      ``closest_approach_backend``: the solver of the closest-approach MPC (IPOPT: robust on
+      the rare, hard problems it gets, where speed matters less)."""
 
     observation_window_s: float = OBSERVATION_WINDOW_S
     solve_rate_hz: float = SOLVE_RATE_HZ
@@ -47,6 +49,7 @@ class LoopConfig:
     mpc: MPCConfig = MPCConfig()
     backend: str = DEFAULT_BACKEND
     fallback_backend: str | None = "fatrop"
+    closest_approach_backend: str = "ipopt"
 
     @property
     def steps_per_solve(self) -> int:

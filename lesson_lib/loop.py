@@ -33,8 +33,6 @@ from .sim import World
 
 __all__ = ["InterceptionLoop", "LoopConfig", "run_episode", "gaussian_observer", "Outcome", "Reason", "Episode"]
 
-CLOSEST_APPROACH_BACKEND = "ipopt"  # the closest-approach MPC's solver: robust on the hard, rare cases it gets
-
 
 class InterceptionLoop:
     """Owns a PyBullet world, the controller and the referee, built once and reused for
@@ -71,7 +69,7 @@ class InterceptionLoop:
         self.planners = Planners(
             FixedTimeMPC(self.arm, config.mpc, config.backend),
             fallback,
-            FixedTimeMPC(self.arm, config.mpc, CLOSEST_APPROACH_BACKEND, closest_approach=True),
+            FixedTimeMPC(self.arm, config.mpc, config.closest_approach_backend, closest_approach=True),
         )
         self.controller = Interceptor(self.arm, config, self.planners, check, warm_start, self.world.dt)
         self.referee = Referee(self.arm.y_plane, config.hit_radius, config.hold_after_s)

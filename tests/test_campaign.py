@@ -2,15 +2,19 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 from lesson_lib.ballistics import PHYSICS_DT
-from lesson_lib.campaign import make_jobs, run_campaign, summarize
+from lesson_lib.campaign import CampaignSummary, make_jobs, run_campaign, summarize
+from lesson_lib.episode import EpisodeRecord
 from lesson_lib.feasibility import BALL_RADIUS
 from lesson_lib.loop import LoopConfig
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
@@ -106,21 +110,26 @@ def test_cli_campaign_writes_the_json(tmp_path):
     assert "outcome:reason" in proc.stdout and "solve time (ms)" in proc.stdout
     data = json.loads(out.read_text())
     assert len(data["records"]) == 6 and "summary" in data
-    for key in (
-        "p0",
-        "v0",
-        "predicted_feasible",
-        "reason",
-        "outcome",
-        "miss_m",
-        "t_cross_true",
-        "ball_at_crossing",
-        "ee_at_crossing",
-        "q_at_crossing",
-        "n_solves",
-        "solve_ms",
-    ):
-        assert key in data["records"][0]
+    assert set(data["records"][0]) == documented_fields("record field")
+    assert set(data["summary"]) == documented_fields("summary field")
+    assert set(data) == {"seed", "backend", "n", "records", "summary"}
+
+
+def documented_fields(header: str) -> set[str]:
+    """The field names of the README's table whose first column is ``header``."""
+    lines = (Path(__file__).resolve().parent.parent / "README.md").read_text().splitlines()
+    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {header} |"))
+    names = set()
+    for line in lines[start + 2 :]:
+        if not line.startswith("|"):
+            break
+        names |= set(re.findall(r"`([a-z_0-9]+)`", line.split("|")[1]))
+    return names
+
+
+def test_the_readme_documents_every_record_field():
+    assert documented_fields("record field") == {f.name for f in dataclasses.fields(EpisodeRecord)}
+    assert documented_fields("summary field") == {f.name for f in dataclasses.fields(CampaignSummary)}
 
 
 def test_cli_demo_reports(tmp_path):

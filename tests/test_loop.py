@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
 from lesson_lib.ballistics import PHYSICS_DT, BallState
+from lesson_lib.episode import EpisodeRecord
 from lesson_lib.estimation import fit_trajectory, predict_crossing
 from lesson_lib.loop import InterceptionLoop, Outcome
 from lesson_lib.scenarios import DEMO_THROW
@@ -123,21 +126,7 @@ def test_an_error_inside_one_throw_is_recorded_and_the_loop_goes_on(arm):
 
 def test_record_has_the_documented_fields(demo_episode):
     rec = demo_episode.to_record().to_json()
-    for key in (
-        "p0",
-        "v0",
-        "predicted_feasible",
-        "reason",
-        "outcome",
-        "miss_m",
-        "t_cross_true",
-        "ball_at_crossing",
-        "ee_at_crossing",
-        "q_at_crossing",
-        "n_solves",
-        "solve_ms",
-    ):
-        assert key in rec
+    assert set(rec) == {f.name for f in dataclasses.fields(EpisodeRecord)}  # the README documents these
     assert len(rec["solve_ms"]) == rec["n_solves"] and rec["predicted_feasible"] is True
     assert (rec["outcome"], rec["reason"]) == ("intercepted", "hit")
     np.testing.assert_allclose(
