@@ -39,8 +39,11 @@ def test_every_throw_predicted_feasible_is_intercepted(campaign):
 def test_skipped_throws_cannot_be_done_even_knowing_the_truth(arm, campaign):
     """The check is not a way to dodge hard throws.  For each throw skipped as out of reach
     or not in time, a cold solve from the same moment, told the ball's true crossing and
-    given 3000 iterations, fails too; each throw skipped as below the ground really crosses
-    the plane lower than the ball's radius."""
+    given 3000 iterations, fails too, while the same oracle succeeds on every intercepted
+    throw (so a broken oracle cannot pass).  Each throw skipped as below the ground really
+    crosses the plane at most 5 cm above the ball's radius: the decision is made on an
+    estimate, and on campaign seed 0 throw 59 is skipped although it really crosses at
+    z = 0.076 m (telling such estimate-justified skips apart is future work)."""
     config = LoopConfig()
     t_decide = (config.window_samples - 1) * PHYSICS_DT
     oracle = FixedTimeMPC(arm, MPCConfig(max_iter=3000, max_time_s=60.0))
@@ -59,6 +62,12 @@ def test_skipped_throws_cannot_be_done_even_knowing_the_truth(arm, campaign):
         result = oracle.solve(x_start, ball[[0, 2]], T, q_goal=guess)
         assert not result.success, f"throw {r.index} ({r.reason}) was solvable: {r.message}"
     assert all(n > 0 for n in checked.values()), checked
+    caught = [r for r in campaign.records if r.outcome == "intercepted"]
+    assert len(caught) >= 20
+    for r in caught:
+        ball = np.array(r.ball_at_crossing)
+        result = oracle.solve(x_start, ball[[0, 2]], r.t_cross_true - t_decide, q_goal=arm.ik_nearest(ball[[0, 2]]).q)
+        assert result.success, f"the oracle fails on throw {r.index}, which the loop intercepted: {result.status}"
 
 
 def _without_timing(records):
@@ -167,9 +176,15 @@ def test_dask_cluster_gives_the_serial_records(campaign):
 
 @pytest.mark.parametrize("backend", ["opti-ipopt", "ipopt", "fatrop"])
 def test_every_backend_gives_the_same_answers(campaign, backend):
-    """Same outcomes, misses within 0.5 mm, whichever back-end solves (on a small campaign)."""
-    other = run_campaign(8, seed=0, config=LoopConfig(backend=backend))
-    for a, b in zip(campaign.records[:8], other.records, strict=False):
+    """Same outcomes, misses within 0.5 mm, whichever back-end solves: on the first 30
+    throws of the campaign, of which at least 5 are attempted (and so reach a solver)."""
+    n = 30
+    other = run_campaign(n, seed=0, config=LoopConfig(backend=backend))
+    assert len(other.records) == n
+    compared = 0
+    for a, b in zip(campaign.records[:n], other.records, strict=True):
         assert a.outcome == b.outcome, (a.index, a.message, b.message)
         if a.miss_m is not None and a.predicted_feasible:
             assert abs(a.miss_m - b.miss_m) < 5e-4
+            compared += 1
+    assert compared >= 5, compared

@@ -17,6 +17,7 @@ import math
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 GOLDEN = Path(__file__).parent / "golden" / "campaign_n200_seed0.json"
@@ -58,6 +59,11 @@ def differences(golden: list[dict], now: list[dict]) -> list[str]:
             g["miss_m"], r["miss_m"], rel_tol=0.0, abs_tol=MISS_TOLERANCE_M
         ):
             found.append(f"throw {g['index']}: miss {r['miss_m']:.9f} m, golden {g['miss_m']:.9f} m")
+        for key, tol in (("t_cross_predicted", 1e-9), ("crossing_predicted", 1e-9), ("q_at_crossing", 1e-6)):
+            if (g[key] is None) != (r[key] is None) or (
+                g[key] is not None and not np.allclose(g[key], r[key], rtol=0.0, atol=tol)
+            ):
+                found.append(f"throw {g['index']}: {key} {r[key]}, golden {g[key]}")
         if (g["abandoned_at"] is None) != (r["abandoned_at"] is None) or (
             g["abandoned_at"] is not None and abs(g["abandoned_at"] - r["abandoned_at"]) > 1e-9
         ):

@@ -93,38 +93,23 @@ def test_when_both_fail_the_last_plan_is_kept(arm, mpcs, with_fallback):
 
 
 def test_an_impossible_target_gets_the_closest_approach_when_it_is_close_enough(arm, mpcs):
-    """The target is 1 cm beyond what the arm can reach in T: the exact MPC fails for real,
-    the check says not in time, and the closest approach ends within the ball's radius."""
-    box_edge = check_interception(arm, X0[:3], X0[3:], TARGET, 0.42)
-    assert box_edge.reason is Reason.NOT_IN_TIME, box_edge.message  # impossible in 0.42 s
-    pl = planners(mpcs)
-    near = replan(
-        pl,
-        X0,
-        TARGET,
-        0.42,
-        guess(arm, T=0.42),
-        None,
-        lambda: check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False),
-        10.0,
-    )
+    """The demo's crossing in 0.42 s: just too soon for the arm (in 0.45 s it is possible).
+    The exact MPC fails for real, the check says not in time, and the closest approach ends
+    within the ball's radius of the target; asked for a smaller radius, the cycle abandons."""
+    assert check_interception(arm, X0[:3], X0[3:], TARGET, 0.42).reason is Reason.NOT_IN_TIME
+    assert check_interception(arm, X0[:3], X0[3:], TARGET, 0.45).feasible
+
+    def still_possible():
+        return check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False)
+
+    near = replan(planners(mpcs), X0, TARGET, 0.42, guess(arm, T=0.42), None, still_possible, HIT_RADIUS)
     assert [label for label, _ in near.solves] == ["", "closest approach: "]
     assert not near.solves[0][1].success, "the exact problem is infeasible"
     assert near.branch is Branch.CLOSEST_APPROACH and near.plan is near.solves[1][1]
     assert near.verdict is not None and near.verdict.reason is Reason.NOT_IN_TIME
-    # the same problem with a hit radius smaller than what the closest approach achieves: abandon
     gap = near.plan.terminal_error
-    assert gap > 1e-4
-    far = replan(
-        planners(mpcs),
-        X0,
-        TARGET,
-        0.42,
-        guess(arm, T=0.42),
-        None,
-        lambda: check_interception(arm, X0[:3], X0[3:], TARGET, 0.42, check_ground=False),
-        gap / 2,
-    )
+    assert 1e-3 < gap < HIT_RADIUS, gap  # measured: 21 mm
+    far = replan(planners(mpcs), X0, TARGET, 0.42, guess(arm, T=0.42), None, still_possible, gap / 2)
     assert far.branch is Branch.ABANDON and far.plan is None
 
 

@@ -38,10 +38,18 @@ def test_the_interceptor_is_built_from_models_only():
     assert "pybullet" not in source and "World" not in source
 
 
-def test_the_interceptor_intercepts_without_any_simulator(arm):
-    """Driven by hand, with no PyBullet world anywhere in the process's reach: noisy
-    observations of the discrete ballistic flight in, and its own commands integrated as
-    the joints' velocities; the end effector meets the ball's crossing within 1 cm."""
+def test_the_interceptor_intercepts_without_any_simulator(arm, monkeypatch):
+    """Driven by hand, with PyBullet made to raise on any connection or step while it runs:
+    noisy observations of the discrete ballistic flight in, and its own commands integrated
+    as the joints' velocities; the end effector meets the ball's crossing within 1 cm."""
+    import lesson_lib.sim as sim
+
+    def forbidden(*args, **kwargs):
+        raise AssertionError("the controller reached for the simulator")
+
+    for name in ("connect", "stepSimulation", "getBasePositionAndOrientation", "getJointStates", "getLinkState"):
+        monkeypatch.setattr(sim.pb, name, forbidden)
+    monkeypatch.setattr(sim.World, "__init__", forbidden)
     config = LoopConfig()
     planners = Planners(
         FixedTimeMPC(arm, config.mpc), None, FixedTimeMPC(arm, config.mpc, "ipopt", closest_approach=True)
@@ -61,6 +69,7 @@ def test_the_interceptor_intercepts_without_any_simulator(arm):
     assert np.linalg.norm(arm.fk(q) - ball[[0, 2]]) < 0.01
     assert controller.log.decision is not None and controller.log.decision.feasible
     assert len(controller.log.plans) >= 8
+    _no_world_inside(controller)
 
 
 def _no_world_inside(obj, seen=None, depth=0):
@@ -176,10 +185,16 @@ def test_data_flows_one_way():
     the visualiser only reads records (it never imports the loop's moving parts)."""
     graph = import_graph()
 
+    def with_packages(name: str) -> set[str]:
+        """What importing ``name`` runs: the module and every package above it (but the
+        top-level package, the library's front door, which every module runs)."""
+        return {name.rsplit(".", k)[0] for k in range(name.count(".") + 1)} - {"lesson_lib"}
+
     def reaches(a: str) -> set[str]:
         seen, todo = set(), [a]
         while todo:
-            for nxt in graph.get(todo.pop(), ()):
+            here = todo.pop()
+            for nxt in set().union(*(graph.get(m, set()) for m in with_packages(here))):
                 if nxt not in seen:
                     seen.add(nxt)
                     todo.append(nxt)
@@ -187,7 +202,7 @@ def test_data_flows_one_way():
 
     assert not reaches("lesson_lib.estimation") & {"lesson_lib.robot", "lesson_lib.mpc", "lesson_lib.sim"}
     assert "lesson_lib.sim" not in reaches("lesson_lib.mpc") and "lesson_lib.sim" not in reaches("lesson_lib.control")
-    for viz in ("lesson_lib.viz.plots", "lesson_lib.viz.meshcat_scene"):
+    for viz in ("lesson_lib.viz", "lesson_lib.viz.plots", "lesson_lib.viz.meshcat_scene", "lesson_lib.viz.panel"):
         assert not reaches(viz) & {"lesson_lib.loop", "lesson_lib.control", "lesson_lib.campaign"}, viz
 
 
@@ -200,7 +215,7 @@ def test_ruff_is_clean(command):
     assert proc.returncode == 0, proc.stdout[-5000:] + proc.stderr[-2000:]
 
 
-def test_no_file_cites_a_document_outside_the_repository():
+def test_no_file_cites_the_design_notes_outside_the_repository():
     tracked = subprocess.run(["git", "ls-files"], capture_output=True, text=True, cwd=ROOT).stdout.split()
     texts = [p for p in tracked if p.endswith((".py", ".ipynb", ".md", ".toml", ".urdf", ".cfg"))]
     assert texts, "git ls-files found nothing"

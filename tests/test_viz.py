@@ -49,9 +49,9 @@ def test_scene_chain_is_the_fk(arm, rng) -> None:
     for _ in range(100):
         q = rng.uniform(arm.q_lower, arm.q_upper)
         frames = scene.link_frames(q)
-        assert np.allclose(frames["end_effector"][:3, 3], arm.fk_world(q), atol=1e-12)
+        np.testing.assert_allclose(frames["end_effector"][:3, 3], arm.fk_world(q), rtol=0, atol=1e-12)
         elbow = arm.elbow_position(q)
-        assert np.allclose(frames["forearm"][:3, 3], [elbow[0], arm.y_plane, elbow[1]], atol=1e-12)
+        np.testing.assert_allclose(frames["forearm"][:3, 3], [elbow[0], arm.y_plane, elbow[1]], rtol=0, atol=1e-12)
 
 
 def test_scene_has_the_urdf_visuals(arm) -> None:
@@ -81,8 +81,8 @@ def test_frames_follow_the_episode_clock(episode) -> None:
     assert frames.t[-1] <= episode.t[-1] + 1e-12 and episode.t[-1] - frames.t[-1] < 1 / 60
     k = int(round(0.5 * 60))  # at t = 0.5 s the frame shows the recorded state of t = 0.5 s
     i = int(np.argmin(np.abs(np.asarray(episode.t) - 0.5)))
-    assert np.allclose(frames.ball[k], episode.ball[i], atol=1e-9)
-    assert np.allclose(frames.q[k], episode.q[i], atol=1e-9)
+    np.testing.assert_allclose(frames.ball[k], episode.ball[i], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(frames.q[k], episode.q[i], rtol=0, atol=1e-9)
     # no prediction before the first estimate, the latest one afterwards
     first = episode.estimates[0].t
     assert np.all(frames.prediction[frames.t < first - 1e-9] == ms.HIDDEN)
