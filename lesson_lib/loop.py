@@ -94,10 +94,6 @@ class InterceptionLoop:
         self.planners = Planners(value, self.planners.fallback, self.planners.closest)
         self.controller.planners = self.planners
 
-    @property
-    def check(self) -> Check:
-        return self.controller.check
-
     def close(self) -> None:
         self.world.close()
 

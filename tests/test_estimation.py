@@ -74,3 +74,30 @@ def test_ball_moving_away_is_no_crossing(rng):
     t, p = _observe(36, rng, throw=away)
     with pytest.raises(NoCrossing, match="moves away"):
         predict_crossing(fit_trajectory(t, p))
+
+
+def test_batch_estimator_is_the_fit_of_every_kept_observation():
+    """Past its initial capacity it grows; NaN and malformed observations are dropped and
+    counted; its prediction is predict_crossing of fit_trajectory on what it kept."""
+    from lesson_lib.estimation import BatchEstimator
+    from lesson_lib.scenarios import DEMO_THROW
+
+    rng = np.random.default_rng(3)
+    est = BatchEstimator(gravity_prior_std=0.05, capacity=4)
+    kept_t, kept_p = [], []
+    for k in range(40):
+        p = propagate_discrete(DEMO_THROW, k) + rng.normal(0.0, 0.005, 3)
+        if k % 7 == 3:
+            p = np.array([np.nan, 0.0, 0.0]) if k % 2 else np.zeros(2)
+        elif est.update(k * PHYSICS_DT, p):
+            kept_t.append(k * PHYSICS_DT)
+            kept_p.append(p)
+            continue
+        assert not est.update(k * PHYSICS_DT, p)
+    assert est.n_observations == len(kept_t) == 34 and est.n_dropped == 6
+    t, p = est.observations()
+    np.testing.assert_array_equal(t, kept_t)
+    np.testing.assert_array_equal(p, kept_p)
+    expected = predict_crossing(fit_trajectory(np.array(kept_t), np.array(kept_p), 0.05))
+    got = est.predict(kept_t[-1])
+    assert got.t_cross == expected.t_cross and np.array_equal(got.point, expected.point)
