@@ -52,6 +52,11 @@ class LoopConfig:
     closest_approach_backend: str = "ipopt"
 
     @property
+    def max_steps(self) -> int:
+        """Physics steps in the longest episode: 4 s x 240 Hz = 960."""
+        return int(round(self.t_max_s / PHYSICS_DT))
+
+    @property
     def steps_per_solve(self) -> int:
         """Physics steps between two re-plans: 240 Hz / 20 Hz = 12."""
         return max(1, round(1.0 / (self.solve_rate_hz * PHYSICS_DT)))

@@ -806,40 +806,23 @@ def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
             )
 
 
-class StudentFixedTimeMPC:
+def StudentFixedTimeMPC(arm: ArmModel, ocp_equalities: Callable, node_bounds: Callable, config: Any = None) -> Any:
     """A fixed-time MPC built from the student's equalities and node bounds, with lesson 05's
     cost  sum_k u_k' W u_k + 10 |qdot_N|^2  and IPOPT: the course's own ``FixedTimeMPC``
-    (one transcription), its equalities and bounds replaced by the student's.  It has
-    ``solve`` (same arguments, an MPCResult back), so it can replace the loop's MPC."""
+    (one transcription), its equalities and bounds replaced by the student's, so it can
+    replace the loop's MPC.  (A function, so that importing ``grading`` does not load CasADi.)"""
+    from .mpc import FixedTimeMPC, MPCConfig, pack
 
-    def __init__(self, arm: ArmModel, ocp_equalities: Callable, node_bounds: Callable, config: Any = None):
-        from .mpc import FixedTimeMPC, MPCConfig, pack
-
-        self.arm, self.config = arm, config or MPCConfig()
-        X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, self.config.N))
-        self._mpc = FixedTimeMPC(
-            arm,
-            self.config,
-            "ipopt",
-            equalities=ocp_equalities,
-            bounds=(pack(X_lo, U_lo), pack(X_hi, U_hi)),
-            label="ipopt (your OCP)",
-        )
-        self.lbw, self.ubw = self._mpc.lbw, self._mpc.ubw
-        self.backend = self._mpc.backend
-
-    def solve(
-        self,
-        x0: np.ndarray,
-        target_xz: np.ndarray,
-        T: float,
-        warm_start: np.ndarray | None = None,
-        previous: Any = None,
-        q_goal: np.ndarray | None = None,
-    ) -> Any:
-        if warm_start is None and q_goal is None:
-            q_goal = np.asarray(x0, dtype=float).reshape(6)[:3]
-        return self._mpc.solve(x0, target_xz, T, warm_start=warm_start, previous=previous, q_goal=q_goal)
+    config = config or MPCConfig()
+    X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, config.N))
+    return FixedTimeMPC(
+        arm,
+        config,
+        "ipopt",
+        equalities=ocp_equalities,
+        bounds=(pack(X_lo, U_lo), pack(X_hi, U_hi)),
+        label="ipopt (your OCP)",
+    )
 
 
 def true_model_terminal_error(plan: Any, arm: ArmModel | None = None) -> float:

@@ -66,12 +66,12 @@ class InterceptionLoop:
             if config.fallback_backend not in (None, config.backend)
             else None
         )
-        self.planners = Planners(
+        planners = Planners(
             FixedTimeMPC(self.arm, config.mpc, config.backend),
             fallback,
             FixedTimeMPC(self.arm, config.mpc, config.closest_approach_backend, closest_approach=True),
         )
-        self.controller = Interceptor(self.arm, config, self.planners, check, warm_start, self.world.dt)
+        self.controller = Interceptor(self.arm, config, planners, check, warm_start, self.world.dt)
         self.referee = Referee(self.arm.y_plane, config.hit_radius, config.hold_after_s)
 
     def _batch_estimator(self) -> Estimator:
@@ -81,8 +81,17 @@ class InterceptionLoop:
             cfg.gravity_prior_std,
             cfg.noise_sigma,
             self.fit,
-            capacity=int(round(cfg.t_max_s / self.world.dt)) + 1,
+            capacity=cfg.max_steps + 1,
         )
+
+    @property
+    def planners(self) -> Planners:
+        """The MPCs the controller re-plans with (the controller holds them; replaceable)."""
+        return self.controller.planners
+
+    @planners.setter
+    def planners(self, value: Planners) -> None:
+        self.controller.planners = value
 
     @property
     def mpc(self) -> Any:
@@ -92,7 +101,6 @@ class InterceptionLoop:
     @mpc.setter
     def mpc(self, value: Any) -> None:
         self.planners = Planners(value, self.planners.fallback, self.planners.closest)
-        self.controller.planners = self.planners
 
     def close(self) -> None:
         self.world.close()
@@ -120,7 +128,7 @@ class InterceptionLoop:
         controller.reset(self.new_estimator())
         self._record(ep, np.zeros(3))
         try:
-            for _ in range(int(round(cfg.t_max_s / world.dt))):
+            for _ in range(cfg.max_steps):
                 t_now, q, qdot = ep.t[-1], ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
                 observation = np.asarray(self.observer(ep.ball[-1].copy(), rng), dtype=float)
                 qdot_cmd = controller.step(t_now, observation, q, qdot)

@@ -136,7 +136,6 @@ def test_the_loop_abandons_and_holds_the_arm_still(arm):
         primary = FailingPlanner(loop.planners.primary, succeed_first=5, fail=99)
         loop.mpc = primary
         loop.planners = Planners(primary, loop.planners.fallback, FailingPlanner(loop.planners.closest, fail=99))
-        loop.controller.planners = loop.planners
         ep = loop.run(DEMO_THROW, seed=0)
     assert ep.outcome is Outcome.ABANDONED and ep.reason is Reason.NOT_IN_TIME, ep.message
     assert "made impossible by the test" in ep.message
