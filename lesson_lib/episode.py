@@ -95,10 +95,6 @@ class EpisodeRecord:
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
 
-    @classmethod
-    def from_json(cls, data: dict[str, Any]) -> EpisodeRecord:
-        return cls(**{k: data.get(k) for k in cls.__dataclass_fields__})
-
 
 @dataclass
 class Episode:
