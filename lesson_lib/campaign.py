@@ -22,7 +22,7 @@ from .ballistics import BallState
 from .config import LoopConfig
 from .episode import EpisodeRecord
 from .loop import InterceptionLoop
-from .outcomes import Outcome
+from .outcomes import Outcome, Reason
 from .scenarios import WRITE_UP_THROWS, ThrowDistribution
 
 __all__ = [
@@ -189,19 +189,28 @@ class TimeStats:
 @dataclass(frozen=True)
 class CampaignSummary:
     """A campaign in numbers: counts by outcome and by outcome:reason; how many throws were
-    attempted (predicted feasible) and how many of those intercepted; the miss (mm) over the
-    intercepted and over all attempted throws; solves per attempt; solve times (ms)."""
+    attempted (predicted feasible) and how many of those intercepted; how many an
+    all-knowing controller could intercept (the check on the true crossing at t = 0) and how
+    many of those were; how many skips the true crossing would not justify (the estimate
+    said no where the truth said yes); the miss (mm) over the intercepted and over all
+    attempted throws; solves per attempt; solve times (ms).  ``partial`` marks a campaign
+    stopped before its end (``n`` throws done of ``n_requested``)."""
 
     n: int
     outcomes: dict[str, int]
     reasons: dict[str, int]
     predicted_feasible: int
     intercepted_of_feasible: int
+    catchable_all_knowing: int
+    intercepted_of_catchable: int
+    skips_true_feasible: int
     miss_mm_intercepted: MissStats
     miss_mm_attempted: MissStats
     solves_per_attempt: CountStats
     failed_solves: int
     solve_ms: TimeStats
+    n_requested: int | None = None
+    partial: bool = False
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -218,9 +227,13 @@ def _mm(value: float | None) -> float | None:
     return None if value is None else 1e3 * value
 
 
-def summarize(records: Sequence[EpisodeRecord]) -> CampaignSummary:
-    """Counts by outcome and reason; miss statistics over the intercepted and over all
-    throws predicted feasible; solves per attempt; solve-time statistics."""
+def summarize(records: Sequence[EpisodeRecord], n_requested: int | None = None) -> CampaignSummary:
+    """Counts by outcome and reason; the all-knowing bound; miss statistics over the
+    intercepted and over all throws predicted feasible; solves per attempt; solve-time
+    statistics.  ``n_requested`` (default: as many as there are records) marks a partial
+    campaign."""
+    feasible = Reason.FEASIBLE.value
+    catchable = [r for r in records if r.all_knowing_reason == feasible]
     outcomes = Counter(r.outcome for r in records)
     reasons = Counter(f"{r.outcome}:{r.reason}" for r in records)
     intercepted = [r.miss_m for r in records if r.outcome == Outcome.INTERCEPTED.value]
@@ -237,6 +250,11 @@ def summarize(records: Sequence[EpisodeRecord]) -> CampaignSummary:
         reasons=dict(sorted(reasons.items())),
         predicted_feasible=len(attempted),
         intercepted_of_feasible=sum(r.outcome == Outcome.INTERCEPTED.value for r in attempted),
+        catchable_all_knowing=len(catchable),
+        intercepted_of_catchable=sum(r.outcome == Outcome.INTERCEPTED.value for r in catchable),
+        skips_true_feasible=sum(
+            r.outcome == Outcome.SKIPPED.value and r.truth_at_decision_reason == feasible for r in records
+        ),
         miss_mm_intercepted=MissStats(_mm(med), _mm(p95), _mm(mx)),
         miss_mm_attempted=MissStats(_mm(amed), _mm(ap95), _mm(amx)),
         solves_per_attempt=CountStats(
@@ -244,6 +262,8 @@ def summarize(records: Sequence[EpisodeRecord]) -> CampaignSummary:
         ),
         failed_solves=sum(r.n_failed_solves for r in records),
         solve_ms=TimeStats(len(solve_ms), smed, sp90, smx),
+        n_requested=len(records) if n_requested is None else n_requested,
+        partial=n_requested is not None and len(records) < n_requested,
     )
 
 
@@ -275,12 +295,27 @@ def format_summary(summary: CampaignSummary) -> str:
     def num(v: float | None, fmt: str = ".2f") -> str:
         return "-" if v is None else format(v, fmt)
 
-    lines = [f"throws: {summary.n}", "", "outcome:reason                 count"]
+    done = f"throws: {summary.n}"
+    if summary.partial:
+        done += f" of {summary.n_requested} requested (PARTIAL: the campaign was stopped early)"
+    lines = [done, "", "outcome:reason                 count"]
     for key, count in summary.reasons.items():
         lines.append(f"  {key:<28} {count:>5}")
     lines.append("")
     lines.append(
         f"predicted feasible: {summary.predicted_feasible}, of which intercepted: {summary.intercepted_of_feasible}"
+    )
+    ratio = (
+        f" ({100 * summary.intercepted_of_catchable / summary.catchable_all_knowing:.0f} %)"
+        if summary.catchable_all_knowing
+        else ""
+    )
+    lines.append(
+        f"catchable by an all-knowing controller: {summary.catchable_all_knowing}, of which intercepted: "
+        f"{summary.intercepted_of_catchable}{ratio}"
+    )
+    lines.append(
+        f"skipped although the true crossing was feasible (the estimate said no): {summary.skips_true_feasible}"
     )
     for label, m in (
         ("miss over intercepted (mm)", summary.miss_mm_intercepted),

@@ -3,10 +3,11 @@ controller and the Episode record share.  Its defaults come from ``scenarios``."
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from .ballistics import PHYSICS_DT
-from .mpc.backends import DEFAULT_BACKEND
+from .mpc.backends import BACKENDS, DEFAULT_BACKEND
 from .mpc.config import MPCConfig
 from .scenarios import (
     FAILSAFE_TIME_S,
@@ -31,7 +32,11 @@ class LoopConfig:
     * ``q_start``: the arm's joint vector at the start, at rest;
     * ``hit_radius``: an end effector this close (m) to the ball at the crossing hits it;
     * ``hold_after_s``: keep simulating this long after the crossing;  ``t_max_s``: the
-      longest episode (s);
+      longest episode (s);  ``crossing_slack_s``: a crossing predicted later than
+      t_max_s - hold_after_s - crossing_slack_s is not attempted (``beyond_horizon``): the
+      episode could end before it;
+    * ``plausible_sigmas``: a "no" from the check stands only if it also holds for the
+      crossings this many standard deviations away (else ``crossing_uncertain``);
     * ``mpc``: the MPC's horizon, weights and caps;  ``backend``: its solver;
       ``fallback_backend``: the solver tried when the first fails on a possible problem;
       ``closest_approach_backend``: the solver of the closest-approach MPC (IPOPT: robust on
@@ -46,10 +51,48 @@ class LoopConfig:
     hit_radius: float = HIT_RADIUS
     hold_after_s: float = 0.1
     t_max_s: float = 4.0
+    crossing_slack_s: float = 0.5
+    plausible_sigmas: float = 2.0
     mpc: MPCConfig = MPCConfig()
     backend: str = DEFAULT_BACKEND
     fallback_backend: str | None = "fatrop"
     closest_approach_backend: str = "ipopt"
+
+    def __post_init__(self) -> None:
+        """Refuse values that would make the loop meaningless, naming the field."""
+        positive = ("solve_rate_hz", "hit_radius", "t_max_s")
+        at_least_zero = (
+            "observation_window_s",
+            "failsafe_time_s",
+            "noise_sigma",
+            "hold_after_s",
+            "crossing_slack_s",
+            "plausible_sigmas",
+        )
+        for name in positive + at_least_zero:
+            value = getattr(self, name)
+            if not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"LoopConfig.{name} must be a finite number, got {value!r}")
+            if name in positive and not value > 0:
+                raise ValueError(f"LoopConfig.{name} must be > 0, got {value!r}")
+            if name in at_least_zero and not value >= 0:
+                raise ValueError(f"LoopConfig.{name} must be >= 0, got {value!r}")
+        g = self.gravity_prior_std
+        if g is not None and not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
+            raise ValueError(f"LoopConfig.gravity_prior_std must be None or a finite number > 0, got {g!r}")
+        if len(self.q_start) != 3 or not all(math.isfinite(float(v)) for v in self.q_start):
+            raise ValueError(f"LoopConfig.q_start must be three finite joint values, got {self.q_start!r}")
+        if self.observation_window_s + self.hold_after_s >= self.t_max_s:
+            raise ValueError(
+                f"LoopConfig.t_max_s = {self.t_max_s} s leaves no time for a throw after the "
+                f"{self.observation_window_s} s window and the {self.hold_after_s} s hold"
+            )
+        for name in ("backend", "closest_approach_backend") + (("fallback_backend",) if self.fallback_backend else ()):
+            if getattr(self, name) not in BACKENDS:
+                raise ValueError(
+                    f"LoopConfig.{name} = {getattr(self, name)!r} is not a back-end; choose one of "
+                    f"{', '.join(sorted(BACKENDS))}"
+                )
 
     @property
     def max_steps(self) -> int:

@@ -6,7 +6,10 @@ the arm's model, an estimator and the MPCs; it holds no simulator and no ball, s
 see the truth.  Its schedule:
 
 * for the first 0.15 s it only watches (``LoopConfig.observation_window_s``); then the
-  estimator predicts the crossing and the feasibility check decides whether to try;
+  estimator predicts the crossing and the feasibility check decides whether to try.  A
+  "no" is only said for a physical reason when the estimate is sure of it: if a plausible
+  crossing (up to two standard deviations out, ``PredictedCrossing.plausible_crossings``) would pass the
+  check, the reason is ``crossing_uncertain`` instead;
 * at 20 Hz: predict again from all observations so far, and re-plan (``replan``) with horizon
   T = t_cross - t_now, warm-started from the last plan;
 * between solves it follows the plan: qdot_cmd = (q_plan(t + dt) - q) / dt, the velocity that
@@ -27,7 +30,7 @@ import numpy as np
 from .ballistics import PHYSICS_DT, NoCrossing
 from .config import LoopConfig
 from .episode import EstimateRecord, SolveRecord
-from .estimation import AlreadyCrossed, EstimationError, Estimator, PredictedCrossing
+from .estimation import AlreadyCrossed, EstimationError, Estimator, IndistinctVelocity, PredictedCrossing
 from .feasibility import Feasibility, Reason
 from .mpc.plans import MPCResult, straight_line_guess
 from .robot import ArmModel
@@ -118,6 +121,8 @@ class ControlLog:
     plans: list[tuple[float, MPCResult]] = field(default_factory=list)
     solves: list[SolveRecord] = field(default_factory=list)
     decision: Feasibility | None = None  # the verdict at the end of the observation window
+    decided_at: float | None = None  # when it was made (s)
+    decision_state: np.ndarray | None = None  # the joint state (q, qdot) it was made from
     feasibility: Feasibility | None = None  # the latest verdict (it changes when abandoning)
     frozen_at: float | None = None
     abandoned_at: float | None = None
@@ -182,28 +187,68 @@ class Interceptor:
 
     def _decide(self, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
         self.decided = True
-        cfg, log = self.config, self.log
+        log = self.log
+        log.decided_at, log.decision_state = t_now, np.concatenate([q, qdot])
         try:
             crossing = self._predict(t_now)
         except AlreadyCrossed as exc:
             log.feasibility = Feasibility(Reason.TOO_SOON, str(exc))
+        except IndistinctVelocity as exc:
+            log.feasibility = Feasibility(Reason.VY_UNCERTAIN, str(exc))
         except NoCrossing as exc:
             log.feasibility = Feasibility(Reason.NO_CROSSING, str(exc))
         except EstimationError as exc:
             log.feasibility = Feasibility(Reason.ESTIMATION_FAILED, str(exc))
         else:
-            log.feasibility = self.check(
-                self.arm,
-                q,
-                qdot,
-                crossing.xz,
-                crossing.t_cross - t_now,
-                cfg.mpc,
-                cfg.failsafe_time_s,
-                ball_radius=cfg.hit_radius,
-            )
+            log.feasibility = self._judge(crossing, t_now, q, qdot)
         log.decision = log.feasibility
         self.active = log.feasibility.feasible
+
+    def _judge(self, crossing: PredictedCrossing, t_now: float, q: np.ndarray, qdot: np.ndarray) -> Feasibility:
+        """The decision on a predicted crossing: after the episode's end -> beyond_horizon;
+        else the feasibility check, whose "no" stands only if every plausible crossing
+        (``plausible_crossings``) agrees, and otherwise becomes crossing_uncertain."""
+        cfg = self.config
+        t_last = cfg.t_max_s - cfg.hold_after_s - cfg.crossing_slack_s
+        if not crossing.t_cross <= t_last:
+            return Feasibility(
+                Reason.BEYOND_HORIZON,
+                f"the crossing is predicted at t = {crossing.t_cross:.2f} s, after the latest this episode "
+                f"can follow, {t_last:.2f} s (LoopConfig.t_max_s = {cfg.t_max_s} s)",
+            )
+        verdict = self._check(crossing, t_now, q, qdot)
+        if verdict.feasible:
+            return verdict
+        for plausible in crossing.plausible_crossings(cfg.plausible_sigmas):
+            if plausible.t_cross <= t_last and self._check(plausible, t_now, q, qdot).feasible:
+                std = crossing.std
+                assert std is not None
+                return Feasibility(
+                    Reason.CROSSING_UNCERTAIN,
+                    f"the estimate is too uncertain to decide: crossing at t = {crossing.t_cross:.3f} "
+                    f"+- {std[0]:.3f} s, (x, z) = ({crossing.point[0]:.3f} +- {std[1]:.3f}, "
+                    f"{crossing.point[2]:.3f} +- {std[2]:.3f}) m; there the check says "
+                    f"{verdict.reason.value} ({verdict.message}), but a crossing "
+                    f"at most {cfg.plausible_sigmas:g} standard deviations away, at t = {plausible.t_cross:.3f} s, "
+                    f"(x, z) = ({plausible.point[0]:.3f}, {plausible.point[2]:.3f}) m, would be feasible",
+                )
+        return verdict
+
+    def _check(
+        self, crossing: PredictedCrossing, t_now: float, q: np.ndarray, qdot: np.ndarray, ground: bool = True
+    ) -> Feasibility:
+        cfg = self.config
+        return self.check(
+            self.arm,
+            q,
+            qdot,
+            crossing.xz,
+            crossing.t_cross - t_now,
+            cfg.mpc,
+            cfg.failsafe_time_s,
+            ball_radius=cfg.hit_radius,
+            check_ground=ground,
+        )
 
     # ---------------------------------------------------------------- re-plan
     def _cycle(self, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
@@ -224,17 +269,7 @@ class Interceptor:
             guess, warm = straight_line_guess(x0, log.decision.q_goal, T_remain, cfg.mpc.N), False
 
         def still_possible() -> Feasibility:
-            return self.check(
-                self.arm,
-                q,
-                qdot,
-                crossing.xz,
-                T_remain,
-                cfg.mpc,
-                cfg.failsafe_time_s,
-                ball_radius=cfg.hit_radius,
-                check_ground=False,
-            )
+            return self._check(crossing, t_now, q, qdot, ground=False)
 
         outcome = replan(self.planners, x0, crossing.xz, T_remain, guess, self.plan, still_possible, cfg.hit_radius)
         for label, result in outcome.solves:

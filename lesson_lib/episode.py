@@ -90,6 +90,8 @@ class EpisodeRecord:
     n_failed_solves: int
     solve_ms: list[float]
     solve_iterations: list[int]
+    all_knowing_reason: str | None = None
+    truth_at_decision_reason: str | None = None
     index: int | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -124,6 +126,8 @@ class Episode:
     reason: Reason = Reason.ERROR
     message: str = ""
     crossing: TrueCrossing | None = None
+    all_knowing: Feasibility | None = None  # the check on the true crossing, at t = 0 from the start
+    truth_at_decision: Feasibility | None = None  # the same, at the decision, from its state
 
     # ------------------------------------------------------------- derived
     @property
@@ -179,6 +183,8 @@ class Episode:
             n_failed_solves=sum(not s.success for s in self.solves),
             solve_ms=self.solve_times_ms,
             solve_iterations=[s.iterations for s in self.solves],
+            all_knowing_reason=None if self.all_knowing is None else self.all_knowing.reason.value,
+            truth_at_decision_reason=None if self.truth_at_decision is None else self.truth_at_decision.reason.value,
             index=index,
         )
 

@@ -17,6 +17,11 @@ least-squares row, a prior a ~ N(-9.81, gravity_prior_std^2):
     minimise  sum_i (z_i - z(t_i))^2 / sigma^2  +  (a + 9.81)^2 / gravity_prior_std^2
 
 (gravity_prior_std = None gives the write-up's plain fit).
+
+The fit also says how well it knows each coefficient.  With independent noise of standard
+deviation sigma on every axis, the covariance of the least-squares coefficients is
+sigma^2 (A' A)^-1 (with the prior's row added to A' A for z), and ``predict_crossing``
+carries it to the crossing, (t_cross, x, z), by the chain rule (first order).
 """
 
 from __future__ import annotations
@@ -32,6 +37,8 @@ from .ballistics import STANDARD_GRAVITY, NoCrossing, crossing_time
 from .scenarios import OBSERVATION_SIGMA
 
 MIN_OBSERVATIONS = 5  # fewest observations a fit accepts: 3 parameters in z, and a margin
+MIN_DISTINCT_TIMES = 3  # a quadratic in t needs three distinct time stamps
+VY_SIGNIFICANCE = 3.0  # a fitted vy within this many standard deviations of 0 is not a speed
 
 
 class EstimationError(ValueError):
@@ -42,12 +49,21 @@ class AlreadyCrossed(Exception):
     """The ball crossed the arm's plane while it was being observed: too late to act."""
 
 
+class IndistinctVelocity(NoCrossing):
+    """The fitted vy cannot be told from zero: whether and when the ball reaches the plane
+    is unknown (it may fly parallel to it, or sit in it)."""
+
+
 @dataclass(frozen=True)
 class TrajectoryFit:
     """Fitted coefficients: x = cx[0] + cx[1] t, y = cy[0] + cy[1] t,
     z = cz[0] + cz[1] t + cz[2] t^2 / 2, with t in simulation seconds.  ``residual_rms``
     is the RMS of the fit residuals (m), ``n`` the number of observations used and
-    ``t_last`` the time of the newest one."""
+    ``t_last`` the time of the newest one.
+
+    ``cov_xy`` (2, 2) is the covariance of (position, velocity) at t_last, the same for x
+    and y (they share the design and the noise); ``cov_z`` (3, 3) that of (z, vz, a) at
+    t_last.  None when the fit did not compute them (a student's fit, say)."""
 
     cx: np.ndarray
     cy: np.ndarray
@@ -55,6 +71,8 @@ class TrajectoryFit:
     residual_rms: float
     n: int
     t_last: float
+    cov_xy: np.ndarray | None = None
+    cov_z: np.ndarray | None = None
 
     def position(self, t: float | np.ndarray) -> np.ndarray:
         """Predicted ball position at time(s) t; shape (..., 3)."""
@@ -71,23 +89,58 @@ class TrajectoryFit:
         """The fitted vertical acceleration a (m/s^2)."""
         return float(self.cz[2])
 
+    @property
+    def vy_std(self) -> float | None:
+        """Standard deviation of the fitted vy (m/s), or None without covariances."""
+        return None if self.cov_xy is None else float(np.sqrt(self.cov_xy[1, 1]))
+
 
 @dataclass(frozen=True)
 class PredictedCrossing:
-    """Predicted crossing: absolute simulation time ``t_cross`` (s) and world ``point``."""
+    """Predicted crossing: absolute simulation time ``t_cross`` (s) and world ``point``;
+    ``cov`` (3, 3) is the covariance of (t_cross, x, z) when the fit gave its own."""
 
     t_cross: float
     point: np.ndarray
+    cov: np.ndarray | None = None
 
     @property
     def xz(self) -> np.ndarray:
         return self.point[[0, 2]]
 
+    @property
+    def std(self) -> np.ndarray | None:
+        """Standard deviations of (t_cross, x, z): s, m, m (None without a covariance)."""
+        return None if self.cov is None else np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+
+    def plausible_crossings(self, k: float = 2.0, per_axis: int = 4) -> list[PredictedCrossing]:
+        """Crossings out to k standard deviations along the covariance's principal axes:
+        (t, x, z) + (j k / per_axis) sqrt(lambda_i) e_i for j = +-1 .. +-per_axis and each
+        eigenpair (lambda_i, e_i) of cov; 6 per_axis of them, nearest first.  A grid, not
+        only the ends: the feasible region can be narrower than the spread.  Empty without
+        a covariance."""
+        if self.cov is None:
+            return []
+        lam, E = np.linalg.eigh(self.cov)
+        centre = np.array([self.t_cross, self.point[0], self.point[2]])
+        points = []
+        for j in range(1, per_axis + 1):
+            for i in range(3):
+                step = (j * k / per_axis) * np.sqrt(max(float(lam[i]), 0.0)) * E[:, i]
+                for sign in (1.0, -1.0):
+                    t, x, z = centre + sign * step
+                    points.append(PredictedCrossing(float(t), np.array([x, self.point[1], z])))
+        return points
+
 
 def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Check shapes, finiteness and count; return float arrays t (n,) and p (n, 3)."""
-    t = np.asarray(t, dtype=float).reshape(-1)
-    p = np.asarray(p, dtype=float)
+    """Check types, shapes, finiteness, count and distinct times; return float arrays t (n,)
+    and p (n, 3)."""
+    try:
+        t = np.asarray(t, dtype=float).reshape(-1)
+        p = np.asarray(p, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise EstimationError(f"observation times and positions must be numbers: {exc}") from None
     if t.shape[0] < MIN_OBSERVATIONS:
         raise EstimationError(
             f"need at least {MIN_OBSERVATIONS} observations to fit the ball's trajectory, got {t.shape[0]}"
@@ -103,6 +156,11 @@ def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
             )
     if np.ptp(t) <= 0.0:
         raise EstimationError("all observations carry the same time stamp: no velocity can be fitted")
+    distinct = np.unique(t).shape[0]
+    if distinct < MIN_DISTINCT_TIMES:
+        raise EstimationError(
+            f"the observations carry only {distinct} distinct time stamps: a quadratic in t needs {MIN_DISTINCT_TIMES}"
+        )
     return t, p
 
 
@@ -121,19 +179,27 @@ def fit_trajectory(
     t, p = validate_observations(t, p)
     if gravity_prior_std is not None and not gravity_prior_std > 0:
         raise EstimationError(f"gravity_prior_std must be positive, got {gravity_prior_std}")
-    t_ref = t[-1]  # centre times on the newest sample: well-conditioned normal equations
+    if not (math.isfinite(sigma) and sigma >= 0):
+        raise EstimationError(f"sigma must be a finite number >= 0, got {sigma}")
+    t_ref = float(t.max())  # centre times on the newest sample: well-conditioned normal equations
     s = t - t_ref
     A = np.column_stack([np.ones_like(s), s, 0.5 * s * s])
     AtA, Atp = A.T @ A, A.T @ p  # (3, 3) and (3, 3): one column of A' b per axis
-    bxy = np.linalg.solve(AtA[:2, :2], Atp[:2, :2])  # columns: (x0, vx), (y0, vy)
-    normal, rhs = AtA / sigma**2, Atp[:, 2] / sigma**2
+    # multiplied through by sigma^2, so that sigma = 0 (a perfect sensor) is the plain fit
+    normal, rhs = AtA.copy(), Atp[:, 2].copy()
     if gravity_prior_std is not None:
-        normal[2, 2] += 1.0 / gravity_prior_std**2
-        rhs[2] -= STANDARD_GRAVITY / gravity_prior_std**2
+        ratio = (sigma / gravity_prior_std) ** 2
+        normal[2, 2] += ratio
+        rhs[2] -= STANDARD_GRAVITY * ratio
     try:
-        bz = np.linalg.solve(normal, rhs)
+        inv_xy = np.linalg.inv(AtA[:2, :2])
+        inv_z = np.linalg.inv(normal)
     except np.linalg.LinAlgError as exc:
         raise EstimationError("the observation times cannot determine a quadratic in z") from exc
+    if not (np.all(np.isfinite(inv_xy)) and np.all(np.isfinite(inv_z))):
+        raise EstimationError("the observation times cannot determine a quadratic in z")
+    bxy = inv_xy @ Atp[:2, :2]  # columns: (x0, vx), (y0, vy) at t_ref
+    bz = inv_z @ rhs
     coefficients = np.zeros((3, 3))  # column per axis, rows (constant, t, t^2 / 2)
     coefficients[:2, :2], coefficients[:, 2] = bxy, bz
     residuals = p - A @ coefficients
@@ -142,17 +208,59 @@ def fit_trajectory(
     cx = np.array([bx[0] - bx[1] * t_ref, bx[1]])
     cy = np.array([by[0] - by[1] * t_ref, by[1]])
     cz = np.array([bz[0] - bz[1] * t_ref + 0.5 * bz[2] * t_ref**2, bz[1] - bz[2] * t_ref, bz[2]])
-    return TrajectoryFit(cx, cy, cz, float(np.sqrt(np.mean(residuals * residuals))), int(t.shape[0]), float(t_ref))
+    return TrajectoryFit(
+        cx,
+        cy,
+        cz,
+        float(np.sqrt(np.mean(residuals * residuals))),
+        int(t.shape[0]),
+        t_ref,
+        cov_xy=sigma**2 * inv_xy,
+        cov_z=sigma**2 * inv_z,
+    )
 
 
 def predict_crossing(fit: TrajectoryFit, y_plane: float = 0.0) -> PredictedCrossing:
     """T_cross = (y_plane - y0) / vy from the fit, and the fitted position then.
 
     The time is absolute (simulation seconds).  Raises NoCrossing when the fitted ball
-    moves parallel to or away from the plane at the newest observation."""
+    moves parallel to or away from the plane at the newest observation.  With the fit's
+    covariances, the crossing's covariance is J S J', J the Jacobian of (t_cross, x, z)
+    with respect to the state at t_last, (x, vx, y, vy, z, vz, a), and S that state's
+    covariance (``crossing_covariance``)."""
     y_now = float(fit.position(fit.t_last)[1])
     t_cross = fit.t_last + crossing_time(y_now, float(fit.cy[1]), y_plane)
-    return PredictedCrossing(t_cross, fit.position(t_cross))
+    cov = crossing_covariance(fit, t_cross) if fit.cov_xy is not None and fit.cov_z is not None else None
+    return PredictedCrossing(t_cross, fit.position(t_cross), cov)
+
+
+def crossing_covariance(fit: TrajectoryFit, t_cross: float) -> np.ndarray:
+    """Covariance of (t_cross, x, z), to first order, from the fit's covariances.
+
+    With tau = t_cross - t_last = (y_plane - y) / vy and the state at t_last:
+
+        d tau / dy = -1 / vy,   d tau / dvy = -tau / vy
+        x_c = x + vx tau                  ->  (1, tau) in (x, vx), plus vx d tau
+        z_c = z + vz tau + a tau^2 / 2    ->  (1, tau, tau^2 / 2) in (z, vz, a), plus vz_c d tau
+
+    where vz_c = vz + a tau is the vertical speed at the crossing.  The three axes'
+    errors are independent, so S is block-diagonal (cov_xy, cov_xy, cov_z)."""
+    assert fit.cov_xy is not None and fit.cov_z is not None
+    tau = t_cross - fit.t_last
+    vx, vy = float(fit.cx[1]), float(fit.cy[1])
+    vz_c = float(fit.velocity(t_cross)[2])
+    dtau = np.array([-1.0 / vy, -tau / vy])  # with respect to (y, vy)
+    J = np.zeros((3, 7))  # rows t_cross, x, z; columns x, vx, y, vy, z, vz, a
+    J[0, 2:4] = dtau
+    J[1, 0:2] = (1.0, tau)
+    J[1, 2:4] = vx * dtau
+    J[2, 2:4] = vz_c * dtau
+    J[2, 4:7] = (1.0, tau, 0.5 * tau * tau)
+    S = np.zeros((7, 7))
+    S[0:2, 0:2] = fit.cov_xy
+    S[2:4, 2:4] = fit.cov_xy
+    S[4:7, 4:7] = fit.cov_z
+    return J @ S @ J.T
 
 
 Fit = Callable[..., TrajectoryFit]
@@ -216,9 +324,18 @@ class BatchEstimator:
         return self._t[:n], self._p[:n]
 
     def predict(self, t_now: float) -> PredictedCrossing:
-        """Fit all observations; T_cross = (y_plane - y(t_last)) / vy + t_last, if approaching."""
+        """Fit all observations; T_cross = (y_plane - y(t_last)) / vy + t_last, if approaching.
+
+        Raises ``IndistinctVelocity`` when the fitted vy is within ``VY_SIGNIFICANCE``
+        standard deviations of zero: then the data cannot say whether the ball comes."""
         t, p = self.observations()
         fit = self.fit(t, p, self.gravity_prior_std, self.sigma)
+        vy, vy_std = float(fit.cy[1]), fit.vy_std
+        if vy_std is not None and abs(vy) < VY_SIGNIFICANCE * vy_std:
+            raise IndistinctVelocity(
+                f"the fitted vy = {vy:.3f} +- {vy_std:.3f} m/s cannot be told from zero after "
+                f"{fit.n} observations: whether and when the ball reaches the plane is unknown"
+            )
         if approaching(fit, t_now, self.y_plane):
             return predict_crossing(fit, self.y_plane)
         side_first = np.sign(float(fit.position(t[0])[1]) - self.y_plane)
@@ -240,6 +357,9 @@ __all__ = [
     "EstimationError",
     "AlreadyCrossed",
     "NoCrossing",
+    "IndistinctVelocity",
+    "crossing_covariance",
+    "VY_SIGNIFICANCE",
     "TrajectoryFit",
     "PredictedCrossing",
     "fit_trajectory",

@@ -27,7 +27,7 @@ from .mpc.fixed_time import FixedTimeMPC
 from .mpc.plans import shifted_guess
 from .observer import Observer, gaussian_observer
 from .outcomes import Outcome, Reason
-from .referee import Referee
+from .referee import Referee, verdict_on_truth
 from .robot import ArmModel, load_arm
 from .sim import World
 
@@ -148,6 +148,21 @@ class InterceptionLoop:
             cfg.t_max_s,
         )
         ep.outcome, ep.reason, ep.message = verdict.outcome, verdict.reason, verdict.message
+        self._judge_truth(ep)
+
+    def _judge_truth(self, ep: Episode) -> None:
+        """What the check says of the true crossing: from the start at t = 0 (the
+        all-knowing bound), and from the controller's decision (its time and state)."""
+        cfg, log = self.config, self.controller.log
+        q0 = np.array(cfg.q_start, dtype=float)
+        ep.all_knowing = verdict_on_truth(
+            self.arm, ep.crossing, 0.0, q0, np.zeros(3), cfg.mpc, cfg.failsafe_time_s, cfg.hit_radius
+        )
+        if log.decided_at is not None and log.decision_state is not None:
+            q, qdot = log.decision_state[:3], log.decision_state[3:]
+            ep.truth_at_decision = verdict_on_truth(
+                self.arm, ep.crossing, log.decided_at, q, qdot, cfg.mpc, cfg.failsafe_time_s, cfg.hit_radius
+            )
 
     def _record(self, ep: Episode, qdot_cmd: np.ndarray) -> None:
         """Write down the simulator's state after a step, and show it to the referee."""

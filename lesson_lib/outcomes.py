@@ -31,6 +31,10 @@ class Reason(str, Enum):
     OUT_OF_REACH = "out_of_reach"
     NOT_IN_TIME = "not_in_time"
     ESTIMATION_FAILED = "estimation_failed"
+    # verdicts on the estimate itself, before the check
+    VY_UNCERTAIN = "vy_uncertain"  # the fitted vy cannot be told from zero
+    BEYOND_HORIZON = "beyond_horizon"  # the crossing is predicted after the episode's end
+    CROSSING_UNCERTAIN = "crossing_uncertain"  # the check says no, a plausible crossing says yes
     # how an attempt ended
     HIT = "hit"
     MISS = "miss"
@@ -38,3 +42,5 @@ class Reason(str, Enum):
     NO_TRUE_CROSSING = "no_true_crossing"
     # an exception inside the episode (the message names it)
     ERROR = "error"
+    # the campaign's process running the throw died (killed, out of memory, a crash)
+    WORKER_DIED = "worker_died"

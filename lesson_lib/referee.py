@@ -5,6 +5,11 @@ instant the ball really crosses the arm's plane, interpolating between the two s
 bracket it, and there measures the miss: the in-plane distance between end effector and
 ball.  Not against an estimate, and not at a later time.  At the end it gives the verdict
 (``judge``) from that crossing and from what the controller did.
+
+With the true crossing known, it also asks the course's feasibility check what an
+all-knowing controller would have been told (``verdict_on_truth``): at t = 0 from the start
+pose (the bound any controller is measured against), and at the controller's own decision,
+from the state it decided in (was a "no" the world's or the estimate's?).
 """
 
 from __future__ import annotations
@@ -15,8 +20,10 @@ import numpy as np
 
 from .ballistics import crossing_fraction
 from .episode import TrueCrossing
-from .feasibility import Feasibility
+from .feasibility import Feasibility, check_interception
+from .mpc.config import MPCConfig
 from .outcomes import Outcome, Reason
+from .robot import ArmModel
 
 FALLEN_BELOW_Z = -5.0  # m: a ball this far under the ground and moving away will not come back
 
@@ -92,3 +99,23 @@ class Referee:
             Reason.HIT if hit else Reason.MISS,
             f"miss {1e3 * self.crossing.miss:.1f} mm at t = {self.crossing.t:.3f} s",
         )
+
+
+def verdict_on_truth(
+    arm: ArmModel,
+    crossing: TrueCrossing | None,
+    t: float,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    mpc: MPCConfig,
+    failsafe_time: float,
+    hit_radius: float,
+) -> Feasibility:
+    """The course's ``check_interception`` on the true crossing, for an arm at (q, qdot) at
+    time t: T = t_true - t, target the ball's true (x, z) there.  No true crossing: the
+    verdict is no_crossing."""
+    if crossing is None:
+        return Feasibility(Reason.NO_CROSSING, "the ball never crossed the arm's plane")
+    return check_interception(
+        arm, q, qdot, crossing.ball[[0, 2]], crossing.t - t, mpc, failsafe_time, ball_radius=hit_radius
+    )

@@ -33,3 +33,11 @@ def loop(arm):
 @pytest.fixture
 def rng():
     return np.random.default_rng(1234)
+
+
+@pytest.fixture(scope="session")
+def campaign_200():
+    """``campaign --n 200 --seed 0`` on the defaults, run once: the golden file's campaign."""
+    from lesson_lib.campaign import run_campaign
+
+    return run_campaign(200, seed=0)

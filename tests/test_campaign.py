@@ -19,12 +19,10 @@ from lesson_lib.feasibility import BALL_RADIUS
 from lesson_lib.loop import LoopConfig
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
 
-N_THROWS = 100
-
 
 @pytest.fixture(scope="module")
-def campaign():
-    return run_campaign(N_THROWS, seed=0)
+def campaign(campaign_200):
+    return campaign_200
 
 
 def test_every_throw_predicted_feasible_is_intercepted(campaign):
@@ -37,37 +35,59 @@ def test_every_throw_predicted_feasible_is_intercepted(campaign):
 
 
 def test_skipped_throws_cannot_be_done_even_knowing_the_truth(arm, campaign):
-    """The check is not a way to dodge hard throws.  For each throw skipped as out of reach
-    or not in time, a cold solve from the same moment, told the ball's true crossing and
-    given 3000 iterations, fails too, while the same oracle succeeds on every intercepted
-    throw (so a broken oracle cannot pass).  Each throw skipped as below the ground really
-    crosses the plane at most 5 cm above the ball's radius: the decision is made on an
-    estimate, and on campaign seed 0 throw 59 is skipped although it really crosses at
-    z = 0.076 m (telling such estimate-justified skips apart is future work)."""
+    """The check is not a way to dodge hard throws; every skip of the campaign is accounted
+    for by the check applied to the true crossing, at the decision, from the arm's state then
+    (the record's ``truth_at_decision_reason``):
+
+    * the truth says feasible: the estimate said no (allowed; the summary counts these, and
+      their reason must own up to the estimate: crossing_uncertain on this seed);
+    * the truth says out of reach or not in time: a cold solve from the same moment, told the
+      true crossing and given 3000 iterations, fails too (else the check is wrong), while the
+      same oracle succeeds on every intercepted throw (so a broken oracle cannot pass);
+    * the truth says below the ground: the true crossing is below one ball radius.
+
+    A skip for a physical reason that the truth contradicts is a statistical event (the
+    estimate's 2-sigma doubt missed it); on this fixed seed there is none."""
     config = LoopConfig()
     t_decide = (config.window_samples - 1) * PHYSICS_DT
-    oracle = FixedTimeMPC(arm, MPCConfig(max_iter=3000, max_time_s=60.0))
+    oracle = FixedTimeMPC(arm, MPCConfig(max_iter=3000, max_time_s=60.0), "ipopt")
     x_start = np.concatenate([config.q_start, np.zeros(3)])
+    physical = {"out_of_reach", "not_in_time", "below_ground", "too_soon"}
     checked = {"out_of_reach": 0, "not_in_time": 0, "below_ground": 0}
+    estimate_said_no = 0
     for r in campaign.records:
-        if r.outcome != "skipped" or r.reason not in checked:
+        if r.outcome != "skipped":
             continue
-        checked[r.reason] += 1
+        truth = r.truth_at_decision_reason
+        if truth == "feasible":
+            estimate_said_no += 1
+            assert r.reason not in physical, f"throw {r.index}: {r.reason}, but the true crossing was feasible"
+            continue
+        assert truth in checked, (r.index, truth)
+        checked[truth] += 1
         ball = np.array(r.ball_at_crossing)
-        if r.reason == "below_ground":
-            assert ball[2] < BALL_RADIUS + 0.05, (r.index, ball)
+        if truth == "below_ground":
+            assert ball[2] < BALL_RADIUS, (r.index, ball)
             continue
         T = r.t_cross_true - t_decide
-        guess = arm.ik_nearest(ball[[0, 2]]).q
-        result = oracle.solve(x_start, ball[[0, 2]], T, q_goal=guess)
-        assert not result.success, f"throw {r.index} ({r.reason}) was solvable: {r.message}"
+        result = oracle.solve(x_start, ball[[0, 2]], T, q_goal=arm.ik_nearest(ball[[0, 2]]).q)
+        assert not result.success, f"throw {r.index} (truth: {truth}) was solvable: {r.message}"
     assert all(n > 0 for n in checked.values()), checked
+    assert estimate_said_no == campaign.summary.skips_true_feasible > 0
     caught = [r for r in campaign.records if r.outcome == "intercepted"]
     assert len(caught) >= 20
     for r in caught:
         ball = np.array(r.ball_at_crossing)
         result = oracle.solve(x_start, ball[[0, 2]], r.t_cross_true - t_decide, q_goal=arm.ik_nearest(ball[[0, 2]]).q)
         assert result.success, f"the oracle fails on throw {r.index}, which the loop intercepted: {result.status}"
+
+
+def test_the_all_knowing_bound_is_at_least_what_was_intercepted(campaign):
+    """Every intercepted throw was catchable by an all-knowing controller: the bound can be
+    reached, never beaten (the check is exact for the MPC's grid)."""
+    s = campaign.summary
+    assert all(r.all_knowing_reason == "feasible" for r in campaign.records if r.outcome == "intercepted")
+    assert s.intercepted_of_catchable == s.outcomes.get("intercepted", 0) <= s.catchable_all_knowing
 
 
 def _without_timing(records):
@@ -95,7 +115,7 @@ def test_throws_follow_the_writeups_distribution():
 
 def test_summary_counts_add_up(campaign):
     s = summarize(campaign.records)
-    assert sum(s.outcomes.values()) == N_THROWS == sum(s.reasons.values())
+    assert sum(s.outcomes.values()) == len(campaign.records) == sum(s.reasons.values())
     assert s.solve_ms.n == sum(r.n_solves for r in campaign.records)
     assert s.predicted_feasible == sum(r.predicted_feasible for r in campaign.records)
     assert s.intercepted_of_feasible == s.outcomes.get("intercepted", 0)  # every attempt caught (above)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -101,3 +103,117 @@ def test_batch_estimator_is_the_fit_of_every_kept_observation():
     expected = predict_crossing(fit_trajectory(np.array(kept_t), np.array(kept_p), 0.05))
     got = est.predict(kept_t[-1])
     assert got.t_cross == expected.t_cross and np.array_equal(got.point, expected.point)
+
+
+# ------------------------------------------------------------------ degenerate data
+def test_two_distinct_time_stamps_cannot_fit_a_quadratic(rng):
+    """Ten observations on two time stamps determine a line, not a parabola: an error,
+    not g = -224341 m/s^2."""
+    t = np.repeat([0.0, 0.1], 5)
+    p = propagate(THROW, t) + rng.normal(0, 0.005, (10, 3))
+    with pytest.raises(EstimationError, match="only 2 distinct time stamps"):
+        fit_trajectory(t, p)
+    fit_trajectory(np.r_[t, 0.05], np.vstack([p, propagate(THROW, 0.05)]))  # a third stamp suffices
+
+
+def test_unsorted_times_give_the_sorted_fit(rng):
+    t, p = _observe(36, rng)
+    order = rng.permutation(36)
+    shuffled, ordered = fit_trajectory(t[order], p[order], 0.05), fit_trajectory(t, p, 0.05)
+    assert shuffled.t_last == t.max() == ordered.t_last
+    for a, b in ((shuffled.cx, ordered.cx), (shuffled.cy, ordered.cy), (shuffled.cz, ordered.cz)):
+        np.testing.assert_allclose(a, b, rtol=1e-9, atol=1e-12)
+    assert predict_crossing(shuffled).t_cross == pytest.approx(predict_crossing(ordered).t_cross, rel=1e-12)
+
+
+@pytest.mark.parametrize("t", [["a"] * 6, [object()] * 6, ["0.1", "0.2", "zero", "0.4", "0.5", "0.6"]])
+def test_times_that_are_not_numbers_are_an_estimation_error(rng, t):
+    with pytest.raises(EstimationError, match="must be numbers"):
+        fit_trajectory(t, rng.normal(size=(6, 3)))
+
+
+def test_a_perfect_sensor_fits_exactly_with_or_without_the_prior():
+    """sigma = 0 is a sensor without noise: the prior then weighs nothing and the fit is exact
+    (it used to divide by zero and give a crossing of nan)."""
+    t = np.arange(36) * PHYSICS_DT
+    p = propagate(THROW, t)
+    for prior in (None, 0.05):
+        fit = fit_trajectory(t, p, prior, sigma=0.0)
+        np.testing.assert_allclose(fit.cz, [THROW.p[2], THROW.v[2], -9.81], atol=1e-9)
+        crossing = predict_crossing(fit)
+        assert np.isfinite(crossing.point).all() and crossing.t_cross == pytest.approx(1.0, abs=1e-9)
+        assert crossing.std is not None and np.all(crossing.std == 0.0)
+
+
+@pytest.mark.parametrize("sigma", [-0.005, float("nan"), float("inf")])
+def test_a_negative_or_non_finite_sigma_is_refused(rng, sigma):
+    t, p = _observe(36, rng)
+    with pytest.raises(EstimationError, match="sigma must be a finite number >= 0"):
+        fit_trajectory(t, p, 0.05, sigma)
+
+
+# ------------------------------------------------------------------ the crossing's uncertainty
+MONTE_CARLO_THROWS = [
+    THROW,  # the write-up's demo throw
+    BallState(np.array([1.2, 0.5, 1.0]), np.array([0.0, -0.25, 9.79])),  # nearly vertical, crosses at 2 s
+    BallState(np.array([-2.0, -3.0, 1.2]), np.array([3.0, 4.0, 4.0])),  # from the other side, along +x
+]
+
+
+def _monte_carlo(throw, prior, spread_of=lambda crossing, fit: crossing.std, draws=600, seed=11):
+    """Draw the observation noise (and g from the prior, when there is one) ``draws`` times;
+    return the ratio of the crossing error's empirical spread to the median predicted one."""
+    n, sigma = 36, 0.005
+    t = np.arange(n) * PHYSICS_DT
+    rng = np.random.default_rng(seed)
+    errors, predicted = [], []
+    for _ in range(draws):
+        g = -9.81 + (rng.normal(0.0, prior) if prior else 0.0)
+        acc = np.array([0.0, 0.0, g])
+        truth = throw.p + throw.v * t[:, None] + 0.5 * acc * t[:, None] ** 2
+        fit = fit_trajectory(t, truth + rng.normal(0, sigma, truth.shape), prior, sigma)
+        crossing = predict_crossing(fit)
+        tc = -throw.p[1] / throw.v[1]
+        true_point = throw.p + throw.v * tc + 0.5 * acc * tc**2
+        errors.append([crossing.t_cross - tc, crossing.point[0] - true_point[0], crossing.point[2] - true_point[2]])
+        predicted.append(spread_of(crossing, fit))
+    return np.std(errors, axis=0) / np.median(predicted, axis=0)
+
+
+@pytest.mark.parametrize("throw", MONTE_CARLO_THROWS, ids=["demo", "vertical", "mirrored"])
+@pytest.mark.parametrize("prior", [None, 0.05], ids=["plain", "prior"])
+def test_predicted_crossing_spread_matches_a_monte_carlo(throw, prior):
+    """The crossing's predicted standard deviations (t, x, z) are within 10 % of the spread
+    of its error over 600 draws of the observation noise (the write-up's 0.15 s window).
+    With the prior, each draw's g comes from the prior too: the covariance is the Bayesian
+    posterior's, which counts what is not known about g."""
+    ratio = _monte_carlo(throw, prior)
+    assert np.all(np.abs(ratio - 1.0) < 0.10), ratio
+
+
+def test_the_monte_carlo_comparison_fails_on_a_wrong_covariance():
+    """Negative control: a covariance that forgets the uncertainty of vy (the crossing
+    time's main source) is caught by the same comparison."""
+    from lesson_lib.estimation import crossing_covariance
+
+    def forgetting_vy(crossing, fit):
+        wrong = dataclasses.replace(fit, cov_xy=fit.cov_xy * np.array([[1.0, 0.0], [0.0, 0.0]]))
+        return np.sqrt(np.diag(crossing_covariance(wrong, crossing.t_cross)))
+
+    ratio = _monte_carlo(THROW, 0.05, forgetting_vy, draws=200)
+    assert abs(ratio[0] - 1.0) > 0.10, ratio
+
+
+def test_a_speed_that_cannot_be_told_from_zero_is_not_a_crossing(rng):
+    """vy = 0 (the ball flies parallel to the plane, or sits in it): the estimator says the
+    speed is indistinct instead of predicting a crossing thousands of seconds away or calling
+    a ball in the plane "too soon"."""
+    from lesson_lib.estimation import BatchEstimator, IndistinctVelocity
+
+    for y0 in (3.0, 0.0):
+        est = BatchEstimator(gravity_prior_std=0.05)
+        throw = BallState(np.array([1.0, y0, 1.0]), np.array([0.0, 0.0, 3.0]))
+        for k in range(36):
+            est.update(k * PHYSICS_DT, propagate_discrete(throw, k) + rng.normal(0, 0.005, 3))
+        with pytest.raises(IndistinctVelocity, match="cannot be told from zero"):
+            est.predict(35 * PHYSICS_DT)

@@ -33,15 +33,20 @@ EXACT_FIELDS = (
     "n_solves",
     "n_failed_solves",
     "best_effort_solves",
+    "all_knowing_reason",
+    "truth_at_decision_reason",
 )
+
+
+def _records(result) -> list[dict]:
+    return [{k: v for k, v in r.to_json().items() if k not in TIMING_FIELDS} for r in result.records]
 
 
 def _campaign_records() -> list[dict]:
     from lesson_lib.campaign import run_campaign
     from lesson_lib.loop import LoopConfig
 
-    result = run_campaign(N_THROWS, SEED, LoopConfig())
-    return [{k: v for k, v in r.to_json().items() if k not in TIMING_FIELDS} for r in result.records]
+    return _records(run_campaign(N_THROWS, SEED, LoopConfig()))
 
 
 def differences(golden: list[dict], now: list[dict]) -> list[str]:
@@ -71,9 +76,9 @@ def differences(golden: list[dict], now: list[dict]) -> list[str]:
     return found
 
 
-def test_campaign_matches_the_golden_file() -> None:
+def test_campaign_matches_the_golden_file(campaign_200) -> None:
     golden = json.loads(GOLDEN.read_text())["records"]
-    found = differences(golden, _campaign_records())
+    found = differences(golden, _records(campaign_200))
     assert not found, f"{len(found)} difference(s) from {GOLDEN.name}:\n" + "\n".join(found[:20])
 
 

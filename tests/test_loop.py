@@ -10,7 +10,7 @@ import pytest
 from lesson_lib.ballistics import PHYSICS_DT, BallState
 from lesson_lib.episode import EpisodeRecord
 from lesson_lib.estimation import fit_trajectory, predict_crossing
-from lesson_lib.loop import InterceptionLoop, Outcome
+from lesson_lib.loop import InterceptionLoop, LoopConfig, Outcome
 from lesson_lib.scenarios import DEMO_THROW
 
 DEMO = DEMO_THROW
@@ -72,7 +72,9 @@ def test_same_seed_same_numbers(loop, demo_episode):
 @pytest.mark.parametrize(
     "p0, v0, outcome, reason, words",
     [
-        ([4, 3, 1.5], [-4, 0.0, 5], "skipped", "no_crossing", "does not approach"),
+        ([4, 3, 1.5], [-4, 0.0, 5], "skipped", "vy_uncertain", "cannot be told from zero"),
+        ([1, 0.0, 1.0], [0, 0.0, 3], "skipped", "vy_uncertain", "cannot be told from zero"),
+        ([1, 4.2, 1.0], [0, -1.0, 20.6], "skipped", "beyond_horizon", "after the latest this episode"),
         ([4, 3, 1.5], [-4, 2.0, 5], "skipped", "no_crossing", "does not approach"),
         ([4, 0.2, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "during the observation window"),
         ([4, 0.5, 1.5], [-4, -3.0, 5], "skipped", "too_soon", "under the 0.1 s"),
@@ -132,3 +134,48 @@ def test_record_has_the_documented_fields(demo_episode):
     np.testing.assert_allclose(
         np.hypot(*(np.array(rec["ee_at_crossing"]) - rec["ball_at_crossing"])[[0, 2]]), rec["miss_m"], atol=1e-12
     )
+
+
+def test_no_skip_of_a_nearly_vertical_throw_gives_a_false_physical_reason(loop):
+    """vy = -0.25 m/s: the crossing comes at 2 s at (1.2, 0.96) m, well within reach, but after
+    0.15 s its height is known only to a metre or two.  A skip may say the estimate is too
+    uncertain; it may not blame the ground or the reach, which the truth contradicts."""
+    throw = BallState(np.array([1.2, 0.5, 1.0]), np.array([0.0, -0.25, 9.79]))
+    reasons = []
+    for seed in range(10):
+        ep = loop.run(throw, seed=seed)
+        assert ep.truth_at_decision is not None and ep.truth_at_decision.feasible
+        reasons.append(ep.reason.value if ep.outcome is Outcome.SKIPPED else ep.outcome.value)
+    assert set(reasons) <= {"crossing_uncertain", "intercepted", "missed"}, reasons
+    assert "crossing_uncertain" in reasons
+
+
+def test_a_perfect_sensor_intercepts(arm):
+    with InterceptionLoop(arm, LoopConfig(noise_sigma=0.0)) as lp:
+        ep = lp.run(DEMO, seed=0)
+    assert ep.outcome is Outcome.INTERCEPTED, ep.message
+    assert ep.miss_m < 0.003
+
+
+@pytest.mark.parametrize(
+    "field, value, words",
+    [
+        ("noise_sigma", -0.005, "noise_sigma must be >= 0"),
+        ("noise_sigma", float("nan"), "noise_sigma must be a finite number"),
+        ("solve_rate_hz", 0.0, "solve_rate_hz must be > 0"),
+        ("gravity_prior_std", -1.0, "gravity_prior_std must be None or"),
+        ("t_max_s", 0.2, "leaves no time"),
+        ("backend", "cplex", "is not a back-end"),
+        ("q_start", (0.0, float("inf"), 0.0), "q_start must be three finite"),
+    ],
+)
+def test_a_meaningless_loop_config_is_refused(field, value, words):
+    with pytest.raises(ValueError, match=words):
+        LoopConfig(**{field: value})
+
+
+def test_the_truth_is_judged_from_the_start_and_from_the_decision(demo_episode):
+    """The record says what the check makes of the true crossing: at t = 0 from the start
+    (the all-knowing bound) and at the decision from the arm's state then."""
+    rec = demo_episode.to_record()
+    assert rec.all_knowing_reason == rec.truth_at_decision_reason == "feasible"
