@@ -18,10 +18,13 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     config       LoopConfig, the loop's schedule
     loop         wires world, observer, controller and referee for one throw after another
     sim          the PyBullet world: arm, ball, stepping, state, motors
-    campaign     many throws, serial or parallel; the summary
+    campaign     many throws, serial or parallel; the summary (and the all-knowing bound)
+    workers      worker processes that survive a worker's death and stop cleanly on a signal
     bench        speed of the back-ends, the loop and campaigns
     viz/         plots, meshcat scenes and animations, the classroom panel (read records only)
     grading      the exercises' checks, adapters and the instructor's commands
+    arguments    the command line's argument checks (one-line errors, exit code 2)
+    files        output files checked before the work and written atomically
     testmode     the one switch that shortens long sweeps when notebooks run under the tests
 """
 

@@ -1,15 +1,27 @@
 """Command line: ``python -m lesson_lib demo | campaign | bench | grade``: argument parsing, and
-each command handed to the module that does the work."""
+each command handed to the module that does the work.
+
+Every argument is checked as it is parsed (``arguments``), output paths included, so a bad
+one costs no work: one line naming it, exit code 2.  Outputs are written atomically
+(``files``); if writing fails anyway, the result goes to a rescue file and the line says where.
+"""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
+
+from .arguments import Parser, finite_float, integer, output_file, real, scheduler_address, usable_cores
+from .files import save_output
+
+SEED = integer(0, None, "a seed")
+MAX_THROWS = 10**9
 
 
 def _demo(args: argparse.Namespace) -> int:
@@ -21,21 +33,25 @@ def _demo(args: argparse.Namespace) -> int:
     with InterceptionLoop(config=LoopConfig(backend=args.backend)) as loop:
         episode = loop.run(throw, seed=args.seed)
     print(format_episode(episode))
+    status = 0 if episode.outcome.value != "error" else 1
     if args.html:
-        from .viz.meshcat_scene import write_episode_html
+        from .viz.meshcat_scene import episode_html
 
-        path = write_episode_html(episode, Path(args.html))
-        print(f"animation written to {path}")
-    return 0 if episode.outcome.value != "error" else 1
+        status = max(status, save_output(episode_html(episode), args.html, "demo", "animation"))
+    return status
 
 
 def _campaign(args: argparse.Namespace) -> int:
     from .campaign import format_summary, run_campaign
     from .loop import LoopConfig
 
-    if args.n < 1:
-        print("campaign: --n must be at least 1", file=sys.stderr)
-        return 2
+    if args.scheduler is not None:
+        from .campaign import SchedulerUnreachable, check_scheduler
+
+        try:
+            check_scheduler(args.scheduler)
+        except SchedulerUnreachable as exc:
+            args.parser.error(f"argument --scheduler: {exc}")
     result = run_campaign(
         args.n,
         args.seed,
@@ -43,12 +59,18 @@ def _campaign(args: argparse.Namespace) -> int:
         workers=args.workers,
         scheduler=args.scheduler,
         progress=not args.quiet,
+        handle_signals=True,
     )
     print(format_summary(result.summary))
+    status = 0
     if args.json:
-        Path(args.json).write_text(json.dumps(result.to_json(), indent=1))
-        print(f"records written to {args.json}")
-    return 0
+        status = save_output(json.dumps(result.to_json(), indent=1), args.json, "campaign", "records")
+    if result.stopped_by is not None:
+        done = f"{len(result.records)} of {args.n} throws done"
+        saved = f", saved to {args.json}" if args.json and status == 0 else ""
+        print(f"campaign: stopped by {result.stopped_by}: {done}{saved} (summary marked partial)", file=sys.stderr)
+        return result.exit_code
+    return status
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -58,7 +80,14 @@ def _bench(args: argparse.Namespace) -> int:
 
 
 def _grade(args: argparse.Namespace) -> int:
+    from .arguments import workers_from_environment
     from .grading import cli as grading_cli
+
+    if args.workers is None:
+        try:
+            args.workers = workers_from_environment("LESSON_LIB_GRADE_WORKERS")
+        except ValueError as exc:
+            args.parser.error(str(exc))
 
     return int(grading_cli(args))
 
@@ -67,16 +96,16 @@ def build_parser() -> argparse.ArgumentParser:
     from .mpc.backends import BACKENDS, DEFAULT_BACKEND
     from .scenarios import DEMO_P0, DEMO_V0
 
-    parser = argparse.ArgumentParser(
-        prog="python -m lesson_lib", description="Intercept a thrown ball with a planar arm and MPC."
-    )
+    cores = usable_cores()
+    workers = integer(1, cores, "this machine's usable cores")
+    parser = Parser(prog="python -m lesson_lib", description="Intercept a thrown ball with a planar arm and MPC.")
     sub = parser.add_subparsers(dest="command", required=True)
 
     demo = sub.add_parser("demo", help="run one interception and print a short report")
-    demo.add_argument("--seed", type=int, default=0, help="observation-noise seed (default 0)")
+    demo.add_argument("--seed", type=SEED, default=0, help="observation-noise seed (default 0)")
     demo.add_argument(
         "--p0",
-        type=float,
+        type=finite_float,
         nargs=3,
         default=DEMO_P0,
         metavar=("X", "Y", "Z"),
@@ -84,47 +113,68 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument(
         "--v0",
-        type=float,
+        type=finite_float,
         nargs=3,
         default=DEMO_V0,
         metavar=("VX", "VY", "VZ"),
         help="ball velocity, m/s (default: -4 -3 5)",
     )
-    demo.add_argument("--html", help="also write the episode's animation as a self-contained HTML page")
+    demo.add_argument(
+        "--html", type=output_file, help="also write the episode's animation as a self-contained HTML page"
+    )
     demo.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
-    demo.set_defaults(func=_demo)
+    demo.set_defaults(func=_demo, parser=demo)
 
     camp = sub.add_parser("campaign", help="run many throws from the write-up's distribution")
-    camp.add_argument("--n", type=int, default=200, help="number of throws (default 200)")
-    camp.add_argument("--seed", type=int, default=0, help="campaign seed (default 0)")
-    camp.add_argument("--json", help="write one record per throw and the summary to this file")
-    camp.add_argument("--workers", type=int, default=1, help="local worker processes (default 1)")
-    camp.add_argument("--scheduler", help="address of a Dask scheduler to run the throws on")
+    camp.add_argument("--n", type=integer(1, MAX_THROWS), default=200, help="number of throws (default 200)")
+    camp.add_argument("--seed", type=SEED, default=0, help="campaign seed (default 0)")
+    camp.add_argument("--json", type=output_file, help="write one record per throw and the summary to this file")
+    camp.add_argument("--workers", type=workers, default=1, help=f"local worker processes, 1 to {cores} (default 1)")
+    camp.add_argument("--scheduler", type=scheduler_address, help="address of a Dask scheduler to run the throws on")
     camp.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
-    camp.set_defaults(func=_campaign)
+    camp.set_defaults(func=_campaign, parser=camp)
 
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")
-    bench.add_argument("--json", help="write the measurements to this file")
-    bench.add_argument("--episodes", type=int, default=12, help="episodes whose MPC problems are replayed")
-    bench.add_argument("--throws", type=int, default=1000, help="throws for the throughput measurement (default 1000)")
-    bench.set_defaults(func=_bench)
+    bench.add_argument("--json", type=output_file, help="write the measurements to this file")
+    bench.add_argument(
+        "--episodes", type=integer(1, 10_000), default=12, help="episodes whose MPC problems are replayed"
+    )
+    bench.add_argument(
+        "--throws",
+        type=integer(1, 10**7),
+        default=1000,
+        help="throws for the throughput measurement (default 1000)",
+    )
+    bench.set_defaults(func=_bench, parser=bench)
 
     grade = sub.add_parser("grade", help="grade a folder of submitted exercise notebooks into a CSV")
     grade.add_argument("submissions", help="folder of submitted .ipynb files")
     grade.add_argument(
         "--exercise", help="grade only this exercise (default: otter's metadata in each notebook, else its file name)"
     )
-    grade.add_argument("--csv", default="grades.csv", help="output CSV (default grades.csv)")
-    grade.add_argument("--timeout", type=float, default=300.0, help="seconds allowed per submission")
-    grade.add_argument("--workers", type=int, default=1, help="submissions graded at the same time (default 1)")
-    grade.set_defaults(func=_grade)
+    grade.add_argument("--csv", type=output_file, default=Path("grades.csv"), help="output CSV (default grades.csv)")
+    grade.add_argument(
+        "--timeout", type=real(0.0, 86400.0), default=300.0, help="seconds allowed per submission (0 to 86400]"
+    )
+    grade.add_argument(
+        "--workers",
+        type=workers,
+        default=None,
+        help=f"submissions graded at the same time, 1 to {cores} (default: $LESSON_LIB_GRADE_WORKERS, else 1)",
+    )
+    grade.set_defaults(func=_grade, parser=grade)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except BrokenPipeError:  # the reader went away (``| head``): stop quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

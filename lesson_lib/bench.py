@@ -27,7 +27,6 @@ import time
 from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -338,6 +337,7 @@ def main(args: argparse.Namespace) -> int:
     result = run_bench(n_episodes=args.episodes, n_throws=args.throws)
     print(format_bench(result))
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=1))
-        print(f"measurements written to {args.json}")
+        from .files import save_output
+
+        return save_output(json.dumps(result, indent=1), args.json, "bench", "measurements")
     return 0

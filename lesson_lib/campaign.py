@@ -3,16 +3,22 @@
 Each throw i of a campaign with seed S gets its own noise seed from
 ``numpy.random.SeedSequence([S, i])``, so a throw's result does not depend on which worker
 runs it or in which order: serial, process-pool and Dask runs give identical records.
-The throws come from ``scenarios.WRITE_UP_THROWS`` unless another distribution is given.
+The throws come from ``scenarios.WRITE_UP_THROWS`` unless another distribution is given,
+and are drawn as they are needed (a campaign of 10^8 throws starts at once).
+
+A campaign loses nothing to a fault: a throw that raises is recorded as an error
+(``InterceptionLoop.run``); a worker process that dies is replaced and its throws re-run
+(``workers.WorkerPool``); a signal (SIGINT, SIGTERM, SIGHUP, with ``handle_signals``)
+stops it with the records finished so far, the summary marked partial.
 """
 
 from __future__ import annotations
 
-import math
+import contextlib
+import functools
 import sys
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -24,10 +30,14 @@ from .episode import EpisodeRecord
 from .loop import InterceptionLoop
 from .outcomes import Outcome, Reason
 from .scenarios import WRITE_UP_THROWS, ThrowDistribution
+from .workers import StopFlag, Stopped, WorkerLost, WorkerPool, chunk_size, stop_on_signals
 
 __all__ = [
     "Job",
     "make_jobs",
+    "iter_jobs",
+    "check_scheduler",
+    "SchedulerUnreachable",
     "episode_seed",
     "iter_campaign",
     "run_campaign",
@@ -59,8 +69,20 @@ class Job:
     seed: int
 
 
+def iter_jobs(n: int, seed: int, distribution: ThrowDistribution = WRITE_UP_THROWS) -> Iterator[Job]:
+    """The campaign's n throws, each drawn when it is needed."""
+    for i in range(n):
+        yield Job(i, distribution.throw(seed, i), episode_seed(seed, i))
+
+
 def make_jobs(n: int, seed: int, distribution: ThrowDistribution = WRITE_UP_THROWS) -> list[Job]:
-    return [Job(i, throw, episode_seed(seed, i)) for i, throw in enumerate(distribution.sample(n, seed))]
+    return list(iter_jobs(n, seed, distribution))
+
+
+def _require_count(name: str, value: Any, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
+        raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
+    return int(value)
 
 
 # ------------------------------------------------------------------ executors
@@ -89,20 +111,52 @@ def chunks(jobs: Sequence[Job], size: int) -> list[Sequence[Job]]:
 
 
 def iter_campaign(
-    jobs: Sequence[Job], config: LoopConfig = LoopConfig(), workers: int = 1, scheduler: str | None = None
+    jobs: Iterable[Job], config: LoopConfig = LoopConfig(), workers: int = 1, scheduler: str | None = None
 ) -> Iterator[list[EpisodeRecord]]:
-    """Yield batches of records in job order, serially, on a local process pool
-    (``workers`` > 1), or on a Dask cluster (``scheduler`` address)."""
+    """Yield batches of records: in job order serially or on a Dask cluster (``scheduler``
+    address), as they finish on local worker processes (``workers`` > 1)."""
+    workers = _require_count("workers", workers, 1)
     if scheduler is not None:
-        yield from _iter_dask(jobs, config, scheduler)
-    elif workers <= 1:
+        yield from _iter_dask(list(jobs), config, scheduler)
+    elif workers == 1:
         with InterceptionLoop(config=config) as loop:
             for job in jobs:
                 yield [_run_job(loop, job)]
     else:
-        chunk = max(1, min(8, math.ceil(len(jobs) / (4 * workers))))
-        with ProcessPoolExecutor(workers, initializer=init_worker, initargs=(config,)) as pool:
-            yield from pool.map(run_jobs, chunks(jobs, chunk))
+        yield from _iter_pool(jobs, config, workers)
+
+
+def _pool_setup(config: LoopConfig) -> InterceptionLoop:
+    return InterceptionLoop(config=config)
+
+
+def _pool_run(loop: InterceptionLoop, jobs: list[Job]) -> list[EpisodeRecord]:
+    return [_run_job(loop, job) for job in jobs]
+
+
+def lost_record(job: Job, lost: WorkerLost, config: LoopConfig) -> EpisodeRecord:
+    """The record of a throw whose worker process died twice while running it."""
+    from .episode import Episode
+    from .outcomes import Reason
+
+    episode = Episode(job.throw, job.seed, config)
+    episode.outcome, episode.reason = Outcome.ERROR, Reason.WORKER_DIED
+    episode.message = f"the worker process running this throw died twice ({lost.status})"
+    return episode.to_record(index=job.index)
+
+
+def _iter_pool(jobs: Iterable[Job], config: LoopConfig, workers: int) -> Iterator[list[EpisodeRecord]]:
+    """Local worker processes; batches of records as they finish (not in job order)."""
+    if isinstance(jobs, Sequence):
+        workers = min(workers, len(jobs))
+        chunk = chunk_size(len(jobs), max(1, workers))
+    else:
+        chunk = 8
+    if workers == 0:
+        return
+    with WorkerPool(workers, functools.partial(_pool_setup, config), _pool_run) as pool:
+        for done, lost in pool.imap(jobs, chunk):
+            yield done + [lost_record(item.item, item, config) for item in lost]
 
 
 def _dask_run(jobs: Sequence[Job], config: LoopConfig) -> list[EpisodeRecord]:
@@ -112,15 +166,38 @@ def _dask_run(jobs: Sequence[Job], config: LoopConfig) -> list[EpisodeRecord]:
     return [_run_job(_WORKER_LOOP, job) for job in jobs]
 
 
+class SchedulerUnreachable(RuntimeError):
+    """No Dask scheduler answers at the address (or dask is not installed)."""
+
+
+def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
+    """Connect to the Dask scheduler once, within ``timeout_s``; SchedulerUnreachable in
+    one line if that fails."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise SchedulerUnreachable("needs dask.distributed: pip install 'lesson_lib[parallel]'") from None
+    try:
+        with Client(address, timeout=timeout_s):
+            return
+    except Exception as exc:  # OSError, TimeoutError, ValueError for an address dask cannot parse
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SchedulerUnreachable(
+            f"no Dask scheduler answers at {address} within {timeout_s:g} s ({detail})"
+        ) from None
+
+
 def _iter_dask(jobs: Sequence[Job], config: LoopConfig, scheduler: str) -> Iterator[list[EpisodeRecord]]:
     try:
         from dask.distributed import Client
     except ImportError as exc:  # pragma: no cover - depends on the environment
-        raise RuntimeError("--scheduler needs dask.distributed: pip install 'lesson_lib[parallel]'") from exc
-    with Client(scheduler) as client:
+        raise SchedulerUnreachable("--scheduler needs dask.distributed: pip install 'lesson_lib[parallel]'") from exc
+    with Client(scheduler, timeout=10) as client:
         n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-        chunk = max(1, min(8, math.ceil(len(jobs) / (4 * n_workers))))
-        futures = [client.submit(_dask_run, part, config, pure=False) for part in chunks(jobs, chunk)]
+        futures = [
+            client.submit(_dask_run, part, config, pure=False)
+            for part in chunks(jobs, chunk_size(len(jobs), n_workers))
+        ]
         for future in futures:  # in job order
             yield future.result()
 
@@ -133,15 +210,35 @@ def run_campaign(
     scheduler: str | None = None,
     distribution: ThrowDistribution = WRITE_UP_THROWS,
     progress: bool = False,
+    handle_signals: bool = False,
 ) -> CampaignResult:
-    jobs = make_jobs(n, seed, distribution)
+    """Run n throws of the campaign ``seed``.  With ``handle_signals`` (the command line),
+    SIGINT, SIGTERM and SIGHUP stop it: the workers are stopped and the result holds the
+    records finished so far, ``stopped_by`` naming the signal.  Without it, Ctrl-C raises
+    KeyboardInterrupt as usual (the workers are stopped all the same)."""
+    n = _require_count("n", n, 0)
+    seed = _require_count("seed", seed, 0)
+    workers = _require_count("workers", workers, 1)
     records: list[EpisodeRecord] = []
+    stopped_by: str | None = None
     bar = _progress(n, progress)
-    for batch in iter_campaign(jobs, config, workers, scheduler):
-        records.extend(batch)
-        bar.update(len(batch))
-    bar.close()
-    return CampaignResult(records, seed, config.backend)
+    in_process = workers == 1 and scheduler is None
+    guard = stop_on_signals() if handle_signals else contextlib.nullcontext(StopFlag())
+    try:
+        with guard as flag:
+            for batch in iter_campaign(iter_jobs(n, seed, distribution), config, workers, scheduler):
+                if flag.signal_name is not None:  # the signal was caught on the way (inside a solver)
+                    if not in_process:  # a throw run here while the signal came is not to be trusted
+                        records.extend(batch)
+                    raise Stopped(flag.signal_name)
+                records.extend(batch)
+                bar.update(len(batch))
+    except Stopped as stop:
+        stopped_by = stop.signal_name
+    finally:
+        bar.close()
+    records.sort(key=lambda r: -1 if r.index is None else r.index)
+    return CampaignResult(records, seed, config.backend, n_requested=n, stopped_by=stopped_by)
 
 
 def _progress(n: int, enabled: bool) -> Any:
@@ -269,21 +366,30 @@ def summarize(records: Sequence[EpisodeRecord], n_requested: int | None = None) 
 
 @dataclass
 class CampaignResult:
-    """The records of a campaign (one per throw, in order), its seed and back-end, and the summary."""
+    """The records of a campaign (one per throw, in order), its seed and back-end, and the
+    summary; ``stopped_by`` names the signal that stopped it early (else None)."""
 
     records: list[EpisodeRecord]
     seed: int
     backend: str
+    n_requested: int | None = None
+    stopped_by: str | None = None
     summary: CampaignSummary = field(init=False)
 
     def __post_init__(self) -> None:
-        self.summary = summarize(self.records)
+        self.summary = summarize(self.records, self.n_requested)
+
+    @property
+    def exit_code(self) -> int:
+        """0 for a whole campaign; 128 + the signal's number for one stopped by a signal."""
+        return 0 if self.stopped_by is None else Stopped(self.stopped_by).exit_code
 
     def to_json(self) -> dict[str, Any]:
         return {
             "seed": self.seed,
             "backend": self.backend,
             "n": len(self.records),
+            "stopped_by": self.stopped_by,
             "records": [r.to_json() for r in self.records],
             "summary": self.summary.to_json(),
         }

@@ -84,8 +84,9 @@ class LoopConfig:
             raise ValueError(f"LoopConfig.q_start must be three finite joint values, got {self.q_start!r}")
         if self.observation_window_s + self.hold_after_s >= self.t_max_s:
             raise ValueError(
-                f"LoopConfig.t_max_s = {self.t_max_s} s leaves no time for a throw after the "
-                f"{self.observation_window_s} s window and the {self.hold_after_s} s hold"
+                f"LoopConfig.t_max_s = {self.t_max_s} s leaves no time for a throw after "
+                f"LoopConfig.observation_window_s = {self.observation_window_s} s and "
+                f"LoopConfig.hold_after_s = {self.hold_after_s} s"
             )
         for name in ("backend", "closest_approach_backend") + (("fallback_backend",) if self.fallback_backend else ()):
             if getattr(self, name) not in BACKENDS:

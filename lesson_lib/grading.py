@@ -30,6 +30,7 @@ import contextlib
 import csv
 import dataclasses
 import functools
+import io
 import json
 import math
 import os
@@ -51,6 +52,7 @@ import numpy as np
 from . import scenarios
 from .ballistics import PHYSICS_DT, BallState, NoCrossing, crossing_fraction
 from .dynamics import rollout
+from .files import save_output, write_atomic
 from .robot import JOINT_NAMES, ArmModel, load_arm
 
 EXERCISES = (
@@ -1438,27 +1440,33 @@ def grade_folder(
     return grades, skipped
 
 
-def write_csv(grades: Sequence[SubmissionGrade], path: Path) -> None:
+def csv_text(grades: Sequence[SubmissionGrade]) -> str:
     """One row per submission: its points per question, total, possible, status, notes."""
     questions: list[str] = []
     for g in grades:
         questions += [q for q in g.possible if q not in questions]
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        w = csv.writer(f)
-        w.writerow(["submission", "exercise", *questions, "total", "possible", "status", "notes"])
-        for g in grades:
-            notes = " | ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
-            w.writerow(
-                [
-                    Path(g.submission).name,
-                    g.exercise,
-                    *[_num(g.points[q]) if q in g.possible else "" for q in questions],
-                    _num(g.total),
-                    _num(g.total_possible),
-                    g.status,
-                    notes,
-                ]
-            )
+    out = io.StringIO(newline="")
+    w = csv.writer(out)
+    w.writerow(["submission", "exercise", *questions, "total", "possible", "status", "notes"])
+    for g in grades:
+        notes = " | ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
+        w.writerow(
+            [
+                Path(g.submission).name,
+                g.exercise,
+                *[_num(g.points[q]) if q in g.possible else "" for q in questions],
+                _num(g.total),
+                _num(g.total_possible),
+                g.status,
+                notes,
+            ]
+        )
+    return out.getvalue()
+
+
+def write_csv(grades: Sequence[SubmissionGrade], path: Path) -> None:
+    """The gradebook CSV (``csv_text``), written atomically: a failure keeps the old file."""
+    write_atomic(path, csv_text(grades))
 
 
 def _num(x: float) -> str:
@@ -1504,11 +1512,11 @@ def cli(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 2
-    workers = int(getattr(args, "workers", None) or os.environ.get("LESSON_LIB_GRADE_WORKERS", 1))
+    workers = getattr(args, "workers", None) or 1  # the command line reads $LESSON_LIB_GRADE_WORKERS
     grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers)
-    write_csv(grades, Path(args.csv))
     print(format_summary(grades, skipped))
-    print(f"grades written to {args.csv}")
+    if save_output(csv_text(grades), Path(args.csv), "grade", "grades") != 0:
+        return 1
     return 0 if all(g.status == "graded" for g in grades) and not skipped else 1
 
 

@@ -141,7 +141,8 @@ def test_cli_campaign_writes_the_json(tmp_path):
     assert len(data["records"]) == 6 and "summary" in data
     assert set(data["records"][0]) == documented_fields("record field")
     assert set(data["summary"]) == documented_fields("summary field")
-    assert set(data) == {"seed", "backend", "n", "records", "summary"}
+    assert set(data) == {"seed", "backend", "n", "stopped_by", "records", "summary"}
+    assert data["stopped_by"] is None and data["summary"]["partial"] is False
 
 
 def documented_fields(header: str) -> set[str]:
@@ -179,7 +180,7 @@ def test_cli_rejects_a_bad_count(tmp_path):
         cwd=tmp_path,
         timeout=120,
     )
-    assert proc.returncode == 2 and "--n must be at least 1" in proc.stderr
+    assert proc.returncode == 2 and "argument --n: expected an integer from 1" in proc.stderr
 
 
 def test_process_pool_gives_the_serial_records(campaign):

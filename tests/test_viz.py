@@ -144,3 +144,24 @@ def test_the_demo_panel_throws_what_the_sliders_say():
     np.testing.assert_allclose(p0, [4.0, 3.0, 1.5])
     np.testing.assert_allclose(v0, [-4.0, -2.5, 5.0])
     assert seed == 3 and isinstance(found["Output"][0], widgets.Output)
+
+
+def test_the_success_map_leaves_no_throw_out(campaign_200) -> None:
+    """Every record with a crossing is a point of the map, whatever its reason (a reason
+    without a colour of its own falls under "other"; it used to vanish)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import dataclasses
+
+    import matplotlib.pyplot as plt
+
+    from lesson_lib.viz.plots import plot_success_map
+
+    records = list(campaign_200.records)
+    records.append(dataclasses.replace(records[0], outcome="skipped", reason="a_reason_not_yet_invented"))
+    fig, ax = plt.subplots()
+    plot_success_map(records, ax)
+    plotted = sum(len(c.get_offsets()) for c in ax.collections)
+    plt.close(fig)
+    assert plotted == sum(r.ball_at_crossing is not None for r in records)

@@ -151,12 +151,20 @@ OUTCOME_REASON_COLOURS = {
     "skipped:not_in_time": "tab:orange",
     "skipped:too_soon": "tab:brown",
     "skipped:no_crossing": "tab:pink",
+    "skipped:crossing_uncertain": "tab:olive",
+    "skipped:vy_uncertain": "tab:cyan",
+    "skipped:beyond_horizon": "tab:gray",
+    "skipped:estimation_failed": "darkred",
     "error": "black",
+    "other": "magenta",
 }
 
 
 def _category(record: EpisodeRecord) -> str:
-    return f"skipped:{record.reason}" if record.outcome == "skipped" else record.outcome
+    """The colour key of a record: its outcome (skips by reason); "other" if none fits, so
+    that no throw is left out of a figure."""
+    key = f"skipped:{record.reason}" if record.outcome == "skipped" else record.outcome
+    return key if key in OUTCOME_REASON_COLOURS else "other"
 
 
 def plot_success_map(records: Sequence[EpisodeRecord], ax: Any = None, horizontal: str = "x") -> Any:
