@@ -9,13 +9,15 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     dynamics     the joints' double integrator: one step, rollouts, the reachable interval
     ballistics   the ball in flight, PyBullet's integrator, the plane crossing (and its interpolation)
     observer     the sensor: noisy observations of the ball
-    estimation   least-squares fit, the predicted crossing, the Estimator the controller uses
+    estimation   least-squares fit, the predicted crossing and its uncertainty, the Estimator protocol
+    kalman       the recursive estimator: the Kalman filter in information form (equals the batch fit)
     feasibility  can this throw be intercepted from this state, and why not
     mpc/         one OCP transcription; fixed-time, closest-approach and free-time MPC; solver back-ends
-    control      the interceptor: decide, re-plan (the policy), command; it never sees the simulator
+    control      the interceptor: decide (the write-up's window, or early under uncertainty), re-plan,
+                 command; it never sees the simulator
     referee      the truth: the true crossing, the miss, the verdict
     episode      the record of a throw, its JSON row and its report
-    config       LoopConfig, the loop's schedule
+    config       LoopConfig, the loop's schedule, and the named policies
     loop         wires world, observer, controller and referee for one throw after another
     sim          the PyBullet world: arm, ball, stepping, state, motors
     campaign     many throws, serial or parallel; the summary (and the all-knowing bound)

@@ -33,6 +33,7 @@ import numpy as np
 
 from .ballistics import PHYSICS_DT, BallState, propagate_discrete
 from .campaign import Job, chunks, init_worker, make_jobs, run_jobs
+from .config import DEFAULT_POLICY, POLICIES, with_policy
 from .episode import Episode, EpisodeRecord
 from .estimation import fit_trajectory, predict_crossing
 from .feasibility import check_interception
@@ -174,20 +175,25 @@ def record_problems(
     return sequences, episodes, jobs
 
 
+def _realtime_pass(loop: InterceptionLoop, jobs: Sequence[Job]) -> tuple[float, float]:
+    """One pass over the throws: simulated seconds per wall-clock second of ``loop.run``,
+    and the simulated seconds."""
+    simulated = wall = 0.0
+    for job in jobs:
+        start = time.perf_counter()
+        ep = loop.run(job.throw, job.seed)
+        wall += time.perf_counter() - start
+        simulated += ep.t[-1]
+    return simulated / wall, simulated
+
+
 def loop_speed(jobs: Sequence[Job], config: LoopConfig, passes: int = 5) -> dict[str, Any]:
     """Simulated seconds per wall-clock second of the closed loop on these throws, each
     pass running all of them once in one InterceptionLoop; the median pass is the figure,
     the spread between passes shows the machine's noise."""
-    factors = []
     with InterceptionLoop(config=config) as loop:
-        for _ in range(passes):
-            simulated = wall = 0.0
-            for job in jobs:
-                start = time.perf_counter()
-                ep = loop.run(job.throw, job.seed)
-                wall += time.perf_counter() - start
-                simulated += ep.t[-1]
-            factors.append(simulated / wall)
+        runs = [_realtime_pass(loop, jobs) for _ in range(passes)]
+    factors, simulated = [f for f, _ in runs], runs[-1][1]
     return {
         "episodes": len(jobs),
         "passes": passes,
@@ -196,6 +202,31 @@ def loop_speed(jobs: Sequence[Job], config: LoopConfig, passes: int = 5) -> dict
         "realtime_factor_min": min(factors),
         "realtime_factor_max": max(factors),
         "backend": config.backend,
+    }
+
+
+def loop_speed_by_policy(jobs: Sequence[Job], config: LoopConfig, passes: int = 5) -> dict[str, Any]:
+    """The loop's real-time factor under each named policy, passes interleaved (policy A,
+    policy B, A, B, ...) so that the machine's drift falls on all alike; and each
+    policy's median factor as a ratio to the write-up's."""
+    factors: dict[str, list[float]] = {name: [] for name in POLICIES}
+    loops = {name: InterceptionLoop(config=with_policy(config, name)) for name in POLICIES}
+    try:
+        for _ in range(passes):
+            for name, loop in loops.items():
+                factors[name].append(_realtime_pass(loop, jobs)[0])
+    finally:
+        for loop in loops.values():
+            loop.close()
+    base = float(np.median(factors[DEFAULT_POLICY]))
+    return {
+        name: {
+            "realtime_factor": float(np.median(f)),
+            "realtime_factor_min": min(f),
+            "realtime_factor_max": max(f),
+            "ratio_to_write_up": float(np.median(f)) / base,
+        }
+        for name, f in factors.items()
     }
 
 
@@ -287,6 +318,7 @@ def run_bench(
             "speedup_vs_baseline": base_median / st["median"],
         }
     loop = loop_speed(jobs, config)
+    by_policy = loop_speed_by_policy(jobs, config)
     throughput = [campaign_throughput(n_throws, w, seed, config) for w in (1, 2)]
     slowest = max([max(r["ms"]) for r in replayed.values()] + [c["max_solve_ms"] for c in throughput])
     return {
@@ -296,6 +328,7 @@ def run_bench(
         "near_end_problems": sum(p.T < OBSERVATION_WINDOW_S for _, ps in sequences for p in ps),
         "backends": table,
         "loop": loop,
+        "loop_by_policy": by_policy,
         "campaign": throughput,
         "default_backend": config.backend,
     }
@@ -320,6 +353,11 @@ def format_bench(result: dict[str, Any]) -> str:
         f"run {lp['passes']} times: {lp['realtime_factor']:.0f}x real time (median pass; "
         f"{lp['realtime_factor_min']:.0f}-{lp['realtime_factor_max']:.0f}x)",
     ]
+    for name, lp in result.get("loop_by_policy", {}).items():
+        lines.append(
+            f"  policy {name:<14} {lp['realtime_factor']:.0f}x real time ({lp['realtime_factor_min']:.0f}-"
+            f"{lp['realtime_factor_max']:.0f}x), {lp['ratio_to_write_up']:.2f} of the write-up's (passes interleaved)"
+        )
     for c in result["campaign"]:
         lines.append(
             f"campaign, {c['workers']} worker(s): {c['throws']} throws in {c['wall_s']:.1f} s = "

@@ -4,7 +4,7 @@ controller and the Episode record share.  Its defaults come from ``scenarios``."
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from .ballistics import PHYSICS_DT
 from .mpc.backends import BACKENDS, DEFAULT_BACKEND
@@ -18,6 +18,9 @@ from .scenarios import (
     SOLVE_RATE_HZ,
     START_POSE,
 )
+
+ESTIMATORS = ("batch", "kalman")
+DECISIONS = ("window", "early")
 
 
 @dataclass(frozen=True)
@@ -37,6 +40,13 @@ class LoopConfig:
       episode could end before it;
     * ``plausible_sigmas``: a "no" from the check stands only if it also holds for the
       crossings this many standard deviations away (else ``crossing_uncertain``);
+    * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit) or ``"kalman"`` (the
+      recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step);
+    * ``decision``: ``"window"`` (the write-up's: watch ``observation_window_s``, decide once)
+      or ``"early"`` (look at 20 Hz from the 5th observation; commit when the crossing is
+      feasible and so are at least ``commit_probability`` of its samples, give up when
+      neither it nor any sample is, else keep looking, and meanwhile move towards it when
+      at least ``shadow_probability`` are);  ``POLICIES`` names the useful pairs;
     * ``mpc``: the MPC's horizon, weights and caps;  ``backend``: its solver;
       ``fallback_backend``: the solver tried when the first fails on a possible problem;
       ``closest_approach_backend``: the solver of the closest-approach MPC (IPOPT: robust on
@@ -53,6 +63,10 @@ class LoopConfig:
     t_max_s: float = 4.0
     crossing_slack_s: float = 0.5
     plausible_sigmas: float = 2.0
+    estimator: str = "batch"
+    decision: str = "window"
+    commit_probability: float = 0.9
+    shadow_probability: float = 0.15
     mpc: MPCConfig = MPCConfig()
     backend: str = DEFAULT_BACKEND
     fallback_backend: str | None = "fatrop"
@@ -68,6 +82,8 @@ class LoopConfig:
             "hold_after_s",
             "crossing_slack_s",
             "plausible_sigmas",
+            "commit_probability",
+            "shadow_probability",
         )
         for name in positive + at_least_zero:
             value = getattr(self, name)
@@ -77,6 +93,9 @@ class LoopConfig:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {value!r}")
             if name in at_least_zero and not value >= 0:
                 raise ValueError(f"LoopConfig.{name} must be >= 0, got {value!r}")
+        for name in ("commit_probability", "shadow_probability"):
+            if getattr(self, name) > 1.0:
+                raise ValueError(f"LoopConfig.{name} must be <= 1, got {getattr(self, name)!r}")
         g = self.gravity_prior_std
         if g is not None and not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
             raise ValueError(f"LoopConfig.gravity_prior_std must be None or a finite number > 0, got {g!r}")
@@ -88,6 +107,9 @@ class LoopConfig:
                 f"LoopConfig.observation_window_s = {self.observation_window_s} s and "
                 f"LoopConfig.hold_after_s = {self.hold_after_s} s"
             )
+        for name, allowed in (("estimator", ESTIMATORS), ("decision", DECISIONS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"LoopConfig.{name} = {getattr(self, name)!r}; choose one of {', '.join(allowed)}")
         for name in ("backend", "closest_approach_backend") + (("fallback_backend",) if self.fallback_backend else ()):
             if getattr(self, name) not in BACKENDS:
                 raise ValueError(
@@ -109,3 +131,26 @@ class LoopConfig:
     def window_samples(self) -> int:
         """Physics steps in the observation window: 0.15 s x 240 Hz = 36."""
         return max(1, round(self.observation_window_s / PHYSICS_DT))
+
+
+# named policies: (estimator, decision); "write-up" is the write-up's, unchanged
+POLICIES: dict[str, tuple[str, str]] = {
+    "write-up": ("batch", "window"),
+    "kalman-window": ("kalman", "window"),
+    "early": ("kalman", "early"),
+}
+DEFAULT_POLICY = "write-up"
+
+
+def with_policy(config: LoopConfig, name: str) -> LoopConfig:
+    """The configuration with the named policy's estimator and decision rule."""
+    if name not in POLICIES:
+        raise ValueError(f"unknown policy {name!r}; choose one of {', '.join(POLICIES)}")
+    estimator, decision = POLICIES[name]
+    return replace(config, estimator=estimator, decision=decision)
+
+
+def policy_name(config: LoopConfig) -> str:
+    """The name of the configuration's policy (or "estimator+decision" if it has none)."""
+    pair = (config.estimator, config.decision)
+    return next((name for name, p in POLICIES.items() if p == pair), "+".join(pair))

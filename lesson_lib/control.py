@@ -30,14 +30,29 @@ import numpy as np
 from .ballistics import PHYSICS_DT, NoCrossing
 from .config import LoopConfig
 from .episode import EstimateRecord, SolveRecord
-from .estimation import AlreadyCrossed, EstimationError, Estimator, IndistinctVelocity, PredictedCrossing
-from .feasibility import Feasibility, Reason
+from .estimation import (
+    MIN_OBSERVATIONS,
+    STATE_DRAWS,
+    AlreadyCrossed,
+    EstimationError,
+    Estimator,
+    IndistinctVelocity,
+    PredictedCrossing,
+)
+from .feasibility import Feasibility, Reason, check_interception, feasible_many
 from .mpc.plans import MPCResult, straight_line_guess
 from .robot import ArmModel
 
 Check = Callable[..., Feasibility]
 WarmStart = Callable[[MPCResult, float, np.ndarray, float], np.ndarray]
 COMMAND_MARGIN = 1.1  # commands may exceed the velocity limits by 10 %, to correct drift
+COARSE_SLIDER_GRID = 101  # slider positions tried when checking the plausible crossings
+SURE_REASONS = (Reason.BELOW_GROUND, Reason.TOO_SOON, Reason.OUT_OF_REACH, Reason.NOT_IN_TIME)
+
+
+def crossing_count(log: ControlLog) -> int:
+    """How many predictions the controller has made so far (one per look or cycle)."""
+    return len(log.estimates)
 
 
 class Branch(str, Enum):
@@ -157,22 +172,32 @@ class Interceptor:
         self.plan: MPCResult | None = None
         self.plan_t0 = 0.0
         self.q_hold = np.array(self.config.q_start, dtype=float)
-        self.active = False  # decided, and worth trying
-        self.decided = False
+        self.active = False  # following plans (committed, or shadowing a likely crossing)
+        self.decided = False  # committed to try, or given up
+        self.shadowing = False  # the early policy: moving towards a likely crossing, not yet committed
+        self.q_goal: np.ndarray | None = None  # the check's joint goal, the first plan's guess
         self._step = 0
-        self._next_cycle = self.config.window_samples - 1  # the first cycle comes with the decision
+        early = self.config.decision == "early"
+        # the first look at the estimate: at the end of the window, or with the 5th observation
+        self._next_look = MIN_OBSERVATIONS - 1 if early else self.config.window_samples - 1
+        self._next_cycle = -1
 
     def step(self, t_now: float, observation: np.ndarray, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
         """One physics step: take the observation, decide or re-plan when it is time, and
         return the velocity command for the next step."""
         assert self.estimator is not None, "reset(estimator) starts a throw"
         self.estimator.update(t_now, observation)
-        if self._step == self._next_cycle:
-            self._next_cycle += self.config.steps_per_solve
-            if not self.decided:  # the observation window has just closed
+        if not self.decided and self._step == self._next_look:
+            self._next_look += self.config.steps_per_solve
+            if self.config.decision == "early":
+                self._look(t_now, q, qdot)
+            else:  # the observation window has just closed
                 self._decide(t_now, q, qdot)
-            if self.active and self.log.frozen_at is None:
-                self._cycle(t_now, q, qdot)
+            if self.active and not self.shadowing and self._next_cycle < self._step:
+                self._next_cycle = self._step  # the first plan comes with the decision
+        if self.active and not self.shadowing and self.log.frozen_at is None and self._step == self._next_cycle:
+            self._next_cycle += self.config.steps_per_solve
+            self._cycle(t_now, q, qdot)
         self._step += 1
         return self._command(t_now, q)
 
@@ -202,7 +227,127 @@ class Interceptor:
         else:
             log.feasibility = self._judge(crossing, t_now, q, qdot)
         log.decision = log.feasibility
-        self.active = log.feasibility.feasible
+        self.active, self.q_goal = log.feasibility.feasible, log.feasibility.q_goal
+
+    def _look(self, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
+        """The early policy, at each look (20 Hz from the 5th observation).  With P the share
+        of 16 trajectories drawn from the estimate (``PredictedCrossing.samples``) whose
+        crossing is feasible:
+        commit when the predicted crossing is feasible and P >= ``commit_probability``; give
+        up when it is not, for a physical reason, no sample is feasible either (P ~ 0), and
+        it has watched at least as long as the write-up (``observation_window_s``: a "no"
+        from a handful of observations is too often wrong); else hold off and look again."""
+        cfg, log = self.config, self.log
+        log.decided_at, log.decision_state = t_now, np.concatenate([q, qdot])
+        try:
+            crossing = self._predict(t_now)
+        except AlreadyCrossed as exc:
+            return self._settle(Feasibility(Reason.TOO_SOON, str(exc)), q)
+        except IndistinctVelocity as exc:
+            log.feasibility = Feasibility(Reason.VY_UNCERTAIN, f"holding off: {exc}")
+            return
+        except (NoCrossing, EstimationError) as exc:  # few observations can point anywhere: look again
+            reason = Reason.NO_CROSSING if isinstance(exc, NoCrossing) else Reason.ESTIMATION_FAILED
+            log.feasibility = Feasibility(reason, f"holding off at t = {t_now:.3f} s: {exc}")
+            return
+        t_last = cfg.t_max_s - cfg.hold_after_s - cfg.crossing_slack_s
+        verdict = (
+            self._check(crossing, t_now, q, qdot)
+            if crossing.t_cross <= t_last
+            else Feasibility(Reason.BEYOND_HORIZON, f"the crossing is predicted at t = {crossing.t_cross:.2f} s")
+        )
+        feasible, share = self._feasible_samples(crossing, verdict, t_now, q, qdot, t_last)
+        if verdict.feasible and share >= cfg.commit_probability:
+            return self._settle(
+                Feasibility(
+                    verdict.reason,
+                    f"committed at t = {t_now:.3f} s (P(feasible) ~ {share:.2f}): {verdict.message}",
+                    verdict.q_goal,
+                ),
+                q,
+            )
+        watched_enough = self._step >= cfg.window_samples - 1  # as long as the write-up watches
+        if not verdict.feasible and not feasible and verdict.reason in SURE_REASONS and watched_enough:
+            return self._settle(verdict, q)
+        log.feasibility = Feasibility(
+            Reason.CROSSING_UNCERTAIN,
+            f"held off (last look at t = {t_now:.3f} s): P(feasible) ~ {share:.2f} from "
+            f"{len(STATE_DRAWS)} sampled trajectories, whose mean crossing is {verdict.reason.value}",
+        )
+        if feasible and share >= cfg.shadow_probability:  # likely enough: move towards the likely crossings
+            target, goal = self._shadow_target(feasible, t_now, q, qdot)
+            if self.plan is None:
+                self.q_goal = goal
+            self.active = self.shadowing = True
+            self._cycle(t_now, q, qdot, target)
+        elif self.shadowing:
+            self._stop(q)
+
+    def _feasible_samples(
+        self,
+        crossing: PredictedCrossing,
+        verdict: Feasibility,
+        t_now: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        t_last: float,
+    ) -> tuple[list[PredictedCrossing], float]:
+        """The feasible ones among the crossing's 16 samples (all checked at once,
+        ``feasibility.feasible_many``, on the coarse slider grid), and their share P.
+        Without samples: none, and P = 1 or 0, the verdict's."""
+        samples = [c for c in crossing.samples() if c is not None and c.t_cross <= t_last]
+        if crossing.cov is None:
+            return [], float(verdict.feasible)
+        if not samples:
+            return [], 0.0
+        cfg = self.config
+        ok = feasible_many(
+            self.arm,
+            q,
+            qdot,
+            np.array([c.xz for c in samples]),
+            np.array([c.t_cross - t_now for c in samples]),
+            cfg.mpc,
+            cfg.failsafe_time_s,
+            cfg.hit_radius,
+            COARSE_SLIDER_GRID,
+        )
+        feasible = [c for c, good in zip(samples, ok, strict=True) if good]
+        return feasible, len(feasible) / len(STATE_DRAWS)
+
+    def _shadow_target(
+        self, feasible: list[PredictedCrossing], t_now: float, q: np.ndarray, qdot: np.ndarray
+    ) -> tuple[PredictedCrossing, np.ndarray | None]:
+        """Where a shadowing arm heads: the feasible sample nearest to the feasible samples'
+        mean crossing (t, x, z), and the check's joint goal there."""
+        pts = np.array([[c.t_cross, c.point[0], c.point[2]] for c in feasible])
+        centre = pts.mean(axis=0)
+        target = feasible[int(np.argmin(np.sum((pts - centre) ** 2, axis=1)))]
+        return target, self._check(target, t_now, q, qdot, coarse=True).q_goal
+
+    def _surely_below_ground(self, crossing: PredictedCrossing) -> bool:
+        """The crossing is under one ball radius above the ground, by ``plausible_sigmas``
+        standard deviations (the early policy commits before the write-up judges the ground)."""
+        std = crossing.std
+        z_std = 0.0 if std is None else float(std[2])
+        return crossing.point[2] + self.config.plausible_sigmas * z_std < self.config.hit_radius
+
+    def _settle(self, verdict: Feasibility, q: np.ndarray) -> None:
+        """The decision is made: to try (a feasible verdict; a shadowing arm goes on from
+        where it is) or to give up (the arm stops where it is)."""
+        self.decided, self.log.feasibility, self.log.decision = True, verdict, verdict
+        self.shadowing = False
+        if verdict.feasible:
+            self.active = True
+            if self.plan is None:
+                self.q_goal = verdict.q_goal
+        else:
+            self._stop(q)
+
+    def _stop(self, q: np.ndarray) -> None:
+        """Stop following plans and hold the pose q."""
+        self.active = self.shadowing = False
+        self.plan, self.q_hold = None, q.copy()
 
     def _judge(self, crossing: PredictedCrossing, t_now: float, q: np.ndarray, qdot: np.ndarray) -> Feasibility:
         """The decision on a predicted crossing: after the episode's end -> beyond_horizon;
@@ -220,7 +365,7 @@ class Interceptor:
         if verdict.feasible:
             return verdict
         for plausible in crossing.plausible_crossings(cfg.plausible_sigmas):
-            if plausible.t_cross <= t_last and self._check(plausible, t_now, q, qdot).feasible:
+            if plausible.t_cross <= t_last and self._check(plausible, t_now, q, qdot, coarse=True).feasible:
                 std = crossing.std
                 assert std is not None
                 return Feasibility(
@@ -235,10 +380,20 @@ class Interceptor:
         return verdict
 
     def _check(
-        self, crossing: PredictedCrossing, t_now: float, q: np.ndarray, qdot: np.ndarray, ground: bool = True
+        self,
+        crossing: PredictedCrossing,
+        t_now: float,
+        q: np.ndarray,
+        qdot: np.ndarray,
+        ground: bool = True,
+        coarse: bool = False,
     ) -> Feasibility:
+        """The feasibility check on a crossing, from (q, qdot) at t_now.  ``coarse``: for the
+        plausible crossings around the estimate, the course's own check on a 101-point slider
+        grid (a doubt needs no millimetre)."""
         cfg = self.config
-        return self.check(
+        check, extra = (check_interception, {"n_slider": COARSE_SLIDER_GRID}) if coarse else (self.check, {})
+        return check(
             self.arm,
             q,
             qdot,
@@ -248,25 +403,41 @@ class Interceptor:
             cfg.failsafe_time_s,
             ball_radius=cfg.hit_radius,
             check_ground=ground,
+            **extra,
         )
 
     # ---------------------------------------------------------------- re-plan
-    def _cycle(self, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
+    def _cycle(self, t_now: float, q: np.ndarray, qdot: np.ndarray, target: PredictedCrossing | None = None) -> None:
+        """One re-planning cycle towards the estimate's crossing (or ``target``, where a
+        shadowing arm heads)."""
         cfg, log = self.config, self.log
-        try:
-            crossing = self._predict(t_now)
-        except (EstimationError, NoCrossing, AlreadyCrossed):
-            return  # keep following the last plan
+        if target is not None:
+            crossing = target
+        else:
+            try:
+                crossing = self._predict(t_now)
+            except (EstimationError, NoCrossing, AlreadyCrossed):
+                return  # keep following the last plan
         T_remain = crossing.t_cross - t_now
         if T_remain < cfg.failsafe_time_s:
             log.frozen_at = t_now
+            return
+        if cfg.decision == "early" and self._surely_below_ground(crossing):
+            if self.decided:
+                log.feasibility = Feasibility(
+                    Reason.BELOW_GROUND,
+                    f"re-predicted at t = {t_now:.3f} s: the ball reaches the plane at z = {crossing.point[2]:.3f} m, "
+                    f"surely under the ground (committed early, on fewer observations)",
+                )
+                log.abandoned_at = t_now
+            self._stop(q)
             return
         x0 = np.concatenate([q, qdot])
         if self.plan is not None:
             guess, warm = self.warm_start(self.plan, t_now - self.plan_t0, x0, T_remain), True
         else:
-            assert log.decision is not None
-            guess, warm = straight_line_guess(x0, log.decision.q_goal, T_remain, cfg.mpc.N), False
+            assert self.q_goal is not None
+            guess, warm = straight_line_guess(x0, self.q_goal, T_remain, cfg.mpc.N), False
 
         def still_possible() -> Feasibility:
             return self._check(crossing, t_now, q, qdot, ground=False)
@@ -290,11 +461,12 @@ class Interceptor:
             log.best_effort_solves += 1
         if outcome.branch is Branch.ABANDON:
             assert outcome.verdict is not None
-            log.feasibility = Feasibility(
-                outcome.verdict.reason, f"re-predicted at t = {t_now:.3f} s: {outcome.verdict.message}"
-            )
-            log.abandoned_at, self.active = t_now, False
-            self.plan, self.q_hold = None, q.copy()
+            if self.decided:  # an attempt given up; a shadowing arm only stops
+                log.feasibility = Feasibility(
+                    outcome.verdict.reason, f"re-predicted at t = {t_now:.3f} s: {outcome.verdict.message}"
+                )
+                log.abandoned_at = t_now
+            self._stop(q)
         elif outcome.plan is not None:
             self.plan, self.plan_t0 = outcome.plan, t_now
             log.plans.append((t_now, outcome.plan))

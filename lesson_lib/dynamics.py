@@ -58,10 +58,28 @@ def reachable_interval(
 
 
 def reachable_box(arm: Any, q: np.ndarray, qdot: np.ndarray, T: float, N: int) -> np.ndarray:
-    """Per-joint reachable intervals at time T, shape (3, 2), for an ``ArmModel``."""
-    return np.array(
-        [
-            reachable_interval(q[i], qdot[i], lim.lower, lim.upper, lim.velocity, lim.acceleration, T, N)
-            for i, lim in enumerate(arm.limits)
-        ]
-    )
+    """Per-joint reachable intervals at time T, shape (3, 2), for an ``ArmModel``: the
+    ``reachable_interval`` of each joint (``reachable_boxes`` for one T)."""
+    return reachable_boxes(arm, q, qdot, np.array([T]), N)[0]
+
+
+def reachable_boxes(arm: Any, q: np.ndarray, qdot: np.ndarray, T: np.ndarray, N: int) -> np.ndarray:
+    """``reachable_box`` for many horizons T (M,) at once, shape (M, 3, 2): every push (three
+    joints, two directions, M horizons) stepped side by side as arrays, with the same
+    arithmetic as ``reachable_interval``, so the same numbers."""
+    limits = arm.limits
+    n = len(limits)
+    dt = (np.asarray(T, dtype=float).reshape(-1) / N)[:, None]  # (M, 1)
+    sign = np.repeat([1.0, -1.0], n)  # lanes: joints pushed up, then pushed down
+    v_max = np.tile([lim.velocity for lim in limits], 2)
+    a_max = np.tile([lim.acceleration for lim in limits], 2)
+    p = np.tile(np.asarray(q, dtype=float), 2) * sign + 0.0 * dt
+    v = np.tile(np.asarray(qdot, dtype=float), 2) * sign + 0.0 * dt
+    for _ in range(N):
+        u = np.minimum(np.maximum((v_max - v) / dt, -a_max), a_max)
+        p, v = double_integrator_step(p, v, u, dt)
+    p = p * sign
+    hi, lo = p[:, :n], p[:, n:]
+    lower = np.array([lim.lower for lim in limits])
+    upper = np.array([lim.upper for lim in limits])
+    return np.stack([np.maximum(lo, lower), np.minimum(hi, upper)], axis=-1)

@@ -36,6 +36,10 @@ import numpy as np
 from .ballistics import STANDARD_GRAVITY, NoCrossing, crossing_time
 from .scenarios import OBSERVATION_SIGMA
 
+# 16 fixed standard-normal draws of the 7 state errors, in antithetic pairs (z, -z): the
+# samples of a crossing are reproducible and centred on the estimate
+_HALF = np.random.default_rng(20261215).standard_normal((8, 7))
+STATE_DRAWS = np.vstack([_HALF, -_HALF])
 MIN_OBSERVATIONS = 5  # fewest observations a fit accepts: 3 parameters in z, and a margin
 MIN_DISTINCT_TIMES = 3  # a quadratic in t needs three distinct time stamps
 VY_SIGNIFICANCE = 3.0  # a fitted vy within this many standard deviations of 0 is not a speed
@@ -89,6 +93,36 @@ class TrajectoryFit:
         """The fitted vertical acceleration a (m/s^2)."""
         return float(self.cz[2])
 
+    def state_draws(self, draws: np.ndarray | None = None) -> np.ndarray:
+        """States at t_last, (x, vx, y, vy, z, vz, a), drawn from N(estimate, covariance):
+        m + L z_i for the rows z_i of ``draws`` (default ``STATE_DRAWS``), L L' = S."""
+        assert self.cov_xy is not None and self.cov_z is not None
+        z = STATE_DRAWS if draws is None else draws
+        mean = np.concatenate([self.position(self.t_last), self.velocity(self.t_last), [self.gravity]])
+        mean = mean[[0, 3, 1, 4, 2, 5, 6]]  # (x, vx, y, vy, z, vz, a)
+        L = np.zeros((7, 7))
+        for block, cov in ((slice(0, 2), self.cov_xy), (slice(2, 4), self.cov_xy), (slice(4, 7), self.cov_z)):
+            lam, E = np.linalg.eigh(cov)
+            L[block, block] = E * np.sqrt(np.maximum(lam, 0.0))
+        return mean + z @ L.T
+
+    def crossing_samples(self, y_plane: float = 0.0, draws: np.ndarray | None = None) -> list[PredictedCrossing | None]:
+        """The exact crossing of each drawn state (``state_draws``): tau = (y_plane - y) / vy,
+        then (t_last + tau, x + vx tau, z + vz tau + a tau^2 / 2); None where the drawn ball
+        moves away from the plane.  Exact per draw, so it holds where the first-order
+        covariance of ``predict_crossing`` does not (a handful of observations, vy barely
+        known)."""
+        out: list[PredictedCrossing | None] = []
+        for x, vx, y, vy, z, vz, a in self.state_draws(draws):
+            gap = y_plane - y
+            tau = gap / vy if vy != 0.0 else math.inf
+            if not (math.isfinite(tau) and tau >= 0.0):
+                out.append(None)
+                continue
+            point = np.array([x + vx * tau, y_plane, z + vz * tau + 0.5 * a * tau * tau])
+            out.append(PredictedCrossing(self.t_last + tau, point))
+        return out
+
     @property
     def vy_std(self) -> float | None:
         """Standard deviation of the fitted vy (m/s), or None without covariances."""
@@ -103,6 +137,8 @@ class PredictedCrossing:
     t_cross: float
     point: np.ndarray
     cov: np.ndarray | None = None
+    fit: TrajectoryFit | None = None  # the fit it was predicted from, and the plane's y
+    y_plane: float = 0.0
 
     @property
     def xz(self) -> np.ndarray:
@@ -112,6 +148,14 @@ class PredictedCrossing:
     def std(self) -> np.ndarray | None:
         """Standard deviations of (t_cross, x, z): s, m, m (None without a covariance)."""
         return None if self.cov is None else np.sqrt(np.maximum(np.diag(self.cov), 0.0))
+
+    def samples(self) -> list[PredictedCrossing | None]:
+        """Crossings of 16 trajectories drawn from the fit's own distribution
+        (``TrajectoryFit.crossing_samples``), None for a drawn ball that never reaches the
+        plane.  Empty when the crossing was not predicted from a fit with covariances."""
+        if self.fit is None or self.fit.cov_xy is None or self.fit.cov_z is None:
+            return []
+        return self.fit.crossing_samples(self.y_plane)
 
     def plausible_crossings(self, k: float = 2.0, per_axis: int = 4) -> list[PredictedCrossing]:
         """Crossings out to k standard deviations along the covariance's principal axes:
@@ -231,7 +275,7 @@ def predict_crossing(fit: TrajectoryFit, y_plane: float = 0.0) -> PredictedCross
     y_now = float(fit.position(fit.t_last)[1])
     t_cross = fit.t_last + crossing_time(y_now, float(fit.cy[1]), y_plane)
     cov = crossing_covariance(fit, t_cross) if fit.cov_xy is not None and fit.cov_z is not None else None
-    return PredictedCrossing(t_cross, fit.position(t_cross), cov)
+    return PredictedCrossing(t_cross, fit.position(t_cross), cov, fit, y_plane)
 
 
 def crossing_covariance(fit: TrajectoryFit, t_cross: float) -> np.ndarray:
@@ -329,22 +373,33 @@ class BatchEstimator:
         Raises ``IndistinctVelocity`` when the fitted vy is within ``VY_SIGNIFICANCE``
         standard deviations of zero: then the data cannot say whether the ball comes."""
         t, p = self.observations()
-        fit = self.fit(t, p, self.gravity_prior_std, self.sigma)
-        vy, vy_std = float(fit.cy[1]), fit.vy_std
-        if vy_std is not None and abs(vy) < VY_SIGNIFICANCE * vy_std:
-            raise IndistinctVelocity(
-                f"the fitted vy = {vy:.3f} +- {vy_std:.3f} m/s cannot be told from zero after "
-                f"{fit.n} observations: whether and when the ball reaches the plane is unknown"
+        if t.shape[0] < MIN_OBSERVATIONS:  # the fit says so too; said here for a student's fit
+            raise EstimationError(
+                f"need at least {MIN_OBSERVATIONS} observations to fit the ball's trajectory, got {t.shape[0]}"
             )
-        if approaching(fit, t_now, self.y_plane):
-            return predict_crossing(fit, self.y_plane)
-        side_first = np.sign(float(fit.position(t[0])[1]) - self.y_plane)
-        if side_first != np.sign(float(fit.position(t_now)[1]) - self.y_plane):
-            raise AlreadyCrossed("the ball crossed the plane during the observation window")
-        raise NoCrossing(
-            f"the ball does not approach the arm's plane (fitted vy = {fit.cy[1]:.3f} m/s "
-            f"at y = {fit.position(t_now)[1]:.3f} m)"
+        return crossing_of(self.fit(t, p, self.gravity_prior_std, self.sigma), float(t.min()), t_now, self.y_plane)
+
+
+def crossing_of(fit: TrajectoryFit, t_first: float, t_now: float, y_plane: float) -> PredictedCrossing:
+    """The crossing a fit predicts, as an estimator reports it at t_now: ``predict_crossing``
+    when the fitted ball approaches the plane; else ``IndistinctVelocity`` (vy within
+    ``VY_SIGNIFICANCE`` standard deviations of zero), ``AlreadyCrossed`` (it was on the other
+    side at the first observation, t_first) or ``NoCrossing`` (it moves away)."""
+    vy, vy_std = float(fit.cy[1]), fit.vy_std
+    if vy_std is not None and abs(vy) < VY_SIGNIFICANCE * vy_std:
+        raise IndistinctVelocity(
+            f"the fitted vy = {vy:.3f} +- {vy_std:.3f} m/s cannot be told from zero after "
+            f"{fit.n} observations: whether and when the ball reaches the plane is unknown"
         )
+    if approaching(fit, t_now, y_plane):
+        return predict_crossing(fit, y_plane)
+    side_first = np.sign(float(fit.position(t_first)[1]) - y_plane)
+    if side_first != np.sign(float(fit.position(t_now)[1]) - y_plane):
+        raise AlreadyCrossed("the ball crossed the plane during the observation window")
+    raise NoCrossing(
+        f"the ball does not approach the arm's plane (fitted vy = {fit.cy[1]:.3f} m/s "
+        f"at y = {fit.position(t_now)[1]:.3f} m)"
+    )
 
 
 def approaching(fit: TrajectoryFit, t_now: float, y_plane: float) -> bool:
@@ -359,6 +414,7 @@ __all__ = [
     "NoCrossing",
     "IndistinctVelocity",
     "crossing_covariance",
+    "crossing_of",
     "VY_SIGNIFICANCE",
     "TrajectoryFit",
     "PredictedCrossing",

@@ -23,10 +23,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import reachable_box, reachable_interval
+from .dynamics import reachable_box, reachable_boxes, reachable_interval
 from .mpc.config import MPCConfig
 from .outcomes import Reason
-from .robot import JOINT_NAMES, ArmModel
+from .robot import JOINT_NAMES, ArmModel, slider_candidates
 from .scenarios import BALL_RADIUS, FAILSAFE_TIME_S
 
 FAILSAFE_TIME = FAILSAFE_TIME_S  # the name lessons 05 and the exercises use
@@ -35,6 +35,7 @@ __all__ = [
     "Feasibility",
     "Reason",
     "check_interception",
+    "feasible_many",
     "reachable_interval",
     "reachable_box",
     "BALL_RADIUS",
@@ -99,6 +100,44 @@ def check_interception(
     candidates = ik[in_time]
     effort = ((candidates - q) ** 2) @ np.asarray(config.W)
     return Feasibility(Reason.FEASIBLE, f"reachable in {T:.3f} s", candidates[int(np.argmin(effort))])
+
+
+def feasible_many(
+    arm: ArmModel,
+    q: np.ndarray,
+    qdot: np.ndarray,
+    targets_xz: np.ndarray,
+    T: np.ndarray,
+    config: MPCConfig = MPCConfig(),
+    failsafe_time: float = FAILSAFE_TIME,
+    ball_radius: float = BALL_RADIUS,
+    n_slider: int = 2001,
+) -> np.ndarray:
+    """``check_interception(arm, q, qdot, targets_xz[m], T[m], ...).feasible`` for M
+    crossings at once (targets (M, 2), T (M,)), as a boolean array: the same four steps on
+    the same grids, done as arrays (``ArmModel.ik_grid``, ``reachable_boxes``).  For the
+    many samples of an uncertain crossing, where one call each would cost too much."""
+    targets = np.asarray(targets_xz, dtype=float).reshape(-1, 2)
+    T = np.asarray(T, dtype=float).reshape(-1)
+    ok = np.isfinite(targets).all(axis=1) & np.isfinite(T)
+    ok &= targets[:, 1] >= ball_radius
+    ok &= T >= failsafe_time
+    idx = np.flatnonzero(ok)
+    if idx.size == 0:
+        return ok
+    candidates = slider_candidates(arm, float(q[0]), n_slider // 2)  # step 3, as ik_nearest
+    _, reach = arm.ik_grid(targets[idx], np.broadcast_to(candidates, (idx.size, candidates.size)))
+    idx = idx[reach.any(axis=1)]
+    ok[:] = False
+    if idx.size == 0:
+        return ok
+    boxes = reachable_boxes(arm, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), T[idx], config.N)
+    q0s = np.linspace(boxes[:, 0, 0], boxes[:, 0, 1], n_slider, axis=1)  # step 4, per crossing
+    ik, fits = arm.ik_grid(targets[idx], q0s)
+    with np.errstate(invalid="ignore"):
+        in_time = fits & np.all((ik >= boxes[:, None, :, 0] - 1e-9) & (ik <= boxes[:, None, :, 1] + 1e-9), axis=2)
+    ok[idx[in_time.any(axis=1)]] = True
+    return ok
 
 
 def _too_slow_message(arm: ArmModel, q_reach: np.ndarray, box: np.ndarray, T: float, x: float, z: float) -> str:

@@ -23,6 +23,7 @@ from .control import Check, Interceptor, Planners, WarmStart
 from .episode import Episode
 from .estimation import BatchEstimator, Estimator, Fit, fit_trajectory
 from .feasibility import check_interception
+from .kalman import KalmanEstimator
 from .mpc.fixed_time import FixedTimeMPC
 from .mpc.plans import shifted_guess
 from .observer import Observer, gaussian_observer
@@ -75,7 +76,11 @@ class InterceptionLoop:
         self.referee = Referee(self.arm.y_plane, config.hit_radius, config.hold_after_s)
 
     def _batch_estimator(self) -> Estimator:
+        """The estimator the configuration names: the batch fit (around ``fit``) or the
+        Kalman filter."""
         cfg = self.config
+        if cfg.estimator == "kalman":
+            return KalmanEstimator(self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, capacity=cfg.max_steps + 1)
         return BatchEstimator(
             self.arm.y_plane,
             cfg.gravity_prior_std,

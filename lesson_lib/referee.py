@@ -24,6 +24,7 @@ from .feasibility import Feasibility, check_interception
 from .mpc.config import MPCConfig
 from .outcomes import Outcome, Reason
 from .robot import ArmModel
+from .scenarios import BALL_RADIUS
 
 FALLEN_BELOW_Z = -5.0  # m: a ball this far under the ground and moving away will not come back
 
@@ -77,7 +78,9 @@ class Referee:
         self, feasibility: Feasibility | None, abandoned: bool, planned: bool, last_status: str | None, t_max_s: float
     ) -> Verdict:
         """The verdict, from the controller's last word on feasibility, whether it abandoned
-        the attempt, whether any plan was followed, and the true crossing."""
+        the attempt, whether any plan was followed, and the true crossing.  A crossing under
+        one ball radius above the ground is a miss (``below_ground``) wherever the end
+        effector was: the simulation has no floor, but a real ball would have landed."""
         if feasibility is None:
             return Verdict(
                 Outcome.SKIPPED, Reason.TOO_SOON, "the ball crossed the plane before the observation window closed"
@@ -92,6 +95,14 @@ class Referee:
         if self.crossing is None:
             return Verdict(
                 Outcome.MISSED, Reason.NO_TRUE_CROSSING, f"the ball never crossed the plane within {t_max_s} s"
+            )
+        if self.crossing.ball[2] < BALL_RADIUS:  # the simulation has no floor; the world has
+            return Verdict(
+                Outcome.MISSED,
+                Reason.BELOW_GROUND,
+                f"the ball reached the plane at z = {self.crossing.ball[2]:.3f} m, under one radius "
+                f"({BALL_RADIUS} m) above the ground: it would have landed first "
+                f"(end effector {1e3 * self.crossing.miss:.1f} mm from where it passed)",
             )
         hit = self.crossing.miss <= self.hit_radius
         return Verdict(

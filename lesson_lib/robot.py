@@ -178,7 +178,15 @@ class ArmModel:
         """``ik`` for many slider positions at once: joint vectors (n, 3), NaN where the
         target is out of the links' reach, and a mask of those within all joint limits."""
         x, z = np.asarray(target_xz, dtype=float).reshape(2)
-        q0 = np.asarray(q0, dtype=float).reshape(-1)
+        q, ok = self.ik_grid(np.array([[x, z]]), np.asarray(q0, dtype=float).reshape(1, -1))
+        return q[0], ok[0]
+
+    def ik_grid(self, targets_xz: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``ik_batch`` for M targets (M, 2), each with its own n slider positions q0 (M, n):
+        joint vectors (M, n, 3) and the mask (M, n)."""
+        targets = np.asarray(targets_xz, dtype=float).reshape(-1, 2)
+        q0 = np.asarray(q0, dtype=float).reshape(targets.shape[0], -1)
+        x, z = targets[:, :1], targets[:, 1:]
         dx, dz = x - self.x_base - q0, z - self.z_base
         c2 = (dx * dx + dz * dz - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
         with np.errstate(invalid="ignore"):

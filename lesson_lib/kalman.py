@@ -1,0 +1,202 @@
+"""A recursive estimator of the ball: the Kalman filter, in information form.  Lesson 09.
+
+The state at time t, one block per axis (the axes are independent: separate motions, separate
+noise):
+
+    x: (x, vx)      y: (y, vy)      z: (z, vz, a)
+
+moves by s(t + dt) = F(dt) s(t), with F(dt) = [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]] (its
+top-left 2 x 2 block for x and y), and each observation sees the position with noise of
+standard deviation sigma.  There is no process noise: a ball in vacuum follows its parabola
+exactly, so the filter's answer is the least-squares fit's.
+
+Why the information form.  Before the first observations nothing is known of the position
+or velocity (an infinite covariance), which the covariance form cannot hold.  The
+information form keeps Y = P^-1 and y = P^-1 s instead, and then both steps are sums:
+
+    predict (to t + dt):   Y <- F^-T Y F^-1,          y <- F^-T y
+    update (position p):   Y <- Y + h h' / sigma^2,   y <- y + h p / sigma^2,   h = (1, 0[, 0])
+
+so after n observations Y is exactly the least-squares normal matrix A' A / sigma^2 (with the
+gravity prior's 1 / s_a^2 added for a), written at the newest time: the estimate
+s = Y^-1 y is the batch fit's, and P = Y^-1 its covariance (``tests/test_kalman.py`` checks
+both to 1e-9).  Everything is kept multiplied by sigma^2 (Y sigma^2 and y sigma^2), so that
+a perfect sensor, sigma = 0, is the plain fit.
+
+The filter defers the predict step.  It holds Y and y for the state at a fixed reference time
+t_0 (its first observation); an observation at t_k then adds h_k h_k' and h_k p_k with
+h_k = F(t_k - t_0)' e_1 = (1, tau, tau^2 / 2), tau = t_k - t_0 (the predict steps from t_0 to
+t_k, folded into h_k), and ``fit()`` moves the state to the newest time only when asked.  The
+same numbers, at a fixed cost of a few multiplications per observation, where the batch fit
+re-solves all of them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .ballistics import STANDARD_GRAVITY
+from .estimation import (
+    MIN_DISTINCT_TIMES,
+    MIN_OBSERVATIONS,
+    EstimationError,
+    PredictedCrossing,
+    TrajectoryFit,
+    crossing_of,
+)
+from .scenarios import OBSERVATION_SIGMA
+
+__all__ = ["KalmanEstimator", "transition"]
+
+
+def transition(dt: float, n: int = 3) -> np.ndarray:
+    """F(dt), the state's motion over dt: [[1, dt, dt^2/2], [0, 1, dt], [0, 0, 1]], top-left n x n."""
+    F = np.array([[1.0, dt, 0.5 * dt * dt], [0.0, 1.0, dt], [0.0, 0.0, 1.0]])
+    return F[:n, :n]
+
+
+class KalmanEstimator:
+    """The Kalman filter on the ball's state, run on every observation; an ``Estimator``.
+
+    ``update(t, p)`` adds the observation (the predict step folded in, see above);
+    ``fit()`` gives the estimate as a ``TrajectoryFit`` (coefficients and covariances), and
+    ``predict(t_now)`` the crossing it predicts, exactly as ``BatchEstimator`` does from the
+    batch fit.  The observations are kept too, for the episode's record."""
+
+    def __init__(
+        self,
+        y_plane: float = 0.0,
+        gravity_prior_std: float | None = None,
+        sigma: float = OBSERVATION_SIGMA,
+        capacity: int = 1024,
+    ):
+        if not (math.isfinite(sigma) and sigma >= 0):
+            raise EstimationError(f"sigma must be a finite number >= 0, got {sigma}")
+        if gravity_prior_std is not None and not gravity_prior_std > 0:
+            raise EstimationError(f"gravity_prior_std must be positive, got {gravity_prior_std}")
+        self.y_plane, self.gravity_prior_std, self.sigma = y_plane, gravity_prior_std, sigma
+        self.t0: float | None = None  # the reference time the information is held at (the first observation)
+        self.t: float | None = None  # the newest observation's time
+        self._moments = [0.0] * 5  # sum tau^k, k = 0..4
+        self._weighted = [[0.0] * 3 for _ in range(3)]  # sum tau^k p, k = 0..2 (rows), per axis
+        self._prior_Y, self._prior_y = np.zeros((3, 3)), np.zeros(3)
+        if gravity_prior_std is not None:  # a ~ N(-g, s_a^2); F leaves it unchanged (a is constant)
+            ratio = (sigma / gravity_prior_std) ** 2
+            self._prior_Y[2, 2] = ratio
+            self._prior_y[2] = -STANDARD_GRAVITY * ratio
+        self._t, self._p = np.empty(capacity), np.empty((capacity, 3))
+        self._times: set[float] = set()
+        self.t_first = math.inf  # the earliest observation's time
+        self.n_observations = 0
+        self.n_dropped = 0
+
+    # ------------------------------------------------------------ the filter
+    def update(self, t: float, p: np.ndarray) -> bool:
+        """Add the observed position p at time t: Y += h h', y += h p, with
+        h = (1, tau, tau^2 / 2), tau = t - t_0 (the state is held at t_0; ``fit`` moves it).
+        The sums are kept as the moments sum tau^k (k = 0..4) and sum tau^k p (k = 0..2), from
+        which Y and y are built; a few scalar additions per observation.  A non-finite or
+        malformed observation is dropped and counted."""
+        p = np.asarray(p, dtype=float)
+        try:
+            t = float(t)
+        except (TypeError, ValueError):
+            t = math.nan
+        if p.shape != (3,) or not math.isfinite(p.sum()) or not math.isfinite(t):
+            self.n_dropped += 1
+            return False
+        if self.t0 is None:
+            self.t0 = t
+        tau = t - self.t0
+        tau2 = tau * tau
+        m = self._moments
+        m[0] += 1.0
+        m[1] += tau
+        m[2] += tau2
+        m[3] += tau2 * tau
+        m[4] += tau2 * tau2
+        px, py, pz = float(p[0]), float(p[1]), float(p[2])
+        w = self._weighted  # rows: sum p, sum tau p, sum tau^2 p; columns x, y, z
+        w[0][0] += px
+        w[0][1] += py
+        w[0][2] += pz
+        w[1][0] += tau * px
+        w[1][1] += tau * py
+        w[1][2] += tau * pz
+        w[2][0] += tau2 * px
+        w[2][1] += tau2 * py
+        w[2][2] += tau2 * pz
+        self.t = t if self.t is None else max(self.t, t)
+        self._keep(t, p)
+        return True
+
+    def information(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(Y_xy, y_xy, Y_z, y_z) at t_0, times sigma^2, from the moments:
+        Y = sum h h' = [[S0, S1, S2/2], [S1, S2, S3/2], [S2/2, S3/2, S4/4]] (S_k = sum tau^k),
+        y = sum h p = (sum p, sum tau p, sum tau^2 p / 2); z's with the gravity prior added."""
+        S0, S1, S2, S3, S4 = self._moments
+        Y = np.array([[S0, S1, 0.5 * S2], [S1, S2, 0.5 * S3], [0.5 * S2, 0.5 * S3, 0.25 * S4]])
+        w = np.array(self._weighted)
+        y = np.vstack([w[0], w[1], 0.5 * w[2]])  # (3, 3): rows of h, columns x, y, z
+        Y_z, y_z = Y + self._prior_Y, y[:, 2] + self._prior_y
+        return Y[:2, :2], y[:2, :2], Y_z, y_z
+
+    def _keep(self, t: float, p: np.ndarray) -> None:
+        n = self.n_observations
+        if n == self._t.shape[0]:
+            self._t = np.concatenate([self._t, np.empty_like(self._t)])
+            self._p = np.concatenate([self._p, np.empty_like(self._p)])
+        self._t[n], self._p[n] = t, p
+        self._times.add(t)
+        self.t_first = min(self.t_first, t)
+        self.n_observations = n + 1
+
+    # ------------------------------------------------------------ what it knows
+    def observations(self) -> tuple[np.ndarray, np.ndarray]:
+        """The kept observations: times (n,) and positions (n, 3) (views, not copies)."""
+        n = self.n_observations
+        return self._t[:n], self._p[:n]
+
+    def fit(self) -> TrajectoryFit:
+        """The state now, s = Y^-1 y, as a TrajectoryFit (coefficients from t = 0, and the
+        covariances P = sigma^2 (Y sigma^2)^-1 at the newest time)."""
+        if self.n_observations < MIN_OBSERVATIONS:
+            raise EstimationError(
+                f"need at least {MIN_OBSERVATIONS} observations to fit the ball's trajectory, got {self.n_observations}"
+            )
+        if len(self._times) < MIN_DISTINCT_TIMES:
+            raise EstimationError(
+                f"the observations carry only {len(self._times)} distinct time stamps: a quadratic in t needs "
+                f"{MIN_DISTINCT_TIMES}"
+            )
+        assert self.t is not None and self.t0 is not None
+        # the predict step from t_0 to the newest time t: Y <- G' Y G, y <- G' y, G = F(t_0 - t)
+        Y_xy, y_xy, Y_z, y_z = self.information()
+        G3 = transition(self.t0 - self.t)
+        G2 = G3[:2, :2]
+        Y_xy, y_xy = G2.T @ Y_xy @ G2, G2.T @ y_xy
+        Y_z, y_z = G3.T @ Y_z @ G3, G3.T @ y_z
+        try:
+            inv_xy, inv_z = np.linalg.inv(Y_xy), np.linalg.inv(Y_z)
+        except np.linalg.LinAlgError as exc:
+            raise EstimationError("the observation times cannot determine a quadratic in z") from exc
+        s_xy, s_z = inv_xy @ y_xy, inv_z @ y_z  # (p, v) per column; (z, vz, a)
+        t = self.t
+        (x, y), (vx, vy) = s_xy[0], s_xy[1]
+        z, vz, a = s_z
+        return TrajectoryFit(
+            cx=np.array([x - vx * t, vx]),
+            cy=np.array([y - vy * t, vy]),
+            cz=np.array([z - vz * t + 0.5 * a * t * t, vz - a * t, a]),
+            residual_rms=math.nan,  # a filter keeps no residuals
+            n=self.n_observations,
+            t_last=t,
+            cov_xy=self.sigma**2 * inv_xy,
+            cov_z=self.sigma**2 * inv_z,
+        )
+
+    def predict(self, t_now: float) -> PredictedCrossing:
+        """The crossing the current state predicts (``estimation.crossing_of``)."""
+        return crossing_of(self.fit(), self.t_first, t_now, self.y_plane)
