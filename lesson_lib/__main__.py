@@ -26,11 +26,12 @@ MAX_THROWS = 10**9
 
 def _demo(args: argparse.Namespace) -> int:
     from .ballistics import BallState
+    from .config import with_policy
     from .episode import format_episode
     from .loop import InterceptionLoop, LoopConfig
 
     throw = BallState(np.array(args.p0), np.array(args.v0))
-    with InterceptionLoop(config=LoopConfig(backend=args.backend)) as loop:
+    with InterceptionLoop(config=with_policy(LoopConfig(backend=args.backend), args.policy)) as loop:
         episode = loop.run(throw, seed=args.seed)
     print(format_episode(episode))
     status = 0 if episode.outcome.value != "error" else 1
@@ -52,10 +53,12 @@ def _campaign(args: argparse.Namespace) -> int:
             check_scheduler(args.scheduler)
         except SchedulerUnreachable as exc:
             args.parser.error(f"argument --scheduler: {exc}")
+    from .config import with_policy
+
     result = run_campaign(
         args.n,
         args.seed,
-        LoopConfig(backend=args.backend),
+        with_policy(LoopConfig(backend=args.backend), args.policy),
         workers=args.workers,
         scheduler=args.scheduler,
         progress=not args.quiet,
@@ -71,6 +74,26 @@ def _campaign(args: argparse.Namespace) -> int:
         print(f"campaign: stopped by {result.stopped_by}: {done}{saved} (summary marked partial)", file=sys.stderr)
         return result.exit_code
     return status
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .campaign import compare_policies, format_comparison
+    from .loop import LoopConfig
+    from .workers import Stopped, stop_on_signals
+
+    try:
+        with stop_on_signals():
+            rows = compare_policies(
+                args.n, args.seed, args.policies, LoopConfig(backend=args.backend), args.workers, not args.quiet
+            )
+    except Stopped as stop:
+        print(f"compare: stopped by {stop.signal_name}; nothing written", file=sys.stderr)
+        return stop.exit_code
+    print(f"{args.n} throws, campaign seed {args.seed}, the same noise for every policy")
+    print(format_comparison(rows))
+    if args.json:
+        return save_output(json.dumps([r.to_json() for r in rows], indent=1), args.json, "compare", "rows")
+    return 0
 
 
 def _bench(args: argparse.Namespace) -> int:
@@ -92,7 +115,15 @@ def _grade(args: argparse.Namespace) -> int:
     return int(grading_cli(args))
 
 
+CLI_POLICY = "early"  # the command line's default: it meets the goal (README, "Deciding early")
+POLICY_HELP = (
+    "write-up: batch fit, decide once after 0.15 s; kalman-window: the Kalman filter, same rule; "
+    "early: the Kalman filter, decide as soon as the uncertainty allows (default)"
+)
+
+
 def build_parser() -> argparse.ArgumentParser:
+    from .config import POLICIES
     from .mpc.backends import BACKENDS, DEFAULT_BACKEND
     from .scenarios import DEMO_P0, DEMO_V0
 
@@ -123,6 +154,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--html", type=output_file, help="also write the episode's animation as a self-contained HTML page"
     )
     demo.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
+    demo.add_argument("--policy", choices=list(POLICIES), default=CLI_POLICY, help=POLICY_HELP)
     demo.set_defaults(func=_demo, parser=demo)
 
     camp = sub.add_parser("campaign", help="run many throws from the write-up's distribution")
@@ -132,8 +164,25 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--workers", type=workers, default=1, help=f"local worker processes, 1 to {cores} (default 1)")
     camp.add_argument("--scheduler", type=scheduler_address, help="address of a Dask scheduler to run the throws on")
     camp.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
+    camp.add_argument("--policy", choices=list(POLICIES), default=CLI_POLICY, help=POLICY_HELP)
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     camp.set_defaults(func=_campaign, parser=camp)
+
+    comp = sub.add_parser("compare", help="the same throws under several policies: the ablation table")
+    comp.add_argument("--n", type=integer(1, MAX_THROWS), default=1000, help="number of throws (default 1000)")
+    comp.add_argument("--seed", type=SEED, default=0, help="campaign seed (default 0)")
+    comp.add_argument(
+        "--policies",
+        nargs="+",
+        choices=list(POLICIES),
+        default=list(POLICIES),
+        help="policies to compare (default all)",
+    )
+    comp.add_argument("--workers", type=workers, default=1, help=f"local worker processes, 1 to {cores}")
+    comp.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
+    comp.add_argument("--json", type=output_file, help="write the table's rows to this file")
+    comp.add_argument("--quiet", action="store_true", help="no progress bar")
+    comp.set_defaults(func=_compare, parser=comp)
 
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")
     bench.add_argument("--json", type=output_file, help="write the measurements to this file")

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import functools
+import math
 import sys
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
@@ -50,6 +51,9 @@ __all__ = [
     "TimeStats",
     "summarize",
     "format_summary",
+    "PolicyRow",
+    "compare_policies",
+    "format_comparison",
     "WRITE_UP_THROWS",
     "ThrowDistribution",
 ]
@@ -238,7 +242,9 @@ def run_campaign(
     finally:
         bar.close()
     records.sort(key=lambda r: -1 if r.index is None else r.index)
-    return CampaignResult(records, seed, config.backend, n_requested=n, stopped_by=stopped_by)
+    from .config import policy_name
+
+    return CampaignResult(records, seed, config.backend, n, stopped_by, policy_name(config))
 
 
 def _progress(n: int, enabled: bool) -> Any:
@@ -364,6 +370,106 @@ def summarize(records: Sequence[EpisodeRecord], n_requested: int | None = None) 
     )
 
 
+@dataclass(frozen=True)
+class PolicyRow:
+    """One policy's line of a comparison on the same throws and noise: the all-knowing
+    bound, what was intercepted (and its share of the bound), what was attempted and how it
+    ended, the miss (mm) over the intercepted, solves per attempt, solve times (ms), and the
+    campaign's wall time (s)."""
+
+    policy: str
+    n: int
+    catchable_all_knowing: int
+    intercepted: int
+    intercepted_of_catchable: int
+    attempted: int
+    attempted_intercepted: int
+    attempted_missed: int
+    abandoned: int
+    miss_mm: MissStats
+    solves_per_attempt: float | None
+    solve_ms_median: float | None
+    solve_ms_p90: float | None
+    wall_s: float
+
+    @property
+    def share_of_bound(self) -> float:
+        return self.intercepted_of_catchable / self.catchable_all_knowing if self.catchable_all_knowing else math.nan
+
+    @property
+    def share_of_attempted(self) -> float:
+        return self.attempted_intercepted / self.attempted if self.attempted else math.nan
+
+    def to_json(self) -> dict[str, Any]:
+        return {**asdict(self), "share_of_bound": self.share_of_bound, "share_of_attempted": self.share_of_attempted}
+
+
+def policy_row(name: str, result: CampaignResult, wall_s: float) -> PolicyRow:
+    s, records = result.summary, result.records
+    return PolicyRow(
+        policy=name,
+        n=s.n,
+        catchable_all_knowing=s.catchable_all_knowing,
+        intercepted=s.outcomes.get(Outcome.INTERCEPTED.value, 0),
+        intercepted_of_catchable=s.intercepted_of_catchable,
+        attempted=s.predicted_feasible,
+        attempted_intercepted=s.intercepted_of_feasible,
+        attempted_missed=sum(r.predicted_feasible and r.outcome == Outcome.MISSED.value for r in records),
+        abandoned=s.outcomes.get(Outcome.ABANDONED.value, 0),
+        miss_mm=s.miss_mm_intercepted,
+        solves_per_attempt=s.solves_per_attempt.median,
+        solve_ms_median=s.solve_ms.median,
+        solve_ms_p90=s.solve_ms.p90,
+        wall_s=wall_s,
+    )
+
+
+def compare_policies(
+    n: int,
+    seed: int,
+    names: Sequence[str],
+    config: LoopConfig = LoopConfig(),
+    workers: int = 1,
+    progress: bool = False,
+) -> list[PolicyRow]:
+    """The same n throws and noise under each named policy (``config.POLICIES``), one row
+    each: the ablation table."""
+    import time
+
+    from .config import with_policy
+
+    rows = []
+    for name in names:
+        start = time.perf_counter()
+        result = run_campaign(n, seed, with_policy(config, name), workers=workers, progress=progress)
+        rows.append(policy_row(name, result, time.perf_counter() - start))
+    return rows
+
+
+def format_comparison(rows: Sequence[PolicyRow]) -> str:
+    """The ablation as a Markdown table."""
+
+    def num(v: float | None, fmt: str = ".1f") -> str:
+        return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else format(v, fmt)
+
+    head = (
+        "| policy | intercepted | catchable (all-knowing) | caught of those | attempted | of those intercepted | "
+        "missed | abandoned | miss median / p95 / max (mm) | solves per attempt | solve ms median / p90 | wall s |"
+    )
+    lines = [head, "|" + "---|" * 12]
+    for r in rows:
+        m = r.miss_mm
+        lines.append(
+            f"| {r.policy} | {r.intercepted} | {r.catchable_all_knowing} | {r.intercepted_of_catchable} "
+            f"({100 * r.share_of_bound:.1f} %) | "
+            f"{r.attempted} | {r.attempted_intercepted} ({100 * r.share_of_attempted:.1f} %) | {r.attempted_missed} | "
+            f"{r.abandoned} | {num(m.median, '.2f')} / {num(m.p95, '.2f')} / {num(m.max, '.2f')} | "
+            f"{num(r.solves_per_attempt, '.0f')} | {num(r.solve_ms_median, '.2f')} / {num(r.solve_ms_p90, '.2f')} | "
+            f"{r.wall_s:.0f} |"
+        )
+    return "\n".join(lines)
+
+
 @dataclass
 class CampaignResult:
     """The records of a campaign (one per throw, in order), its seed and back-end, and the
@@ -374,6 +480,7 @@ class CampaignResult:
     backend: str
     n_requested: int | None = None
     stopped_by: str | None = None
+    policy: str = "write-up"
     summary: CampaignSummary = field(init=False)
 
     def __post_init__(self) -> None:
@@ -388,6 +495,7 @@ class CampaignResult:
         return {
             "seed": self.seed,
             "backend": self.backend,
+            "policy": self.policy,
             "n": len(self.records),
             "stopped_by": self.stopped_by,
             "records": [r.to_json() for r in self.records],

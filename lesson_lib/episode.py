@@ -16,12 +16,13 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from .ballistics import BallState
+from .config import policy_name
 from .feasibility import Feasibility
 from .mpc.plans import MPCResult
 from .outcomes import Outcome, Reason
 
-if TYPE_CHECKING:  # the loop's configuration; only a type here (loop imports this module)
-    from .loop import LoopConfig
+if TYPE_CHECKING:
+    from .config import LoopConfig
 
 
 @dataclass(frozen=True)
@@ -84,6 +85,7 @@ class EpisodeRecord:
     q_at_crossing: list[float] | None
     t_cross_predicted: float | None
     crossing_predicted: list[float] | None
+    decided_at: float | None
     abandoned_at: float | None
     best_effort_solves: int
     n_solves: int
@@ -119,6 +121,7 @@ class Episode:
     solves: list[SolveRecord] = field(default_factory=list)
     decision: Feasibility | None = None
     feasibility: Feasibility | None = None
+    decided_at: float | None = None
     frozen_at: float | None = None
     abandoned_at: float | None = None
     best_effort_solves: int = 0
@@ -177,6 +180,7 @@ class Episode:
             q_at_crossing=None if c is None else c.q.tolist(),
             t_cross_predicted=None if pred is None else pred.t_cross,
             crossing_predicted=None if pred is None else pred.point.tolist(),
+            decided_at=self.decided_at,
             abandoned_at=self.abandoned_at,
             best_effort_solves=self.best_effort_solves,
             n_solves=len(self.solves),
@@ -210,7 +214,8 @@ def format_episode(episode: Episode) -> str:
         ms = np.array(rec.solve_ms)
         lines.append(
             f"MPC solves: {len(ms)} ({rec.n_failed_solves} failed), solve time median "
-            f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.config.backend}]"
+            f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms "
+            f"[{episode.config.backend}, policy {policy_name(episode.config)}]"
         )
     return "\n".join(lines)
 

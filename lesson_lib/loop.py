@@ -186,7 +186,7 @@ class InterceptionLoop:
     def _copy_log(self, ep: Episode) -> None:
         log, estimator = self.controller.log, self.controller.estimator
         ep.estimates, ep.plans, ep.solves = log.estimates, log.plans, log.solves
-        ep.decision, ep.feasibility = log.decision, log.feasibility
+        ep.decision, ep.feasibility, ep.decided_at = log.decision, log.feasibility, log.decided_at
         ep.frozen_at, ep.abandoned_at, ep.best_effort_solves = log.frozen_at, log.abandoned_at, log.best_effort_solves
         if estimator is not None:
             t, p = estimator.observations()
