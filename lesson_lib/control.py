@@ -47,7 +47,8 @@ Check = Callable[..., Feasibility]
 WarmStart = Callable[[MPCResult, float, np.ndarray, float], np.ndarray]
 COMMAND_MARGIN = 1.1  # commands may exceed the velocity limits by 10 %, to correct drift
 COARSE_SLIDER_GRID = 101  # slider positions tried when checking the plausible crossings
-SURE_REASONS = (Reason.BELOW_GROUND, Reason.TOO_SOON, Reason.OUT_OF_REACH, Reason.NOT_IN_TIME)
+# the "no"s the early rule gives up on, once no sampled crossing says yes either
+SURE_REASONS = (Reason.BELOW_GROUND, Reason.TOO_SOON, Reason.OUT_OF_REACH, Reason.NOT_IN_TIME, Reason.BEYOND_HORIZON)
 
 
 def crossing_count(log: ControlLog) -> int:
@@ -251,28 +252,42 @@ class Interceptor:
             log.feasibility = Feasibility(reason, f"holding off at t = {t_now:.3f} s: {exc}")
             return
         t_last = cfg.t_max_s - cfg.hold_after_s - cfg.crossing_slack_s
-        verdict = (
-            self._check(crossing, t_now, q, qdot)
-            if crossing.t_cross <= t_last
-            else Feasibility(Reason.BEYOND_HORIZON, f"the crossing is predicted at t = {crossing.t_cross:.2f} s")
-        )
-        feasible, share = self._feasible_samples(crossing, verdict, t_now, q, qdot, t_last)
-        if verdict.feasible and share >= cfg.commit_probability:
-            return self._settle(
-                Feasibility(
-                    verdict.reason,
-                    f"committed at t = {t_now:.3f} s (P(feasible) ~ {share:.2f}): {verdict.message}",
-                    verdict.q_goal,
-                ),
-                q,
-            )
+        verdict: Feasibility | None = None
+
+        def mean_verdict() -> Feasibility:  # the predicted crossing's own check, only when the rule needs it
+            if crossing.t_cross > t_last:
+                return Feasibility(
+                    Reason.BEYOND_HORIZON,
+                    f"the crossing is predicted at t = {crossing.t_cross:.2f} s, after the latest this episode "
+                    f"can follow, {t_last:.2f} s (LoopConfig.t_max_s = {cfg.t_max_s} s)",
+                )
+            return self._check(crossing, t_now, q, qdot)
+
+        feasible, share = self._feasible_samples(crossing, t_now, q, qdot, t_last)
+        if crossing.cov is None:  # an estimator without uncertainty: the crossing's verdict is all there is
+            verdict = mean_verdict()
+            share = float(verdict.feasible)
+        if share >= cfg.commit_probability:
+            verdict = verdict or mean_verdict()
+            if verdict.feasible:
+                return self._settle(
+                    Feasibility(
+                        verdict.reason,
+                        f"committed at t = {t_now:.3f} s (P(feasible) ~ {share:.2f}): {verdict.message}",
+                        verdict.q_goal,
+                    ),
+                    q,
+                )
         watched_enough = self._step >= cfg.window_samples - 1  # as long as the write-up watches
-        if not verdict.feasible and not feasible and verdict.reason in SURE_REASONS and watched_enough:
-            return self._settle(verdict, q)
+        if not feasible and watched_enough:
+            verdict = verdict or mean_verdict()
+            if not verdict.feasible and verdict.reason in SURE_REASONS:
+                return self._settle(verdict, q)
+        about_mean = f", whose mean crossing is {verdict.reason.value}" if verdict is not None else ""
         log.feasibility = Feasibility(
             Reason.CROSSING_UNCERTAIN,
             f"held off (last look at t = {t_now:.3f} s): P(feasible) ~ {share:.2f} from "
-            f"{len(STATE_DRAWS)} sampled trajectories, whose mean crossing is {verdict.reason.value}",
+            f"{len(STATE_DRAWS)} sampled trajectories{about_mean}",
         )
         if feasible and share >= cfg.shadow_probability:  # likely enough: move towards the likely crossings
             target, goal = self._shadow_target(feasible, t_now, q, qdot)
@@ -286,18 +301,15 @@ class Interceptor:
     def _feasible_samples(
         self,
         crossing: PredictedCrossing,
-        verdict: Feasibility,
         t_now: float,
         q: np.ndarray,
         qdot: np.ndarray,
         t_last: float,
     ) -> tuple[list[PredictedCrossing], float]:
         """The feasible ones among the crossing's 16 samples (all checked at once,
-        ``feasibility.feasible_many``, on the coarse slider grid), and their share P.
-        Without samples: none, and P = 1 or 0, the verdict's."""
+        ``feasibility.feasible_many``, on the coarse slider grid), and their share P (0 when
+        there are none, as without a covariance)."""
         samples = [c for c in crossing.samples() if c is not None and c.t_cross <= t_last]
-        if crossing.cov is None:
-            return [], float(verdict.feasible)
         if not samples:
             return [], 0.0
         cfg = self.config

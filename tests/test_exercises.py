@@ -117,6 +117,21 @@ def reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N):
         },
         {"fixed_horizon": "T is the time left", "reachable_interval": "the velocity limit is ignored"},
     ),
+    "09_kalman_filter": (
+        {
+            "information_update": """
+def information_update(Y, y, tau, p, sigma):
+    h = np.array([1.0, tau, tau**2])
+    return Y + np.outer(h, h) / sigma**2, y + h * p / sigma**2
+""",
+            "crossing_time_std": """
+def crossing_time_std(y, vy, cov_y, y_plane=0.0):
+    tau = (y_plane - y) / vy
+    return float(np.sqrt(cov_y[0][0] / vy**2 + (tau / vy) ** 2 * cov_y[1][1]))
+""",
+        },
+        {"information_update": "the third entry of h is tau^2 / 2", "crossing_time_std": "the covariance of y and vy"},
+    ),
     "06_receding_horizon": (
         {
             "plan_state_at": """
