@@ -26,6 +26,7 @@ carries it to the crossing, (t_cross, x, z), by the chain rule (first order).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -131,14 +132,22 @@ class TrajectoryFit:
 
 @dataclass(frozen=True)
 class PredictedCrossing:
-    """Predicted crossing: absolute simulation time ``t_cross`` (s) and world ``point``;
-    ``cov`` (3, 3) is the covariance of (t_cross, x, z) when the fit gave its own."""
+    """Predicted crossing: absolute simulation time ``t_cross`` (s) and world ``point``, and
+    the fit it was predicted from (with the plane's y), if any."""
 
     t_cross: float
     point: np.ndarray
-    cov: np.ndarray | None = None
-    fit: TrajectoryFit | None = None  # the fit it was predicted from, and the plane's y
+    fit: TrajectoryFit | None = None
     y_plane: float = 0.0
+
+    @functools.cached_property
+    def cov(self) -> np.ndarray | None:
+        """The covariance (3, 3) of (t_cross, x, z), ``crossing_covariance``, when the fit has
+        covariances; computed when first asked (most predictions never need it)."""
+        fit = self.fit
+        if fit is None or fit.cov_xy is None or fit.cov_z is None:
+            return None
+        return crossing_covariance(fit, self.t_cross)
 
     @property
     def xz(self) -> np.ndarray:
@@ -200,7 +209,8 @@ def validate_observations(t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.
             )
     if np.ptp(t) <= 0.0:
         raise EstimationError("all observations carry the same time stamp: no velocity can be fitted")
-    distinct = np.unique(t).shape[0]
+    others = t[t != t[0]]  # ptp > 0, so at least one
+    distinct = 2 if np.all(others == others[0]) else MIN_DISTINCT_TIMES  # (3 means "3 or more")
     if distinct < MIN_DISTINCT_TIMES:
         raise EstimationError(
             f"the observations carry only {distinct} distinct time stamps: a quadratic in t needs {MIN_DISTINCT_TIMES}"
@@ -274,8 +284,7 @@ def predict_crossing(fit: TrajectoryFit, y_plane: float = 0.0) -> PredictedCross
     covariance (``crossing_covariance``)."""
     y_now = float(fit.position(fit.t_last)[1])
     t_cross = fit.t_last + crossing_time(y_now, float(fit.cy[1]), y_plane)
-    cov = crossing_covariance(fit, t_cross) if fit.cov_xy is not None and fit.cov_z is not None else None
-    return PredictedCrossing(t_cross, fit.position(t_cross), cov, fit, y_plane)
+    return PredictedCrossing(t_cross, fit.position(t_cross), fit, y_plane)
 
 
 def crossing_covariance(fit: TrajectoryFit, t_cross: float) -> np.ndarray:
