@@ -69,11 +69,16 @@ def test_a_bad_argument_is_refused_in_one_line(tmp_path, args, argument, accepts
 
 
 def test_an_unwritable_folder_is_refused_before_the_work(tmp_path):
-    if os.geteuid() == 0:
-        pytest.skip("root may write in any folder: the permission check cannot be seen")
-    locked = tmp_path / "locked"
-    locked.mkdir()
-    locked.chmod(0o500)
+    """A folder this user may not write in: a locked one, or (as root, who may write
+    anywhere) /proc/sys, which the kernel refuses to anyone."""
+    if os.geteuid() != 0:
+        locked = tmp_path / "locked"
+        locked.mkdir()
+        locked.chmod(0o500)
+    elif not os.access("/proc/sys", os.W_OK):
+        locked = Path("/proc/sys")
+    else:
+        pytest.skip("no folder here refuses this user's writes")
     one_line_error(run(["campaign", "--json", str(locked / "c.json")], tmp_path), "--json", "not writable")
 
 
