@@ -51,11 +51,6 @@ COARSE_SLIDER_GRID = 101  # slider positions tried when checking the plausible c
 SURE_REASONS = (Reason.BELOW_GROUND, Reason.TOO_SOON, Reason.OUT_OF_REACH, Reason.NOT_IN_TIME, Reason.BEYOND_HORIZON)
 
 
-def crossing_count(log: ControlLog) -> int:
-    """How many predictions the controller has made so far (one per look or cycle)."""
-    return len(log.estimates)
-
-
 class Branch(str, Enum):
     """How one re-planning cycle ended."""
 
@@ -251,17 +246,11 @@ class Interceptor:
             reason = Reason.NO_CROSSING if isinstance(exc, NoCrossing) else Reason.ESTIMATION_FAILED
             log.feasibility = Feasibility(reason, f"holding off at t = {t_now:.3f} s: {exc}")
             return
-        t_last = cfg.t_max_s - cfg.hold_after_s - cfg.crossing_slack_s
+        t_last = self._latest_crossing()
         verdict: Feasibility | None = None
 
         def mean_verdict() -> Feasibility:  # the predicted crossing's own check, only when the rule needs it
-            if crossing.t_cross > t_last:
-                return Feasibility(
-                    Reason.BEYOND_HORIZON,
-                    f"the crossing is predicted at t = {crossing.t_cross:.2f} s, after the latest this episode "
-                    f"can follow, {t_last:.2f} s (LoopConfig.t_max_s = {cfg.t_max_s} s)",
-                )
-            return self._check(crossing, t_now, q, qdot)
+            return self._beyond_horizon(crossing) or self._check(crossing, t_now, q, qdot)
 
         feasible, share = self._feasible_samples(crossing, t_now, q, qdot, t_last)
         if crossing.cov is None:  # an estimator without uncertainty: the crossing's verdict is all there is
@@ -366,13 +355,10 @@ class Interceptor:
         else the feasibility check, whose "no" stands only if every plausible crossing
         (``plausible_crossings``) agrees, and otherwise becomes crossing_uncertain."""
         cfg = self.config
-        t_last = cfg.t_max_s - cfg.hold_after_s - cfg.crossing_slack_s
-        if not crossing.t_cross <= t_last:
-            return Feasibility(
-                Reason.BEYOND_HORIZON,
-                f"the crossing is predicted at t = {crossing.t_cross:.2f} s, after the latest this episode "
-                f"can follow, {t_last:.2f} s (LoopConfig.t_max_s = {cfg.t_max_s} s)",
-            )
+        t_last = self._latest_crossing()
+        late = self._beyond_horizon(crossing)
+        if late is not None:
+            return late
         verdict = self._check(crossing, t_now, q, qdot)
         if verdict.feasible:
             return verdict
@@ -390,6 +376,22 @@ class Interceptor:
                     f"(x, z) = ({plausible.point[0]:.3f}, {plausible.point[2]:.3f}) m, would be feasible",
                 )
         return verdict
+
+    def _latest_crossing(self) -> float:
+        """The latest crossing time an episode can follow: t_max - hold - slack (s)."""
+        cfg = self.config
+        return cfg.t_max_s - cfg.hold_after_s - cfg.crossing_slack_s
+
+    def _beyond_horizon(self, crossing: PredictedCrossing) -> Feasibility | None:
+        """beyond_horizon if the crossing comes after ``_latest_crossing``, else None."""
+        t_last = self._latest_crossing()
+        if crossing.t_cross <= t_last:
+            return None
+        return Feasibility(
+            Reason.BEYOND_HORIZON,
+            f"the crossing is predicted at t = {crossing.t_cross:.2f} s, after the latest this episode "
+            f"can follow, {t_last:.2f} s (LoopConfig.t_max_s = {self.config.t_max_s} s)",
+        )
 
     def _check(
         self,
