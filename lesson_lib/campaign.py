@@ -18,6 +18,7 @@ import contextlib
 import functools
 import math
 import sys
+import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import asdict, dataclass, field
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from .ballistics import BallState
-from .config import LoopConfig
+from .config import LoopConfig, policy_name, with_policy
 from .episode import EpisodeRecord
 from .loop import InterceptionLoop
 from .outcomes import Outcome, Reason
@@ -115,10 +116,15 @@ def chunks(jobs: Sequence[Job], size: int) -> list[Sequence[Job]]:
 
 
 def iter_campaign(
-    jobs: Iterable[Job], config: LoopConfig = LoopConfig(), workers: int = 1, scheduler: str | None = None
+    jobs: Iterable[Job],
+    config: LoopConfig = LoopConfig(),
+    workers: int = 1,
+    scheduler: str | None = None,
+    n_jobs: int | None = None,
 ) -> Iterator[list[EpisodeRecord]]:
     """Yield batches of records: in job order serially or on a Dask cluster (``scheduler``
-    address), as they finish on local worker processes (``workers`` > 1)."""
+    address), as they finish on local worker processes (``workers`` > 1).  ``n_jobs``, the
+    number of jobs when ``jobs`` is a generator, sizes the workers' chunks."""
     workers = _require_count("workers", workers, 1)
     if scheduler is not None:
         yield from _iter_dask(list(jobs), config, scheduler)
@@ -127,7 +133,7 @@ def iter_campaign(
             for job in jobs:
                 yield [_run_job(loop, job)]
     else:
-        yield from _iter_pool(jobs, config, workers)
+        yield from _iter_pool(jobs, config, workers, len(jobs) if isinstance(jobs, Sequence) else n_jobs)
 
 
 def _pool_setup(config: LoopConfig) -> InterceptionLoop:
@@ -149,15 +155,12 @@ def lost_record(job: Job, lost: WorkerLost, config: LoopConfig) -> EpisodeRecord
     return episode.to_record(index=job.index)
 
 
-def _iter_pool(jobs: Iterable[Job], config: LoopConfig, workers: int) -> Iterator[list[EpisodeRecord]]:
-    """Local worker processes; batches of records as they finish (not in job order)."""
-    if isinstance(jobs, Sequence):
-        workers = min(workers, len(jobs))
-        chunk = chunk_size(len(jobs), max(1, workers))
-    else:
-        chunk = 8
-    if workers == 0:
-        return
+def _iter_pool(
+    jobs: Iterable[Job], config: LoopConfig, workers: int, n_jobs: int | None
+) -> Iterator[list[EpisodeRecord]]:
+    """Local worker processes (no more than there are chunks to run); batches of records as
+    they finish (not in job order)."""
+    chunk = chunk_size(n_jobs, workers) if n_jobs else 8
     with WorkerPool(workers, functools.partial(_pool_setup, config), _pool_run) as pool:
         for done, lost in pool.imap(jobs, chunk):
             yield done + [lost_record(item.item, item, config) for item in lost]
@@ -230,9 +233,11 @@ def run_campaign(
     guard = stop_on_signals() if handle_signals else contextlib.nullcontext(StopFlag())
     try:
         with guard as flag:
-            for batch in iter_campaign(iter_jobs(n, seed, distribution), config, workers, scheduler):
-                if flag.signal_name is not None:  # the signal was caught on the way (inside a solver)
-                    if not in_process:  # a throw run here while the signal came is not to be trusted
+            for batch in iter_campaign(iter_jobs(n, seed, distribution), config, workers, scheduler, n):
+                if flag.signal_name is not None:  # the signal came, and was swallowed inside a solver
+                    # workers ignore signals, so their records are sound; a throw run in this
+                    # process may have had a solve cut short: it is dropped
+                    if not in_process:
                         records.extend(batch)
                     raise Stopped(flag.signal_name)
                 records.extend(batch)
@@ -242,8 +247,6 @@ def run_campaign(
     finally:
         bar.close()
     records.sort(key=lambda r: -1 if r.index is None else r.index)
-    from .config import policy_name
-
     return CampaignResult(records, seed, config.backend, n, stopped_by, policy_name(config))
 
 
@@ -434,10 +437,6 @@ def compare_policies(
 ) -> list[PolicyRow]:
     """The same n throws and noise under each named policy (``config.POLICIES``), one row
     each: the ablation table."""
-    import time
-
-    from .config import with_policy
-
     rows = []
     for name in names:
         start = time.perf_counter()

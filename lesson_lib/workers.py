@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-__all__ = ["Stopped", "StopFlag", "stop_on_signals", "WorkerPool", "WorkerLost", "exit_status"]
+__all__ = ["Stopped", "StopFlag", "stop_on_signals", "WorkerPool", "WorkerLost", "WorkerSetupFailed", "exit_status"]
 
 PR_SET_PDEATHSIG = 1  # from <sys/prctl.h>
 STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
@@ -166,7 +166,6 @@ class WorkerPool:
         self.n, self.setup, self.run = n, setup, run
         self.context = multiprocessing.get_context()
         self.workers: list[_Worker] = []
-        self.deaths = 0
 
     # ------------------------------------------------------------ processes
     def _start(self, k: int) -> None:
@@ -244,10 +243,7 @@ class WorkerPool:
                 worker.task, worker.retry = pending.popleft()
                 worker.conn.send(worker.task)
             busy = [w for w in self.workers if w.task is not None]
-            if not busy:
-                if retries:  # a retry arrived after the source ran dry
-                    exhausted = False
-                    continue
+            if not busy:  # nothing left to run, nothing to retry
                 return
             ready = set(wait([w.conn for w in busy] + [w.process.sentinel for w in busy]))
             for w in busy:
@@ -255,7 +251,7 @@ class WorkerPool:
                     continue
                 try:
                     if w.conn.poll():
-                        kind, results = w.conn.recv()
+                        _, results = w.conn.recv()
                         w.task = None
                         yield results, []
                         continue
@@ -273,7 +269,6 @@ class WorkerPool:
         with contextlib.suppress(OSError):
             w.conn.close()
         self.workers.remove(w)
-        self.deaths += 1
         task = w.task or []
         if w.retry:
             return [WorkerLost(item, status) for item in task]
