@@ -8,6 +8,7 @@ Chromium is installed (CI: ``apt-get install -y chromium``)."""
 
 from __future__ import annotations
 
+import re
 import shutil
 import subprocess
 import sys
@@ -107,9 +108,15 @@ def demo_page(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def test_demo_page_is_self_contained(demo_page: Path) -> None:
     text = demo_page.read_text()
     assert "MeshCat.Viewer" in text and "handle_command_bytearray" in text
-    for remote in ("http://", "https://", "ws://", "localhost", "127.0.0.1"):
-        # three.js carries a few URLs in comments and strings; none may be loaded
-        assert f'src="{remote}' not in text and f'fetch("{remote}' not in text
+    # three.js carries a few URLs in comments and strings; no tag may load one
+    loads = re.findall(
+        r"<(?:script|link|img|iframe|source|video|audio)\b[^>]*\b(?:src|href)\s*=\s*[\"']?([^\"' >]+)", text, re.I
+    )
+    remote = [u for u in loads if re.match(r"(?:[a-z]+:)?//|[a-z]+://", u, re.I)]
+    assert not remote, remote
+    assert not re.search(r"\bfetch\(\s*[\"'`](?:https?|wss?)://", text), "the page fetches from the network"
+    own_script = text[text.index("new MeshCat.Viewer") :]
+    assert ".connect(" not in own_script, "the page asks the viewer to open a websocket"
 
 
 @pytest.mark.skipif(

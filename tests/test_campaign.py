@@ -190,7 +190,8 @@ def test_process_pool_gives_the_serial_records(campaign):
 
 
 def test_dask_cluster_gives_the_serial_records(campaign):
-    distributed = pytest.importorskip("dask.distributed")
+    import dask.distributed as distributed  # in the test extra: a missing install is a failure, not a skip
+
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
         result = run_campaign(8, seed=0, scheduler=cluster.scheduler_address)
     assert _without_timing(result.records) == _without_timing(campaign.records[:8])

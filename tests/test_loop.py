@@ -37,7 +37,8 @@ def test_miss_is_measured_at_the_true_crossing(demo_episode):
     s = y[k] / (y[k] - y[k + 1])
     ball = a["ball"][k] + s * (a["ball"][k + 1] - a["ball"][k])
     ee = a["ee"][k] + s * (a["ee"][k + 1] - a["ee"][k])
-    assert abs(ball[1]) < 1e-12
+    assert y[k] > 0 >= y[k + 1] and 0.0 <= s <= 1.0  # the two steps that bracket the crossing
+    np.testing.assert_allclose(demo_episode.crossing.ball, ball, rtol=0, atol=1e-12)  # the referee's point
     miss = np.hypot(*(ee - ball)[[0, 2]])
     assert demo_episode.miss_m == pytest.approx(miss, abs=1e-12)
     assert demo_episode.crossing.t == pytest.approx(1.0, abs=1e-9)  # y0 / vy exactly, stepped

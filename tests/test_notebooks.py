@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import subprocess
 import sys
 import time
@@ -89,7 +90,15 @@ def test_each_lesson_has_objectives_a_figure_checks_and_an_ending(path: Path) ->
     code = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
     assert "plt." in code or "plot_" in code, "no matplotlib figure"
     assert "assert " in code, "no assert cell"
-    assert nb.cells[0].cell_type == "markdown" and nb.cells[-1].cell_type in ("markdown", "code")
+    # an ending: the last text (past at most one closing code cell) points on: to an exercise
+    # that exists, or says there is none
+    ending = [c for c in nb.cells[-2:] if c.cell_type == "markdown"]
+    assert ending, "the lesson ends without a closing text"
+    text = ending[-1].source
+    exercises = re.findall(r"exercises/student/(\w+)\.ipynb", text)
+    assert exercises or "no exercise" in text.lower(), f"the ending points nowhere: {text[-200:]}"
+    for name in exercises:
+        assert (ROOT / "exercises" / "student" / f"{name}.ipynb").is_file(), f"the ending names a missing {name}"
 
 
 def test_expected_outputs_match_the_marked_cells() -> None:

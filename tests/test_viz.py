@@ -72,7 +72,10 @@ def test_no_server_and_any_float_type(arm) -> None:
     page = scene.html()
     assert meshcat_servers() == before
     assert page.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in page
-    assert "127.0.0.1" not in page.split("<script>")[0]
+    assert "127.0.0.1" not in page and "localhost" not in page
+    # meshcat's bundle can open a websocket (Viewer.connect); the page's own script never asks it to
+    own_script = page[page.index("new MeshCat.Viewer") :]
+    assert ".connect(" not in own_script and "WebSocket" not in own_script
 
 
 def test_frames_follow_the_episode_clock(episode) -> None:
