@@ -14,11 +14,15 @@ import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from .arguments import Parser, finite_float, integer, output_file, real, scheduler_address, usable_cores
 from .files import save_output
+
+if TYPE_CHECKING:
+    from .config import LoopConfig
 
 SEED = integer(0, None, "a seed")
 MAX_THROWS = 10**9
@@ -26,12 +30,11 @@ MAX_THROWS = 10**9
 
 def _demo(args: argparse.Namespace) -> int:
     from .ballistics import BallState
-    from .config import with_policy
     from .episode import format_episode
-    from .loop import InterceptionLoop, LoopConfig
+    from .loop import InterceptionLoop
 
     throw = BallState(np.array(args.p0), np.array(args.v0))
-    with InterceptionLoop(config=with_policy(LoopConfig(backend=args.backend), args.policy)) as loop:
+    with InterceptionLoop(config=world_config(args)) as loop:
         episode = loop.run(throw, seed=args.seed)
     print(format_episode(episode))
     status = 0 if episode.outcome.value != "error" else 1
@@ -44,7 +47,6 @@ def _demo(args: argparse.Namespace) -> int:
 
 def _campaign(args: argparse.Namespace) -> int:
     from .campaign import format_summary, run_campaign
-    from .loop import LoopConfig
 
     if args.scheduler is not None:
         from .campaign import SchedulerUnreachable, check_scheduler
@@ -53,12 +55,10 @@ def _campaign(args: argparse.Namespace) -> int:
             check_scheduler(args.scheduler)
         except SchedulerUnreachable as exc:
             args.parser.error(f"argument --scheduler: {exc}")
-    from .config import with_policy
-
     result = run_campaign(
         args.n,
         args.seed,
-        with_policy(LoopConfig(backend=args.backend), args.policy),
+        world_config(args),
         workers=args.workers,
         scheduler=args.scheduler,
         progress=not args.quiet,
@@ -78,14 +78,11 @@ def _campaign(args: argparse.Namespace) -> int:
 
 def _compare(args: argparse.Namespace) -> int:
     from .campaign import compare_policies, format_comparison
-    from .loop import LoopConfig
     from .workers import Stopped, stop_on_signals
 
     try:
         with stop_on_signals():
-            rows = compare_policies(
-                args.n, args.seed, args.policies, LoopConfig(backend=args.backend), args.workers, not args.quiet
-            )
+            rows = compare_policies(args.n, args.seed, args.policies, world_config(args), args.workers, not args.quiet)
     except Stopped as stop:
         print(f"compare: stopped by {stop.signal_name}; nothing written", file=sys.stderr)
         return stop.exit_code
@@ -113,6 +110,48 @@ def _grade(args: argparse.Namespace) -> int:
             args.parser.error(str(exc))
 
     return int(grading_cli(args))
+
+
+def add_world_options(parser: argparse.ArgumentParser) -> None:
+    """The real-world effects the command line can switch on (all off by default)."""
+    parser.add_argument(
+        "--camera-rate", type=real(0.0, 10_000.0), default=None, metavar="HZ", help="camera frames per second"
+    )
+    parser.add_argument(
+        "--camera-delay",
+        type=real(0.0, 1.0, low_open=False),
+        default=0.0,
+        metavar="S",
+        help="seconds from a frame's capture to its arrival",
+    )
+    parser.add_argument(
+        "--camera-drop",
+        type=real(0.0, 0.99, low_open=False),
+        default=0.0,
+        metavar="P",
+        help="share of frames lost, 0 to 0.99",
+    )
+    parser.add_argument(
+        "--observation-time",
+        choices=["capture", "arrival"],
+        default="capture",
+        help="the time the estimator is given for a frame (default: its capture time)",
+    )
+
+
+def world_config(args: argparse.Namespace) -> LoopConfig:
+    """LoopConfig from the command line's backend, policy and real-world options (``compare``
+    has no --policy: it sets each policy itself)."""
+    from .config import LoopConfig, with_policy
+
+    config = LoopConfig(
+        backend=args.backend,
+        camera_rate_hz=args.camera_rate,
+        camera_delay_s=args.camera_delay,
+        camera_drop_rate=args.camera_drop,
+        observation_time=args.observation_time,
+    )
+    return with_policy(config, args.policy) if getattr(args, "policy", None) else config
 
 
 CLI_POLICY = "early"  # the command line's default: it meets the goal (README, "Deciding early")
@@ -155,6 +194,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     demo.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
     demo.add_argument("--policy", choices=list(POLICIES), default=CLI_POLICY, help=POLICY_HELP)
+    add_world_options(demo)
     demo.set_defaults(func=_demo, parser=demo)
 
     camp = sub.add_parser("campaign", help="run many throws from the write-up's distribution")
@@ -165,6 +205,7 @@ def build_parser() -> argparse.ArgumentParser:
     camp.add_argument("--scheduler", type=scheduler_address, help="address of a Dask scheduler to run the throws on")
     camp.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
     camp.add_argument("--policy", choices=list(POLICIES), default=CLI_POLICY, help=POLICY_HELP)
+    add_world_options(camp)
     camp.add_argument("--quiet", action="store_true", help="no progress bar")
     camp.set_defaults(func=_campaign, parser=camp)
 
@@ -182,6 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
     comp.add_argument("--json", type=output_file, help="write the table's rows to this file")
     comp.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_world_options(comp)
     comp.set_defaults(func=_compare, parser=comp)
 
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")

@@ -247,7 +247,17 @@ def run_campaign(
     finally:
         bar.close()
     records.sort(key=lambda r: -1 if r.index is None else r.index)
-    return CampaignResult(records, seed, config.backend, n, stopped_by, policy_name(config))
+    return CampaignResult(records, seed, config.backend, n, stopped_by, policy_name(config), world_of(config))
+
+
+def world_of(config: LoopConfig) -> dict[str, Any]:
+    """The real-world effects a configuration switches on (the campaign JSON's ``world``)."""
+    return {
+        "camera_rate_hz": config.camera_rate_hz,
+        "camera_delay_s": config.camera_delay_s,
+        "camera_drop_rate": config.camera_drop_rate,
+        "observation_time": config.observation_time,
+    }
 
 
 def _progress(n: int, enabled: bool) -> Any:
@@ -480,6 +490,7 @@ class CampaignResult:
     n_requested: int | None = None
     stopped_by: str | None = None
     policy: str = "write-up"
+    world: dict[str, Any] = field(default_factory=dict)
     summary: CampaignSummary = field(init=False)
 
     def __post_init__(self) -> None:
@@ -495,6 +506,7 @@ class CampaignResult:
             "seed": self.seed,
             "backend": self.backend,
             "policy": self.policy,
+            "world": self.world,
             "n": len(self.records),
             "stopped_by": self.stopped_by,
             "records": [r.to_json() for r in self.records],

@@ -20,6 +20,7 @@ from .scenarios import (
 )
 
 ESTIMATORS = ("batch", "kalman")
+OBSERVATION_TIMES = ("capture", "arrival")
 DECISIONS = ("window", "early")
 
 
@@ -40,6 +41,11 @@ class LoopConfig:
       episode could end before it;
     * ``plausible_sigmas``: a "no" from the check stands only if it also holds for the
       crossings this many standard deviations away (else ``crossing_uncertain``);
+    * ``camera_rate_hz``: frames per second (None: one every physics step);
+      ``camera_delay_s``: each frame reaches the controller this long after its capture;
+      ``camera_drop_rate``: the share of frames lost; ``observation_time``: the time the
+      estimator is given for a frame, ``"capture"`` (right) or ``"arrival"`` (what a
+      controller that ignores the delay does) -- all off by default (``observer.Camera``);
     * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit) or ``"kalman"`` (the
       recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step);
     * ``decision``: ``"window"`` (the write-up's: watch ``observation_window_s``, decide once)
@@ -63,6 +69,10 @@ class LoopConfig:
     t_max_s: float = 4.0
     crossing_slack_s: float = 0.5
     plausible_sigmas: float = 2.0
+    camera_rate_hz: float | None = None
+    camera_delay_s: float = 0.0
+    camera_drop_rate: float = 0.0
+    observation_time: str = "capture"
     estimator: str = "batch"
     decision: str = "window"
     commit_probability: float = 0.9
@@ -84,6 +94,8 @@ class LoopConfig:
             "plausible_sigmas",
             "commit_probability",
             "shadow_probability",
+            "camera_delay_s",
+            "camera_drop_rate",
         )
         for name in positive + at_least_zero:
             value = getattr(self, name)
@@ -93,6 +105,11 @@ class LoopConfig:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {value!r}")
             if name in at_least_zero and not value >= 0:
                 raise ValueError(f"LoopConfig.{name} must be >= 0, got {value!r}")
+        rate = self.camera_rate_hz
+        if rate is not None and not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+            raise ValueError(f"LoopConfig.camera_rate_hz must be None or a finite number > 0, got {rate!r}")
+        if not self.camera_drop_rate < 1.0:
+            raise ValueError(f"LoopConfig.camera_drop_rate must be < 1, got {self.camera_drop_rate!r}")
         for name in ("commit_probability", "shadow_probability"):
             if getattr(self, name) > 1.0:
                 raise ValueError(f"LoopConfig.{name} must be <= 1, got {getattr(self, name)!r}")
@@ -107,7 +124,11 @@ class LoopConfig:
                 f"LoopConfig.observation_window_s = {self.observation_window_s} s and "
                 f"LoopConfig.hold_after_s = {self.hold_after_s} s"
             )
-        for name, allowed in (("estimator", ESTIMATORS), ("decision", DECISIONS)):
+        for name, allowed in (
+            ("estimator", ESTIMATORS),
+            ("decision", DECISIONS),
+            ("observation_time", OBSERVATION_TIMES),
+        ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"LoopConfig.{name} = {getattr(self, name)!r}; choose one of {', '.join(allowed)}")
         for name in ("backend", "closest_approach_backend") + (("fallback_backend",) if self.fallback_backend else ()):

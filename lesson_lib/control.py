@@ -178,12 +178,26 @@ class Interceptor:
         self._next_look = MIN_OBSERVATIONS - 1 if early else self.config.window_samples - 1
         self._next_cycle = -1
 
-    def step(self, t_now: float, observation: np.ndarray, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
-        """One physics step: take the observation, decide or re-plan when it is time, and
-        return the velocity command for the next step."""
+    def observe(self, t: float, p: np.ndarray) -> None:
+        """A frame for the estimator: position p (m) seen at time t (s)."""
         assert self.estimator is not None, "reset(estimator) starts a throw"
-        self.estimator.update(t_now, observation)
-        if not self.decided and self._step == self._next_look:
+        self.estimator.update(t, p)
+
+    def step(self, t_now: float, observation: np.ndarray | None, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+        """One physics step: take the observation (seen now; None when the frames come
+        through ``observe`` instead), decide or re-plan when it is time, and return the
+        velocity command for the next step."""
+        assert self.estimator is not None, "reset(estimator) starts a throw"
+        if observation is not None:
+            self.estimator.update(t_now, observation)
+        if (
+            not self.decided
+            and self._step == self._next_look
+            and self.config.decision == "early"
+            and self.estimator.n_observations < MIN_OBSERVATIONS
+        ):
+            self._next_look += 1  # the early rule waits for its 5th frame (a slow camera)
+        elif not self.decided and self._step == self._next_look:
             self._next_look += self.config.steps_per_solve
             if self.config.decision == "early":
                 self._look(t_now, q, qdot)

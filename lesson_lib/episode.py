@@ -92,6 +92,8 @@ class EpisodeRecord:
     n_failed_solves: int
     solve_ms: list[float]
     solve_iterations: list[int]
+    n_frames: int = 0
+    n_frames_lost: int = 0
     all_knowing_reason: str | None = None
     truth_at_decision_reason: str | None = None
     index: int | None = None
@@ -116,6 +118,8 @@ class Episode:
     obs_t: list[float] = field(default_factory=list)
     obs_p: list[np.ndarray] = field(default_factory=list)
     n_dropped_observations: int = 0
+    n_frames: int = 0  # frames the camera captured
+    n_frames_lost: int = 0  # of those, lost before they reached the controller
     estimates: list[EstimateRecord] = field(default_factory=list)
     plans: list[tuple[float, MPCResult]] = field(default_factory=list)
     solves: list[SolveRecord] = field(default_factory=list)
@@ -187,6 +191,8 @@ class Episode:
             n_failed_solves=sum(not s.success for s in self.solves),
             solve_ms=self.solve_times_ms,
             solve_iterations=[s.iterations for s in self.solves],
+            n_frames=self.n_frames,
+            n_frames_lost=self.n_frames_lost,
             all_knowing_reason=None if self.all_knowing is None else self.all_knowing.reason.value,
             truth_at_decision_reason=None if self.truth_at_decision is None else self.truth_at_decision.reason.value,
             index=index,

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .ballistics import BallState
+from .ballistics import PHYSICS_DT, BallState
 from .config import LoopConfig
 from .control import Check, Interceptor, Planners, WarmStart
 from .episode import Episode
@@ -26,7 +26,7 @@ from .feasibility import check_interception
 from .kalman import KalmanEstimator
 from .mpc.fixed_time import FixedTimeMPC
 from .mpc.plans import shifted_guess
-from .observer import Observer, gaussian_observer
+from .observer import Camera, Observer, gaussian_observer
 from .outcomes import Outcome, Reason
 from .referee import Referee, verdict_on_truth
 from .robot import ArmModel, load_arm
@@ -59,6 +59,9 @@ class InterceptionLoop:
         self.arm = arm if arm is not None else load_arm()
         self.config = config
         self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
+        self.camera = Camera(
+            self.observer, config.camera_rate_hz, config.camera_delay_s, config.camera_drop_rate, PHYSICS_DT
+        )
         self.fit = fit
         self.new_estimator = estimator if estimator is not None else self._batch_estimator
         self.world = World(self.arm)
@@ -131,12 +134,15 @@ class InterceptionLoop:
         world.reset(np.array(cfg.q_start, dtype=float), ep.throw)
         referee.reset()
         controller.reset(self.new_estimator())
+        camera, by_arrival = self.camera, cfg.observation_time == "arrival"
+        camera.reset()
         self._record(ep, np.zeros(3))
         try:
             for _ in range(cfg.max_steps):
                 t_now, q, qdot = ep.t[-1], ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
-                observation = np.asarray(self.observer(ep.ball[-1].copy(), rng), dtype=float)
-                qdot_cmd = controller.step(t_now, observation, q, qdot)
+                for frame in camera.step(t_now, ep.ball[-1].copy(), rng):
+                    controller.observe(frame.t_arrival if by_arrival else frame.t_capture, frame.p)
+                qdot_cmd = controller.step(t_now, None, q, qdot)
                 world.command(qdot_cmd)
                 world.step()
                 self._record(ep, qdot_cmd)
@@ -144,6 +150,7 @@ class InterceptionLoop:
                     break
         finally:
             self._copy_log(ep)
+            ep.n_frames, ep.n_frames_lost = camera.n_captured, camera.n_lost
         log = controller.log
         verdict = referee.judge(
             log.feasibility,

@@ -91,6 +91,13 @@ CASES = [
     ("bench", "--throws", bad_int(1, 10**7)),
     ("grade", "--timeout", bad_real(0.0, 86400.0)),
     ("grade", "--workers", bad_int(1, CORES)),
+    ("campaign", "--camera-rate", bad_real(0.0, 10_000.0)),
+    (
+        "demo",
+        "--camera-delay",
+        bad_real(0.0, 1.0).filter(lambda s: s != "0" and not (_is_finite_float(s) and float(s) == 0.0)),
+    ),
+    ("campaign", "--camera-drop", bad_real(0.0, 0.99).filter(lambda s: not (_is_finite_float(s) and float(s) == 0.0))),
 ]
 VECTOR_CASES = [("demo", "--p0"), ("demo", "--v0")]
 OUTPUTS = {"demo": "--html", "campaign": "--json", "bench": "--json", "grade": "--csv"}
@@ -185,6 +192,10 @@ LOOP_FIELDS = {
     "observation_window_s": st.floats(max_value=-1e-9) | st.floats(min_value=4.0, max_value=1e9),
     "gravity_prior_std": st.floats(max_value=0.0) | st.just(math.nan),
     "plausible_sigmas": st.floats(max_value=-1e-9) | st.just(math.nan),
+    "camera_rate_hz": st.floats(max_value=0.0) | st.just(math.nan) | st.just(math.inf),
+    "camera_delay_s": st.floats(max_value=-1e-9) | st.just(math.nan),
+    "camera_drop_rate": st.floats(min_value=1.0, max_value=1e9) | st.floats(max_value=-1e-9),
+    "observation_time": st.text(max_size=8).filter(lambda s: s not in ("capture", "arrival")),
     "backend": st.text(max_size=10).filter(lambda s: s not in ("ipopt", "fatrop", "sqp-qrqp", "sqp-osqp", "osqp")),
 }
 

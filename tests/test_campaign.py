@@ -141,7 +141,13 @@ def test_cli_campaign_writes_the_json(tmp_path):
     assert len(data["records"]) == 6 and "summary" in data
     assert set(data["records"][0]) == documented_fields("record field")
     assert set(data["summary"]) == documented_fields("summary field")
-    assert set(data) == {"seed", "backend", "policy", "n", "stopped_by", "records", "summary"}
+    assert set(data) == {"seed", "backend", "policy", "world", "n", "stopped_by", "records", "summary"}
+    assert data["world"] == {
+        "camera_rate_hz": None,
+        "camera_delay_s": 0.0,
+        "camera_drop_rate": 0.0,
+        "observation_time": "capture",
+    }
     assert data["policy"] == "early"  # the command line's default
     assert data["stopped_by"] is None and data["summary"]["partial"] is False
 
