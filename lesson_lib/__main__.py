@@ -132,6 +132,21 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
         help="share of frames lost, 0 to 0.99",
     )
     parser.add_argument(
+        "--latency",
+        type=real(0.0, 1.0, low_open=False),
+        default=0.0,
+        metavar="S",
+        help="compute latency: a plan computed at t acts from t + S",
+    )
+    parser.add_argument(
+        "--latency-measured", action="store_true", help="also charge each solve's own measured time (not reproducible)"
+    )
+    parser.add_argument(
+        "--no-latency-compensation",
+        action="store_true",
+        help="plan from the state at t, not from the state predicted for t + latency",
+    )
+    parser.add_argument(
         "--observation-time",
         choices=["capture", "arrival"],
         default="capture",
@@ -150,6 +165,9 @@ def world_config(args: argparse.Namespace) -> LoopConfig:
         camera_delay_s=args.camera_delay,
         camera_drop_rate=args.camera_drop,
         observation_time=args.observation_time,
+        latency_s=args.latency,
+        latency_from_solve=args.latency_measured,
+        latency_compensation=not args.no_latency_compensation,
     )
     return with_policy(config, args.policy) if getattr(args, "policy", None) else config
 

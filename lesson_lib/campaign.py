@@ -257,6 +257,9 @@ def world_of(config: LoopConfig) -> dict[str, Any]:
         "camera_delay_s": config.camera_delay_s,
         "camera_drop_rate": config.camera_drop_rate,
         "observation_time": config.observation_time,
+        "latency_s": config.latency_s,
+        "latency_from_solve": config.latency_from_solve,
+        "latency_compensation": config.latency_compensation,
     }
 
 

@@ -46,6 +46,10 @@ class LoopConfig:
       ``camera_drop_rate``: the share of frames lost; ``observation_time``: the time the
       estimator is given for a frame, ``"capture"`` (right) or ``"arrival"`` (what a
       controller that ignores the delay does) -- all off by default (``observer.Camera``);
+    * ``latency_s``: the compute latency charged to the simulated clock: a plan computed at t
+      acts from t + latency_s (plus the solve's own measured time when ``latency_from_solve``;
+      not reproducible then); ``latency_compensation``: plan from the state predicted for
+      that moment (else from the state at t, which the arm has left by then);
     * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit) or ``"kalman"`` (the
       recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step);
     * ``decision``: ``"window"`` (the write-up's: watch ``observation_window_s``, decide once)
@@ -73,6 +77,9 @@ class LoopConfig:
     camera_delay_s: float = 0.0
     camera_drop_rate: float = 0.0
     observation_time: str = "capture"
+    latency_s: float = 0.0
+    latency_from_solve: bool = False
+    latency_compensation: bool = True
     estimator: str = "batch"
     decision: str = "window"
     commit_probability: float = 0.9
@@ -96,6 +103,7 @@ class LoopConfig:
             "shadow_probability",
             "camera_delay_s",
             "camera_drop_rate",
+            "latency_s",
         )
         for name in positive + at_least_zero:
             value = getattr(self, name)

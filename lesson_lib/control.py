@@ -167,6 +167,8 @@ class Interceptor:
         self.estimator, self.log = estimator, ControlLog()
         self.plan: MPCResult | None = None
         self.plan_t0 = 0.0
+        self.pending: tuple[MPCResult, float, float] | None = None  # (plan, its start, when it acts)
+        self._measured_latency = 0.0
         self.q_hold = np.array(self.config.q_start, dtype=float)
         self.active = False  # following plans (committed, or shadowing a likely crossing)
         self.decided = False  # committed to try, or given up
@@ -206,8 +208,11 @@ class Interceptor:
             if self.active and not self.shadowing and self._next_cycle < self._step:
                 self._next_cycle = self._step  # the first plan comes with the decision
         if self.active and not self.shadowing and self.log.frozen_at is None and self._step == self._next_cycle:
-            self._next_cycle += self.config.steps_per_solve
-            self._cycle(t_now, q, qdot)
+            if self.pending is not None:  # the solver is still busy with the last plan (latency)
+                self._next_cycle += 1
+            else:
+                self._next_cycle += self.config.steps_per_solve
+                self._cycle(t_now, q, qdot)
         self._step += 1
         return self._command(t_now, q)
 
@@ -297,7 +302,8 @@ class Interceptor:
             if self.plan is None:
                 self.q_goal = goal
             self.active = self.shadowing = True
-            self._cycle(t_now, q, qdot, target)
+            if self.pending is None:  # unless the solver is still busy with the last plan
+                self._cycle(t_now, q, qdot, target)
         elif self.shadowing:
             self._stop(q)
 
@@ -362,7 +368,7 @@ class Interceptor:
     def _stop(self, q: np.ndarray) -> None:
         """Stop following plans and hold the pose q."""
         self.active = self.shadowing = False
-        self.plan, self.q_hold = None, q.copy()
+        self.plan, self.pending, self.q_hold = None, None, q.copy()
 
     def _judge(self, crossing: PredictedCrossing, t_now: float, q: np.ndarray, qdot: np.ndarray) -> Feasibility:
         """The decision on a predicted crossing: after the episode's end -> beyond_horizon;
@@ -460,9 +466,21 @@ class Interceptor:
                 log.abandoned_at = t_now
             self._stop(q)
             return
-        x0 = np.concatenate([q, qdot])
-        if self.plan is not None:
-            guess, warm = self.warm_start(self.plan, t_now - self.plan_t0, x0, T_remain), True
+        latency = self._expected_latency()
+        t_plan = t_now + latency if cfg.latency_compensation else t_now  # the plan starts when it will act
+        latest, latest_t0 = (
+            (self.pending[0], self.pending[1]) if self.pending is not None else (self.plan, self.plan_t0)
+        )
+        if t_plan > t_now:  # compensated: plan from the state predicted for then
+            x0 = latest.state_at(t_plan - latest_t0) if latest is not None else np.concatenate([q, np.zeros(3)])
+            T_remain = crossing.t_cross - t_plan
+            if T_remain < cfg.failsafe_time_s:
+                log.frozen_at = t_now
+                return
+        else:
+            x0 = np.concatenate([q, qdot])
+        if latest is not None:
+            guess, warm = self.warm_start(latest, t_plan - latest_t0, x0, T_remain), True
         else:
             assert self.q_goal is not None
             guess, warm = straight_line_guess(x0, self.q_goal, T_remain, cfg.mpc.N), False
@@ -470,7 +488,7 @@ class Interceptor:
         def still_possible() -> Feasibility:
             return self._check(crossing, t_now, q, qdot, ground=False)
 
-        outcome = replan(self.planners, x0, crossing.xz, T_remain, guess, self.plan, still_possible, cfg.hit_radius)
+        outcome = replan(self.planners, x0, crossing.xz, T_remain, guess, latest, still_possible, cfg.hit_radius)
         for label, result in outcome.solves:
             log.solves.append(
                 SolveRecord(
@@ -496,12 +514,27 @@ class Interceptor:
                 log.abandoned_at = t_now
             self._stop(q)
         elif outcome.plan is not None:
-            self.plan, self.plan_t0 = outcome.plan, t_now
             log.plans.append((t_now, outcome.plan))
+            self._measured_latency = sum(r.solve_time_s for _, r in outcome.solves)
+            acts_at = t_now + cfg.latency_s + (self._measured_latency if cfg.latency_from_solve else 0.0)
+            if acts_at > t_now:  # computed now, it acts from then (``_command`` switches to it)
+                self.pending = (outcome.plan, t_plan, acts_at)
+            else:
+                self.plan, self.plan_t0 = outcome.plan, t_now
 
     # ---------------------------------------------------------------- command
+    def _expected_latency(self) -> float:
+        """The compute latency the next plan should expect (s): the fixed ``latency_s``, plus
+        the last cycle's measured solve time when ``latency_from_solve``."""
+        cfg = self.config
+        return cfg.latency_s + (self._measured_latency if cfg.latency_from_solve else 0.0)
+
     def _command(self, t_now: float, q: np.ndarray) -> np.ndarray:
-        """qdot_cmd = (q_plan(t + dt) - q) / dt (or towards the held pose), clipped."""
+        """qdot_cmd = (q_plan(t + dt) - q) / dt (or towards the held pose), clipped.  A plan
+        still being computed (latency) takes over once its time has come."""
+        if self.pending is not None and t_now >= self.pending[2] - 1e-12:
+            self.plan, self.plan_t0, _ = self.pending
+            self.pending = None
         if self.plan is not None:
             q_next = self.plan.position_at(t_now + self.dt - self.plan_t0)
         else:

@@ -97,6 +97,7 @@ CASES = [
         "--camera-delay",
         bad_real(0.0, 1.0).filter(lambda s: s != "0" and not (_is_finite_float(s) and float(s) == 0.0)),
     ),
+    ("campaign", "--latency", bad_real(0.0, 1.0).filter(lambda s: not (_is_finite_float(s) and float(s) == 0.0))),
     ("campaign", "--camera-drop", bad_real(0.0, 0.99).filter(lambda s: not (_is_finite_float(s) and float(s) == 0.0))),
 ]
 VECTOR_CASES = [("demo", "--p0"), ("demo", "--v0")]
@@ -196,6 +197,7 @@ LOOP_FIELDS = {
     "camera_delay_s": st.floats(max_value=-1e-9) | st.just(math.nan),
     "camera_drop_rate": st.floats(min_value=1.0, max_value=1e9) | st.floats(max_value=-1e-9),
     "observation_time": st.text(max_size=8).filter(lambda s: s not in ("capture", "arrival")),
+    "latency_s": st.floats(max_value=-1e-9) | st.just(math.nan) | st.just(math.inf),
     "backend": st.text(max_size=10).filter(lambda s: s not in ("ipopt", "fatrop", "sqp-qrqp", "sqp-osqp", "osqp")),
 }
 

@@ -147,6 +147,9 @@ def test_cli_campaign_writes_the_json(tmp_path):
         "camera_delay_s": 0.0,
         "camera_drop_rate": 0.0,
         "observation_time": "capture",
+        "latency_s": 0.0,
+        "latency_from_solve": False,
+        "latency_compensation": True,
     }
     assert data["policy"] == "early"  # the command line's default
     assert data["stopped_by"] is None and data["summary"]["partial"] is False
