@@ -112,32 +112,19 @@ def _grade(args: argparse.Namespace) -> int:
     return int(grading_cli(args))
 
 
+# the real-world options that take a number: (flag, accepted values, default, metavar, help)
+WORLD_NUMBERS = (
+    ("--camera-rate", real(0.0, 10_000.0), None, "HZ", "camera frames per second"),
+    ("--camera-delay", real(0.0, 1.0, low_open=False), 0.0, "S", "seconds from a frame's capture to its arrival"),
+    ("--camera-drop", real(0.0, 0.99, low_open=False), 0.0, "P", "share of frames lost, 0 to 0.99"),
+    ("--latency", real(0.0, 1.0, low_open=False), 0.0, "S", "compute latency: a plan computed at t acts from t + S"),
+)
+
+
 def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The real-world effects the command line can switch on (all off by default)."""
-    parser.add_argument(
-        "--camera-rate", type=real(0.0, 10_000.0), default=None, metavar="HZ", help="camera frames per second"
-    )
-    parser.add_argument(
-        "--camera-delay",
-        type=real(0.0, 1.0, low_open=False),
-        default=0.0,
-        metavar="S",
-        help="seconds from a frame's capture to its arrival",
-    )
-    parser.add_argument(
-        "--camera-drop",
-        type=real(0.0, 0.99, low_open=False),
-        default=0.0,
-        metavar="P",
-        help="share of frames lost, 0 to 0.99",
-    )
-    parser.add_argument(
-        "--latency",
-        type=real(0.0, 1.0, low_open=False),
-        default=0.0,
-        metavar="S",
-        help="compute latency: a plan computed at t acts from t + S",
-    )
+    for flag, accepts, default, metavar, text in WORLD_NUMBERS:
+        parser.add_argument(flag, type=accepts, default=default, metavar=metavar, help=text)
     parser.add_argument(
         "--latency-measured", action="store_true", help="also charge each solve's own measured time (not reproducible)"
     )
