@@ -54,8 +54,10 @@ class InterceptionLoop:
         ``observer(p_true, rng)``, ``fit(t, p, gravity_prior_std, sigma)``,
         ``check(arm, q, qdot, target_xz, T, mpc_config, failsafe_time, ball_radius=...,
         check_ground=...)``, ``warm_start(previous_plan, elapsed, x0, T)`` and
-        ``estimator()`` (a fresh ``Estimator`` for each throw; by default a
-        ``BatchEstimator`` around ``fit``)."""
+        ``estimator()`` (a fresh ``Estimator`` for each throw; by default the one
+        ``LoopConfig.estimator`` names: a ``BatchEstimator`` around ``fit``, or the Kalman
+        filter).  The observer's frames pass through a ``Camera`` with the configuration's
+        rate, delay and lost share (by default: every step, at once)."""
         self.arm = arm if arm is not None else load_arm()
         self.config = config
         self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
@@ -63,7 +65,7 @@ class InterceptionLoop:
             self.observer, config.camera_rate_hz, config.camera_delay_s, config.camera_drop_rate, PHYSICS_DT
         )
         self.fit = fit
-        self.new_estimator = estimator if estimator is not None else self._batch_estimator
+        self.new_estimator = estimator if estimator is not None else self._default_estimator
         self.world = World(self.arm)
         fallback = (
             FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
@@ -78,7 +80,7 @@ class InterceptionLoop:
         self.controller = Interceptor(self.arm, config, planners, check, warm_start, self.world.dt)
         self.referee = Referee(self.arm.y_plane, config.hit_radius, config.hold_after_s)
 
-    def _batch_estimator(self) -> Estimator:
+    def _default_estimator(self) -> Estimator:
         """The estimator the configuration names: the batch fit (around ``fit``) or the
         Kalman filter."""
         cfg = self.config
