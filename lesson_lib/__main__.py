@@ -125,6 +125,7 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The real-world effects the command line can switch on (all off by default)."""
     for flag, accepts, default, metavar, text in WORLD_NUMBERS:
         parser.add_argument(flag, type=accepts, default=default, metavar=metavar, help=text)
+    parser.add_argument("--drag", action="store_true", help="the ball flies through air (quadratic drag), not vacuum")
     parser.add_argument(
         "--latency-measured", action="store_true", help="also charge each solve's own measured time (not reproducible)"
     )
@@ -155,6 +156,7 @@ def world_config(args: argparse.Namespace) -> LoopConfig:
         latency_s=args.latency,
         latency_from_solve=args.latency_measured,
         latency_compensation=not args.no_latency_compensation,
+        ball_drag=args.drag,
     )
     return with_policy(config, args.policy) if getattr(args, "policy", None) else config
 

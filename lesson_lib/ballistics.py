@@ -24,6 +24,16 @@ STANDARD_GRAVITY = 9.81  # g, m/s^2: the one gravity constant of the course
 GRAVITY = np.array([0.0, 0.0, -STANDARD_GRAVITY])  # the world's gravity vector (z up)
 PHYSICS_DT = 1.0 / 240.0  # PyBullet's step, s
 
+# Air drag on the course's ball, F = -1/2 rho C_d A |v| v, as an acceleration -k |v| v with
+# k = rho C_d pi r^2 / (2 m).  The ball is the size and mass of a tennis ball (3 cm radius,
+# 57 g, as urdf/ball.urdf); C_d = 0.55 is the drag coefficient measured for tennis balls in
+# wind tunnels (R. Mehta and J. Pallis, "The aerodynamics of a tennis ball", Sports Engineering
+# 4, 2001: 0.55-0.6); rho = 1.2 kg/m^3 is air at about 20 C at sea level.
+AIR_DENSITY = 1.2  # kg/m^3
+BALL_DRAG_COEFFICIENT = 0.55
+BALL_MASS = 0.057  # kg
+DRAG_K = AIR_DENSITY * BALL_DRAG_COEFFICIENT * math.pi * 0.03**2 / (2.0 * BALL_MASS)  # 1/m
+
 
 class NoCrossing(ValueError):
     """The ball never reaches the arm's plane (it moves parallel to it, or away from it)."""
@@ -69,6 +79,22 @@ def propagate_discrete(ball: BallState, n_steps: int | np.ndarray, dt: float = P
     """Position after n semi-implicit Euler steps: p0 + n dt v0 + g dt^2 n (n + 1) / 2."""
     n = np.asarray(n_steps, dtype=float)[..., None]
     return ball.p + n * dt * ball.v + GRAVITY * dt**2 * n * (n + 1) / 2
+
+
+def drag_acceleration(v: np.ndarray, k: float = DRAG_K) -> np.ndarray:
+    """The acceleration quadratic drag gives a ball moving at v: -k |v| v (m/s^2)."""
+    v = np.asarray(v, dtype=float)
+    return -k * float(np.linalg.norm(v)) * v
+
+
+def propagate_with_drag(ball: BallState, n_steps: int, dt: float = PHYSICS_DT, k: float = DRAG_K) -> BallState:
+    """The ball after n steps of PyBullet's semi-implicit Euler with drag applied as a force
+    computed from the velocity at the start of each step: v += (g - k |v| v) dt, p += v dt."""
+    p, v = ball.p.astype(float).copy(), ball.v.astype(float).copy()
+    for _ in range(int(n_steps)):
+        v = v + (GRAVITY + drag_acceleration(v, k)) * dt
+        p = p + v * dt
+    return BallState(p, v)
 
 
 def crossing_time(y0: float, vy: float, y_plane: float = 0.0) -> float:

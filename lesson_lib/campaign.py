@@ -260,6 +260,7 @@ def world_of(config: LoopConfig) -> dict[str, Any]:
         "latency_s": config.latency_s,
         "latency_from_solve": config.latency_from_solve,
         "latency_compensation": config.latency_compensation,
+        "ball_drag": config.ball_drag,
     }
 
 

@@ -50,6 +50,8 @@ class LoopConfig:
       acts from t + latency_s (plus the solve's own measured time when ``latency_from_solve``;
       not reproducible then); ``latency_compensation``: plan from the state predicted for
       that moment (else from the state at t, which the arm has left by then);
+    * ``ball_drag``: the ball flies through air (quadratic drag, ``ballistics.DRAG_K``), not
+      vacuum; the estimators still assume vacuum;
     * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit) or ``"kalman"`` (the
       recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step);
     * ``decision``: ``"window"`` (the write-up's: watch ``observation_window_s``, decide once)
@@ -80,6 +82,7 @@ class LoopConfig:
     latency_s: float = 0.0
     latency_from_solve: bool = False
     latency_compensation: bool = True
+    ball_drag: bool = False
     estimator: str = "batch"
     decision: str = "window"
     commit_probability: float = 0.9

@@ -17,7 +17,7 @@ from typing import Any
 
 import numpy as np
 
-from .ballistics import PHYSICS_DT, BallState
+from .ballistics import DRAG_K, PHYSICS_DT, BallState
 from .config import LoopConfig
 from .control import Check, Interceptor, Planners, WarmStart
 from .episode import Episode
@@ -66,7 +66,7 @@ class InterceptionLoop:
         )
         self.fit = fit
         self.new_estimator = estimator if estimator is not None else self._default_estimator
-        self.world = World(self.arm)
+        self.world = World(self.arm, drag_k=DRAG_K if config.ball_drag else 0.0)
         fallback = (
             FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
             if config.fallback_backend not in (None, config.backend)

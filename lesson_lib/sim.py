@@ -17,7 +17,7 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from .ballistics import GRAVITY, PHYSICS_DT, BallState
+from .ballistics import GRAVITY, PHYSICS_DT, BallState, drag_acceleration
 from .robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_path
 
 
@@ -49,8 +49,11 @@ with _quiet_stderr():
 class World:
     """One PyBullet DIRECT simulation with the arm and the ball."""
 
-    def __init__(self, arm: ArmModel, dt: float = PHYSICS_DT, max_force: float = 500.0):
-        self.arm, self.dt, self.max_force = arm, dt, max_force
+    def __init__(self, arm: ArmModel, dt: float = PHYSICS_DT, max_force: float = 500.0, drag_k: float = 0.0):
+        """``drag_k``: quadratic air drag on the ball, the acceleration -drag_k |v| v applied as
+        a force before every step (0: vacuum, the write-up's world; ``ballistics.DRAG_K`` for
+        the course's ball in air)."""
+        self.arm, self.dt, self.max_force, self.drag_k = arm, dt, max_force, drag_k
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
         c = self.client
@@ -72,6 +75,7 @@ class World:
         self.ball = pb.loadURDF(str(urdf_path(BALL_URDF)), basePosition=[0, 5, 1], physicsClientId=c)
         pb.changeDynamics(self.ball, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
         pb.setCollisionFilterGroupMask(self.ball, -1, 0, 0, physicsClientId=c)
+        self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
         self.time = 0.0
         self.steps = 0
 
@@ -89,6 +93,12 @@ class World:
 
     # --------------------------------------------------------------- stepping
     def step(self) -> None:
+        if self.drag_k > 0.0:  # F = m a_drag, from the velocity at the start of the step
+            c = self.client
+            v = np.array(pb.getBaseVelocity(self.ball, physicsClientId=c)[0])
+            force = self.ball_mass * drag_acceleration(v, self.drag_k)
+            position = pb.getBasePositionAndOrientation(self.ball, physicsClientId=c)[0]
+            pb.applyExternalForce(self.ball, -1, force.tolist(), position, pb.WORLD_FRAME, physicsClientId=c)
         pb.stepSimulation(physicsClientId=self.client)
         self.steps += 1
         self.time = self.steps * self.dt

@@ -150,6 +150,7 @@ def test_cli_campaign_writes_the_json(tmp_path):
         "latency_s": 0.0,
         "latency_from_solve": False,
         "latency_compensation": True,
+        "ball_drag": False,
     }
     assert data["policy"] == "early"  # the command line's default
     assert data["stopped_by"] is None and data["summary"]["partial"] is False

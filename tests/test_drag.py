@@ -1,0 +1,61 @@
+"""Air drag on the ball: PyBullet applies the model's force exactly, the write-up's throw
+crosses later and lower, and a vacuum estimator that keeps re-fitting does not absorb it."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from lesson_lib.ballistics import DRAG_K, BallState, discrete_plane_crossing, drag_acceleration, propagate_with_drag
+from lesson_lib.campaign import run_campaign
+from lesson_lib.config import LoopConfig
+from lesson_lib.scenarios import DEMO_THROW, START_POSE
+from lesson_lib.sim import World
+
+
+def test_the_drag_constant_is_the_tennis_ball_s():
+    # rho C_d pi r^2 / (2 m) with 1.2 kg/m^3, 0.55, 3 cm, 57 g
+    assert DRAG_K == pytest.approx(1.2 * 0.55 * np.pi * 0.03**2 / (2 * 0.057), rel=1e-12)
+    v = np.array([3.0, -4.0, 0.0])
+    np.testing.assert_allclose(drag_acceleration(v), -DRAG_K * 5.0 * v)
+
+
+def test_pybullet_decelerates_the_ball_by_the_model_s_amount(arm):
+    """After 1 s in PyBullet with the drag force, the ball is where the discrete model puts
+    it (to 1e-12), and well short of where it would be in vacuum."""
+    with World(arm, drag_k=DRAG_K) as world:
+        world.reset(np.array(START_POSE), DEMO_THROW)
+        for _ in range(240):
+            world.step()
+        got = world.ball_state()
+    model, vacuum = propagate_with_drag(DEMO_THROW, 240), propagate_with_drag(DEMO_THROW, 240, k=0.0)
+    np.testing.assert_allclose(got.p, model.p, atol=1e-12)
+    np.testing.assert_allclose(got.v, model.v, atol=1e-12)
+    assert np.linalg.norm(model.p - vacuum.p) > 0.2
+
+
+def _crossing_with_drag(throw: BallState) -> tuple[float, float]:
+    b, k = throw, 0
+    while True:
+        nxt = propagate_with_drag(b, 1)
+        if b.p[1] > 0 >= nxt.p[1]:
+            s = b.p[1] / (b.p[1] - nxt.p[1])
+            return (k + s) / 240.0, float(b.p[2] + s * (nxt.p[2] - b.p[2]))
+        b, k = nxt, k + 1
+
+
+def test_the_write_ups_throw_crosses_later_and_lower():
+    """0.049 s later and 0.334 m lower than in vacuum (the issue's 0.05 s and 0.34 m, from the
+    continuous model)."""
+    t, z = _crossing_with_drag(DEMO_THROW)
+    vacuum = discrete_plane_crossing(DEMO_THROW)
+    assert t - vacuum.t == pytest.approx(0.049, abs=0.002)
+    assert vacuum.point[2] - z == pytest.approx(0.334, abs=0.005)
+
+
+def test_a_vacuum_estimator_misses_a_ball_in_air():
+    """40 throws in air, estimated as if in vacuum: most attempts miss, by centimetres."""
+    air = run_campaign(40, 0, LoopConfig(ball_drag=True), workers=2).summary
+    assert air.predicted_feasible >= 10
+    assert air.intercepted_of_feasible <= 0.5 * air.predicted_feasible
+    assert air.miss_mm_attempted.median > 20.0
