@@ -11,6 +11,7 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     observer     the sensor: noisy observations of the ball
     estimation   least-squares fit, the predicted crossing and its uncertainty, the Estimator protocol
     kalman       the recursive estimator: the Kalman filter in information form (equals the batch fit)
+    drag_fit     an estimator whose model has air drag: nonlinear least squares on the ball's state
     feasibility  can this throw be intercepted from this state, and why not
     mpc/         one OCP transcription; fixed-time, closest-approach and free-time MPC; solver back-ends
     control      the interceptor: decide (the write-up's window, or early under uncertainty), re-plan,

@@ -9,6 +9,7 @@ one costs no work: one line naming it, exit code 2.  Outputs are written atomica
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import sys
@@ -127,6 +128,12 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
         parser.add_argument(flag, type=accepts, default=default, metavar=metavar, help=text)
     parser.add_argument("--drag", action="store_true", help="the ball flies through air (quadratic drag), not vacuum")
     parser.add_argument(
+        "--estimator",
+        choices=["batch", "kalman", "drag"],
+        default=None,
+        help="override the policy's estimator (drag: a model with air drag, for --drag)",
+    )
+    parser.add_argument(
         "--latency-measured", action="store_true", help="also charge each solve's own measured time (not reproducible)"
     )
     parser.add_argument(
@@ -158,7 +165,8 @@ def world_config(args: argparse.Namespace) -> LoopConfig:
         latency_compensation=not args.no_latency_compensation,
         ball_drag=args.drag,
     )
-    return with_policy(config, args.policy) if getattr(args, "policy", None) else config
+    config = with_policy(config, args.policy) if getattr(args, "policy", None) else config
+    return dataclasses.replace(config, estimator=args.estimator) if args.estimator else config
 
 
 CLI_POLICY = "early"  # the command line's default: it meets the goal (README, "Deciding early")

@@ -19,7 +19,7 @@ from .scenarios import (
     START_POSE,
 )
 
-ESTIMATORS = ("batch", "kalman")
+ESTIMATORS = ("batch", "kalman", "drag")
 OBSERVATION_TIMES = ("capture", "arrival")
 DECISIONS = ("window", "early")
 
@@ -51,9 +51,11 @@ class LoopConfig:
       not reproducible then); ``latency_compensation``: plan from the state predicted for
       that moment (else from the state at t, which the arm has left by then);
     * ``ball_drag``: the ball flies through air (quadratic drag, ``ballistics.DRAG_K``), not
-      vacuum; the estimators still assume vacuum;
-    * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit) or ``"kalman"`` (the
-      recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step);
+      vacuum; only ``estimator="drag"`` models it;
+    * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit), ``"kalman"`` (the
+      recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step)
+      or ``"drag"`` (``drag_fit.DragEstimator``: nonlinear least squares through a model with
+      air drag);
     * ``decision``: ``"window"`` (the write-up's: watch ``observation_window_s``, decide once)
       or ``"early"`` (look at 20 Hz from the 5th observation; commit when the crossing is
       feasible and so are at least ``commit_probability`` of its samples, give up when

@@ -20,6 +20,7 @@ import numpy as np
 from .ballistics import DRAG_K, PHYSICS_DT, BallState
 from .config import LoopConfig
 from .control import Check, Interceptor, Planners, WarmStart
+from .drag_fit import DragEstimator
 from .episode import Episode
 from .estimation import BatchEstimator, Estimator, Fit, fit_trajectory
 from .feasibility import check_interception
@@ -84,6 +85,8 @@ class InterceptionLoop:
         """The estimator the configuration names: the batch fit (around ``fit``) or the
         Kalman filter."""
         cfg = self.config
+        if cfg.estimator == "drag":
+            return DragEstimator(self.arm.y_plane, capacity=cfg.max_steps + 1)
         if cfg.estimator == "kalman":
             return KalmanEstimator(self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, capacity=cfg.max_steps + 1)
         return BatchEstimator(

@@ -59,3 +59,31 @@ def test_a_vacuum_estimator_misses_a_ball_in_air():
     assert air.predicted_feasible >= 10
     assert air.intercepted_of_feasible <= 0.5 * air.predicted_feasible
     assert air.miss_mm_attempted.median > 20.0
+
+
+def test_the_drag_model_fit_recovers_the_throw():
+    """On noise-free observations of a ball in air, the drag estimator's state is the throw's,
+    and its predicted crossing is the true one (the vacuum fit is 0.3 m off)."""
+    from lesson_lib.drag_fit import DragEstimator
+    from lesson_lib.estimation import BatchEstimator
+
+    drag, vacuum = DragEstimator(), BatchEstimator(gravity_prior_std=0.05)
+    b = DEMO_THROW
+    for k in range(36):
+        drag.update(k / 240.0, b.p)
+        vacuum.update(k / 240.0, b.p)
+        b = propagate_with_drag(b, 1)
+    t0, state = drag.fit_state()
+    np.testing.assert_allclose(state, np.concatenate([DEMO_THROW.p, DEMO_THROW.v]), atol=1e-6)
+    t_true, z_true = _crossing_with_drag(DEMO_THROW)
+    c = drag.predict(35 / 240.0)
+    assert c.t_cross == pytest.approx(t_true, abs=1e-6) and c.point[2] == pytest.approx(z_true, abs=1e-5)
+    assert abs(vacuum.predict(35 / 240.0).point[2] - z_true) > 0.1
+
+
+def test_the_drag_estimator_is_the_compensation():
+    """40 throws in air with the drag model: nearly every attempt intercepted, millimetre misses."""
+    air = run_campaign(40, 0, LoopConfig(ball_drag=True, estimator="drag"), workers=2).summary
+    assert air.predicted_feasible >= 10
+    assert air.intercepted_of_feasible >= 0.95 * air.predicted_feasible
+    assert air.miss_mm_attempted.median < 4.0
