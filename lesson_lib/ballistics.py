@@ -87,14 +87,20 @@ def drag_acceleration(v: np.ndarray, k: float = DRAG_K) -> np.ndarray:
     return -k * float(np.linalg.norm(v)) * v
 
 
+def step_with_drag(P: np.ndarray, V: np.ndarray, dt: float, k: float = DRAG_K) -> tuple[np.ndarray, np.ndarray]:
+    """One PyBullet step of balls in air, one per row of P and V (m, m/s), the drag force from
+    the velocity at the start of the step: v += (g - k |v| v) dt, p += v dt."""
+    speed = np.sqrt(np.einsum("ij,ij->i", V, V))[:, None]
+    V = V + (GRAVITY - k * speed * V) * dt
+    return P + V * dt, V
+
+
 def propagate_with_drag(ball: BallState, n_steps: int, dt: float = PHYSICS_DT, k: float = DRAG_K) -> BallState:
-    """The ball after n steps of PyBullet's semi-implicit Euler with drag applied as a force
-    computed from the velocity at the start of each step: v += (g - k |v| v) dt, p += v dt."""
-    p, v = ball.p.astype(float).copy(), ball.v.astype(float).copy()
+    """The ball after n steps of PyBullet's semi-implicit Euler with drag (``step_with_drag``)."""
+    P, V = ball.p.astype(float)[None, :], ball.v.astype(float)[None, :]
     for _ in range(int(n_steps)):
-        v = v + (GRAVITY + drag_acceleration(v, k)) * dt
-        p = p + v * dt
-    return BallState(p, v)
+        P, V = step_with_drag(P, V, dt, k)
+    return BallState(P[0], V[0])
 
 
 def crossing_time(y0: float, vy: float, y_plane: float = 0.0) -> float:

@@ -28,7 +28,7 @@ import numpy as np
 
 from .ballistics import BallState
 from .config import LoopConfig, policy_name, with_policy
-from .episode import EpisodeRecord
+from .episode import Episode, EpisodeRecord
 from .loop import InterceptionLoop
 from .outcomes import Outcome, Reason
 from .scenarios import WRITE_UP_THROWS, ThrowDistribution
@@ -146,9 +146,6 @@ def _pool_run(loop: InterceptionLoop, jobs: list[Job]) -> list[EpisodeRecord]:
 
 def lost_record(job: Job, lost: WorkerLost, config: LoopConfig) -> EpisodeRecord:
     """The record of a throw whose worker process died twice while running it."""
-    from .episode import Episode
-    from .outcomes import Reason
-
     episode = Episode(job.throw, job.seed, config)
     episode.outcome, episode.reason = Outcome.ERROR, Reason.WORKER_DIED
     episode.message = f"the worker process running this throw died twice ({lost.status})"

@@ -318,23 +318,33 @@ class Interceptor:
         """The feasible ones among the crossing's 16 samples (all checked at once,
         ``feasibility.feasible_many``, on the coarse slider grid), and their share P (0 when
         there are none, as without a covariance)."""
-        samples = [c for c in crossing.samples() if c is not None and c.t_cross <= t_last]
-        if not samples:
-            return [], 0.0
-        cfg = self.config
-        ok = feasible_many(
-            self.arm,
-            q,
-            qdot,
-            np.array([c.xz for c in samples]),
-            np.array([c.t_cross - t_now for c in samples]),
-            cfg.mpc,
-            cfg.failsafe_time_s,
-            cfg.hit_radius,
-            COARSE_SLIDER_GRID,
-        )
+        samples = [c for c in crossing.samples() if c is not None]
+        ok = self._feasible_among(samples, t_now, q, qdot, t_last)
         feasible = [c for c, good in zip(samples, ok, strict=True) if good]
         return feasible, len(feasible) / len(STATE_DRAWS)
+
+    def _feasible_among(
+        self, crossings: list[PredictedCrossing], t_now: float, q: np.ndarray, qdot: np.ndarray, t_last: float
+    ) -> np.ndarray:
+        """Which of these crossings the arm could meet from (q, qdot) at t_now, all checked at
+        once (``feasibility.feasible_many`` on the coarse slider grid: the verdicts of
+        ``check_interception``); a crossing after ``t_last`` counts as not."""
+        ok = np.zeros(len(crossings), dtype=bool)
+        idx = [i for i, c in enumerate(crossings) if c.t_cross <= t_last]
+        if idx:
+            cfg = self.config
+            ok[idx] = feasible_many(
+                self.arm,
+                q,
+                qdot,
+                np.array([crossings[i].xz for i in idx]),
+                np.array([crossings[i].t_cross - t_now for i in idx]),
+                cfg.mpc,
+                cfg.failsafe_time_s,
+                cfg.hit_radius,
+                COARSE_SLIDER_GRID,
+            )
+        return ok
 
     def _shadow_target(
         self, feasible: list[PredictedCrossing], t_now: float, q: np.ndarray, qdot: np.ndarray
@@ -382,19 +392,21 @@ class Interceptor:
         verdict = self._check(crossing, t_now, q, qdot)
         if verdict.feasible:
             return verdict
-        for plausible in crossing.plausible_crossings(cfg.plausible_sigmas):
-            if plausible.t_cross <= t_last and self._check(plausible, t_now, q, qdot, coarse=True).feasible:
-                std = crossing.std
-                assert std is not None
-                return Feasibility(
-                    Reason.CROSSING_UNCERTAIN,
-                    f"the estimate is too uncertain to decide: crossing at t = {crossing.t_cross:.3f} "
-                    f"+- {std[0]:.3f} s, (x, z) = ({crossing.point[0]:.3f} +- {std[1]:.3f}, "
-                    f"{crossing.point[2]:.3f} +- {std[2]:.3f}) m; there the check says "
-                    f"{verdict.reason.value} ({verdict.message}), but a crossing "
-                    f"at most {cfg.plausible_sigmas:g} standard deviations away, at t = {plausible.t_cross:.3f} s, "
-                    f"(x, z) = ({plausible.point[0]:.3f}, {plausible.point[2]:.3f}) m, would be feasible",
-                )
+        plausible_crossings = crossing.plausible_crossings(cfg.plausible_sigmas)
+        ok = self._feasible_among(plausible_crossings, t_now, q, qdot, t_last)
+        if ok.any():
+            plausible = plausible_crossings[int(np.argmax(ok))]  # the nearest that would pass
+            std = crossing.std
+            assert std is not None
+            return Feasibility(
+                Reason.CROSSING_UNCERTAIN,
+                f"the estimate is too uncertain to decide: crossing at t = {crossing.t_cross:.3f} "
+                f"+- {std[0]:.3f} s, (x, z) = ({crossing.point[0]:.3f} +- {std[1]:.3f}, "
+                f"{crossing.point[2]:.3f} +- {std[2]:.3f}) m; there the check says "
+                f"{verdict.reason.value} ({verdict.message}), but a crossing "
+                f"at most {cfg.plausible_sigmas:g} standard deviations away, at t = {plausible.t_cross:.3f} s, "
+                f"(x, z) = ({plausible.point[0]:.3f}, {plausible.point[2]:.3f}) m, would be feasible",
+            )
         return verdict
 
     def _latest_crossing(self) -> float:

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ballistics import DRAG_K, GRAVITY, PHYSICS_DT
+from .ballistics import DRAG_K, PHYSICS_DT, step_with_drag
 from .estimation import (
     MIN_OBSERVATIONS,
     AlreadyCrossed,
@@ -30,17 +30,10 @@ from .estimation import (
     fit_trajectory,
 )
 
-__all__ = ["DragEstimator", "step_with_drag"]
+__all__ = ["DragEstimator"]
 
 FD_STEP = np.array([1e-4, 1e-4, 1e-4, 1e-4, 1e-4, 1e-4])  # finite-difference steps (m, m/s)
 ITERATIONS = 3
-
-
-def step_with_drag(P: np.ndarray, V: np.ndarray, dt: float, k: float) -> tuple[np.ndarray, np.ndarray]:
-    """One PyBullet step for many balls at once (rows): v += (g - k |v| v) dt, p += v dt."""
-    speed = np.sqrt(np.einsum("ij,ij->i", V, V))[:, None]
-    V = V + (GRAVITY - k * speed * V) * dt
-    return P + V * dt, V
 
 
 class DragEstimator(BatchEstimator):
