@@ -151,6 +151,8 @@ WORLD_NUMBERS = (
 
 def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The real-world effects the command line can switch on (all off by default)."""
+    from .config import CATCH_MATCHINGS, LoopConfig
+
     for flag, accepts, default, metavar, text in WORLD_NUMBERS:
         parser.add_argument(flag, type=accepts, default=default, metavar=metavar, help=text)
     parser.add_argument("--drag", action="store_true", help="the ball flies through air (quadratic drag), not vacuum")
@@ -195,7 +197,14 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--catch",
         action="store_true",
-        help="the arm carries a catcher and the ball collides with it: was it caught? (no velocity matching yet)",
+        help="the arm carries a catcher and the ball collides with it: was it caught? (lesson 11)",
+    )
+    parser.add_argument(
+        "--catch-matching",
+        choices=list(CATCH_MATCHINGS),
+        default=LoopConfig.catch_matching,
+        help="with --catch: how the cup meets the ball: the catching MPC with the ball's in-plane velocity "
+        "matched as a weighted cost or a hard constraint, or off (the interception MPC, nearly at rest)",
     )
     parser.add_argument(
         "--uncompensated",
@@ -223,6 +232,7 @@ def world_config(args: argparse.Namespace) -> LoopConfig:
         motors=args.motors,
         motor_feedforward=not args.no_feedforward,
         catching=args.catch,
+        catch_matching=args.catch_matching,
     )
     config = with_policy(config, args.policy) if getattr(args, "policy", None) else config
     if args.world == "real":

@@ -267,6 +267,7 @@ def world_of(config: LoopConfig) -> dict[str, Any]:
         "motor_effort_scale": config.motor_effort_scale,
         "estimator": config.estimator,
         "catching": config.catching,
+        "catch_matching": config.catch_matching if config.catching else None,
     }
 
 

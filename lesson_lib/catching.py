@@ -8,13 +8,20 @@ physics step the ball, the cup's opening (the end effector) and its in-plane ang
 and whether the ball touches the cup.  Its verdict, never the controller's:
 
 * ``caught``: the ball is inside the cup at every step of the ``CATCH_HOLD_S`` from then
-  on, once it got in (inside: behind the opening, in front of the back plate, within the lip);
-* ``bounced_out``: it was inside, and left;
+  on, once it got in (inside: behind the opening, in front of the back plate, within the
+  lip), and at the end of it at rest in the cup: its speed relative to the cup under
+  ``REST_SPEED`` (the arm may still be braking; the ball moves with it);
+* ``loose``: inside all along, but still moving in the cup at the end;
+* ``bounced_out``: it was inside, and left through the opening moving mostly across the
+  plane: it rebounded off the back plate;
+* ``thrown_out_while_braking``: it was inside, and left moving mostly within the plane,
+  relative to the cup: the cup's own motion (its braking) carried it out over the lip;
 * ``rim``: it touched the cup but never got inside;
 * ``missed``: it never touched the cup.
 
-It also records the ball's in-plane speed relative to the cup at the first contact: the
-impact that velocity matching is meant to soften.
+It also records the ball's in-plane speed relative to the cup at the first contact (the
+impact that velocity matching is meant to soften) and its speed relative to the cup at the
+end.
 """
 
 from __future__ import annotations
@@ -25,18 +32,21 @@ from dataclasses import dataclass
 import numpy as np
 
 CATCH_HOLD_S = 0.5  # s the ball must stay inside after the crossing
-CUP_INNER_HALF_WIDTH = 0.05  # m: inside the lip (urdf/prr_arm_catcher.urdf)
-CUP_DEPTH = 0.10  # m: the back plate behind the arm's plane
-CATCHES = ("caught", "bounced_out", "rim", "missed")
+CUP_INNER_HALF_WIDTH = 0.10  # m: inside the lip (urdf/prr_arm_catcher.urdf)
+CUP_DEPTH = 0.15  # m: the back plate behind the arm's plane
+REST_SPEED = 0.1  # m/s relative to the cup: at rest in it
+CATCHES = ("caught", "loose", "bounced_out", "thrown_out_while_braking", "rim", "missed")
 
 
 @dataclass(frozen=True)
 class CatchVerdict:
-    """The catch's outcome (one of ``CATCHES``), and the ball's in-plane speed relative to
-    the cup at the first contact (m/s; None without contact)."""
+    """The catch's outcome (one of ``CATCHES``), the ball's in-plane speed relative to the
+    cup at the first contact (m/s; None without contact), and its speed relative to the cup
+    at the end of the judging (m/s; None if it was never inside)."""
 
     catch: str
     contact_speed_mps: float | None
+    final_speed_mps: float | None = None
 
 
 def inside_cup(ball: np.ndarray, opening: np.ndarray, angle: float, y_plane: float = 0.0) -> bool:
@@ -64,7 +74,19 @@ class CatchJudge:
         self.left_after_inside = False
         self.touched = False
         self.contact_speed: float | None = None
+        self.final_speed: float | None = None
+        self.exit_in_plane = False  # whether it left moving more within the plane than across it
         self.steps_watched = 0
+        self._rel_before: np.ndarray | None = None  # the relative velocity one step back
+        self._rel_now: np.ndarray | None = None
+
+    def track(self, ball_velocity: np.ndarray, cup_velocity: np.ndarray) -> np.ndarray:
+        """Every physics step, from the start of the throw: the ball's velocity relative to
+        the cup after the step.  The contact speed is the one from the step before the
+        first contact: after it, the simulator has already resolved the impact."""
+        rel = np.asarray(ball_velocity, dtype=float) - np.asarray(cup_velocity, dtype=float)
+        self._rel_before, self._rel_now = self._rel_now, rel
+        return rel
 
     def start(self, t: float, t_cross: float | None, in_contact: bool) -> float | None:
         """When the judging started: at the true crossing, or at the first contact if the
@@ -80,10 +102,10 @@ class CatchJudge:
         opening: np.ndarray,
         angle: float,
         in_contact: bool,
-        ball_velocity: np.ndarray,
-        cup_velocity: np.ndarray,
+        rel: np.ndarray,
     ) -> None:
-        """One physics step from the start, up to ``hold_s`` after it."""
+        """One physics step from the start, up to ``hold_s`` after it; ``rel`` is the
+        ball's velocity relative to the cup (``track``'s)."""
         assert self.t_start is not None, "start() says when the judging begins"
         if t > self.t_start + self.hold_s:
             return
@@ -91,20 +113,24 @@ class CatchJudge:
         inside = inside_cup(ball, opening, angle)
         if inside:
             self.was_inside = True
-        elif self.was_inside:
+            if not self.left_after_inside:
+                self.final_speed = float(np.linalg.norm(rel))
+        elif self.was_inside and not self.left_after_inside:
             self.left_after_inside = True
+            self.exit_in_plane = math.hypot(rel[0], rel[2]) > abs(rel[1])
         if in_contact and not self.touched:
             self.touched = True
-            rel = np.asarray(ball_velocity, dtype=float) - np.asarray(cup_velocity, dtype=float)
-            self.contact_speed = float(math.hypot(rel[0], rel[2]))
+            before = rel if self._rel_before is None else self._rel_before
+            self.contact_speed = float(math.hypot(before[0], before[2]))
 
     def judge(self) -> CatchVerdict:
-        if self.was_inside and not self.left_after_inside and self.steps_watched > 0:
-            catch = "caught"
+        if self.was_inside and not self.left_after_inside:
+            at_rest = self.final_speed is not None and self.final_speed < REST_SPEED
+            catch = "caught" if at_rest else "loose"
         elif self.was_inside:
-            catch = "bounced_out"
+            catch = "thrown_out_while_braking" if self.exit_in_plane else "bounced_out"
         elif self.touched:
             catch = "rim"
         else:
             catch = "missed"
-        return CatchVerdict(catch, self.contact_speed)
+        return CatchVerdict(catch, self.contact_speed, self.final_speed if self.was_inside else None)

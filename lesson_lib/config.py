@@ -21,6 +21,9 @@ from .scenarios import (
 )
 
 ESTIMATORS = ("batch", "kalman", "drag")
+# how a catching arm meets the ball (lesson 11): the interception MPC (nearly at rest), or the
+# catching MPC with the ball's in-plane velocity matched as a cost or as a constraint
+CATCH_MATCHINGS = ("off", "cost", "constraint")
 OBSERVATION_TIMES = ("capture", "arrival")
 DECISIONS = ("window", "early")
 
@@ -62,8 +65,14 @@ class LoopConfig:
       arm's inverse dynamics (computed torque), else plain PD;
     * ``catching``: the arm carries the catcher (``robot.CATCHER_URDF``) and the ball
       collides with it; the episode runs on ``catching.CATCH_HOLD_S`` past the crossing and
-      ``catching.CatchJudge`` says whether the ball stayed in (the controller is the
-      interception's: it does not yet match the ball's velocity);
+      ``catching.CatchJudge`` says whether the ball stayed in;  ``catch_matching``: how the
+      arm meets the ball, ``"cost"`` or ``"constraint"`` (the catching MPC,
+      ``mpc.catching.CatchingMPC``: the cup moving with the ball at the crossing, as a
+      weighted cost or a hard equality, then braking to rest) or ``"off"`` (the interception
+      MPC, which arrives nearly at rest and holds the pose);  ``catch_backend``,
+      ``catch_fallback_backend``: the catching MPC's solvers (the SQP that serves the
+      interception reaches its iteration cap on a third of the catching problems; fatrop
+      solves them, IPOPT when it does not);
     * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit), ``"kalman"`` (the
       recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step)
       or ``"drag"`` (``drag_fit.DragEstimator``: nonlinear least squares through a model with
@@ -102,6 +111,9 @@ class LoopConfig:
     motor_feedforward: bool = True
     motor_effort_scale: float = 1.0
     catching: bool = False
+    catch_matching: str = "cost"
+    catch_backend: str = "fatrop"
+    catch_fallback_backend: str | None = "ipopt"
     estimator: str = "batch"
     decision: str = "window"
     commit_probability: float = 0.9
@@ -159,10 +171,12 @@ class LoopConfig:
             ("decision", DECISIONS),
             ("observation_time", OBSERVATION_TIMES),
             ("motors", MOTOR_MODES),
+            ("catch_matching", CATCH_MATCHINGS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"LoopConfig.{name} = {getattr(self, name)!r}; choose one of {', '.join(allowed)}")
-        for name in ("backend", "closest_approach_backend") + (("fallback_backend",) if self.fallback_backend else ()):
+        optional = tuple(n for n in ("fallback_backend", "catch_fallback_backend") if getattr(self, n))
+        for name in ("backend", "closest_approach_backend", "catch_backend") + optional:
             if getattr(self, name) not in BACKENDS:
                 raise ValueError(
                     f"LoopConfig.{name} = {getattr(self, name)!r} is not a back-end; choose one of "

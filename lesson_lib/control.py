@@ -15,7 +15,7 @@ see the truth.  Its schedule:
 * between solves it follows the plan: qdot_cmd = (q_plan(t + dt) - q) / dt, the velocity that
   lands the joints on the plan's next point, clipped to 1.1 times the velocity limits;
 * under 0.1 s to go the solver freezes and the last plan plays out; afterwards the arm
-  holds the plan's final pose.
+  holds the plan's final pose (a catching plan brakes first: its ``after``, lesson 11).
 
 Torque-controlled motors (lesson 10) take ``reference(t)`` instead of the velocity command:
 the plan's position, velocity and acceleration now, which ``motors.TorqueController``
@@ -97,6 +97,7 @@ def replan(
     previous: MPCResult | None,
     still_possible: Callable[[], Feasibility],
     hit_radius: float,
+    target_velocity: np.ndarray | None = None,
 ) -> Replan:
     """The re-planning policy, one cycle:
 
@@ -108,8 +109,12 @@ def replan(
        FALLBACK_PLAN, failure (or no fall-back) -> KEEP_LAST_PLAN;
     3. else the better estimate has made the exact interception impossible (the arm set off
        for an earlier, noisier prediction): solve the closest-approach MPC; if it ends
-       within ``hit_radius`` of the target -> CLOSEST_APPROACH, else -> ABANDON."""
-    result = planners.primary.solve(x0, target_xz, T, warm_start=guess, previous=previous)
+       within ``hit_radius`` of the target -> CLOSEST_APPROACH, else -> ABANDON.
+
+    ``target_velocity``: the ball's in-plane velocity at the crossing, for the catching MPCs
+    (primary and fall-back; ``mpc.catching``), which meet the ball moving with it."""
+    moving = {} if target_velocity is None else {"target_velocity_xz": target_velocity}
+    result = planners.primary.solve(x0, target_xz, T, warm_start=guess, previous=previous, **moving)
     solves = [("", result)]
     if result.success:
         return Replan(Branch.NEW_PLAN, result, solves)
@@ -117,7 +122,7 @@ def replan(
     if verdict.feasible:
         if planners.fallback is None:
             return Replan(Branch.KEEP_LAST_PLAN, None, solves, verdict)
-        result = planners.fallback.solve(x0, target_xz, T, warm_start=guess)
+        result = planners.fallback.solve(x0, target_xz, T, warm_start=guess, **moving)
         solves.append(("fallback: ", result))
         if result.success:
             return Replan(Branch.FALLBACK_PLAN, result, solves, verdict)
@@ -533,7 +538,17 @@ class Interceptor:
         def still_possible() -> Feasibility:
             return self._check(crossing, t_now, q, qdot, ground=False)
 
-        outcome = replan(self.planners, x0, crossing.xz, T_remain, guess, latest, still_possible, cfg.hit_radius)
+        outcome = replan(
+            self.planners,
+            x0,
+            crossing.xz,
+            T_remain,
+            guess,
+            latest,
+            still_possible,
+            cfg.hit_radius,
+            self._target_velocity(crossing),
+        )
         for label, result in outcome.solves:
             log.solves.append(
                 SolveRecord(
@@ -569,6 +584,16 @@ class Interceptor:
             else:
                 self.plan, self.plan_t0 = outcome.plan, t_now
 
+    def _target_velocity(self, crossing: PredictedCrossing) -> np.ndarray | None:
+        """The ball's in-plane velocity at the crossing, when the arm catches with the
+        catching MPC (None otherwise: the interception MPC takes no velocity)."""
+        if not (self.config.catching and self.config.catch_matching != "off"):
+            return None
+        v = crossing.velocity_xz
+        if v is None:
+            raise EstimationError("this estimator predicts no velocity at the crossing; the catching MPC needs one")
+        return v
+
     # ---------------------------------------------------------------- command
     def _expected_latency(self) -> float:
         """The compute latency the next plan should expect (s): the fixed ``latency_s``, plus
@@ -581,7 +606,8 @@ class Interceptor:
         still being computed (latency) takes over once its time has come."""
         self._take_pending(t_now)
         if self.plan is not None:
-            q_next = self.plan.position_at(t_now + self.dt - self.plan_t0)
+            plan, tau = self._piece(t_now + self.dt - self.plan_t0)
+            q_next = plan.position_at(tau)
         else:
             q_next = self.q_hold
         qdot_cmd = (q_next - q) / self.dt
@@ -597,8 +623,19 @@ class Interceptor:
         """The plan's (q, qdot, qddot) at t_now, for torque-controlled motors (call it after
         ``step``, which switches to a plan whose latency has passed).  Without a plan, or past
         its end, the reference is the pose to hold, at rest."""
+        if self.plan is None:
+            return Reference(self.q_hold.copy(), np.zeros(3), np.zeros(3))
+        plan, tau = self._piece(t_now - self.plan_t0)
+        if tau >= plan.T:
+            return Reference(plan.X[-1, :3].copy(), np.zeros(3), np.zeros(3))
+        return Reference(*plan.reference_at(tau))
+
+    def _piece(self, tau: float) -> tuple[MPCResult, float]:
+        """The part of the plan being followed that holds time tau (s from its start): the
+        plan itself, or once its T has passed its ``after`` (the catching MPC's braking),
+        with the time into that part."""
+        assert self.plan is not None
         plan = self.plan
-        if plan is None or t_now - self.plan_t0 >= plan.T:
-            q_rest = self.q_hold if plan is None else plan.X[-1, :3]
-            return Reference(q_rest.copy(), np.zeros(3), np.zeros(3))
-        return Reference(*plan.reference_at(t_now - self.plan_t0))
+        while tau > plan.T and plan.after is not None:
+            tau, plan = tau - plan.T, plan.after
+        return plan, tau

@@ -199,8 +199,10 @@ class DragEstimator(BatchEstimator):
         t_last, s_last, cov_last, crossed_while_watched = self._latest
         if crossed_while_watched:
             raise AlreadyCrossed("the ball crossed the plane during the observation window")
+        velocity = None
         if self.step is step_with_drag:  # the library's step: the fast loop in floats
             t, point, status = self._nominal_to_plane(s_last, t_last, t_now)
+            velocity = self._nominal_velocity
         else:
             t, point, status = self._to_plane(s_last[None, :], t_last, t_now)
         if status[0] == _BEFORE_NOW:
@@ -213,12 +215,19 @@ class DragEstimator(BatchEstimator):
         sampler = (
             None
             if cov_last is None
-            else (lambda: self._crossing_samples(s_last, cov_last, t_last, t_now, t_cross, p_cross))
+            else (lambda: self._crossing_samples(s_last, cov_last, t_last, t_now, t_cross, p_cross, velocity))
         )
-        return PredictedCrossing(t_cross, p_cross, y_plane=self.y_plane, sampler=sampler)
+        return PredictedCrossing(t_cross, p_cross, y_plane=self.y_plane, sampler=sampler, velocity=velocity)
 
     def _crossing_samples(
-        self, s: np.ndarray, cov: np.ndarray, t_start: float, t_now: float, t_cross: float, p_cross: np.ndarray
+        self,
+        s: np.ndarray,
+        cov: np.ndarray,
+        t_start: float,
+        t_now: float,
+        t_cross: float,
+        p_cross: np.ndarray,
+        velocity: np.ndarray | None = None,
     ) -> list[PredictedCrossing | None]:
         """The crossings of the states s + L z_i at t_start (``STATE_DRAWS``' first six
         columns); None for a drawn ball that moves away from the plane, crossed before now,
@@ -229,7 +238,8 @@ class DragEstimator(BatchEstimator):
         crossing (t_cross, p_cross, stepped exactly): the integration error is nearly the
         same for trajectories this close, so it cancels, at a quarter of the cost.  What is
         left, about a millimetre, is where each crosses within its coarser step
-        (``tests/test_drag.py``); the spread the samples measure is centimetres."""
+        (``tests/test_drag.py``); the spread the samples measure is centimetres.  Each
+        carries the nominal crossing's ``velocity`` (the samples' own differ by a few cm/s)."""
         lam, E = np.linalg.eigh(cov)
         S = np.vstack([s, s + STATE_DRAWS[:, :6] @ (E * np.sqrt(np.maximum(lam, 0.0))).T])
         t, points, status = self._to_plane(S, t_start, t_now, SAMPLE_STRIDE)
@@ -239,7 +249,9 @@ class DragEstimator(BatchEstimator):
         else:
             dt_shift, p_shift = t_cross - t[0], p_cross - points[0]
         return [
-            PredictedCrossing(float(ti + dt_shift), pi + p_shift, y_plane=self.y_plane) if st == _CROSSES else None
+            PredictedCrossing(float(ti + dt_shift), pi + p_shift, y_plane=self.y_plane, velocity=velocity)
+            if st == _CROSSES
+            else None
             for ti, pi, st in zip(t[1:], points[1:], status[1:], strict=True)
         ]
 
@@ -255,6 +267,7 @@ class DragEstimator(BatchEstimator):
         gap_start = gap = y_plane - y
         steps_now = round((t_now - t_start) / dt)
         status, t_cross, point = _TOO_LATE, np.nan, np.full(3, np.nan)
+        self._nominal_velocity = np.full(3, np.nan)
         for i in range(int(HORIZON_S / dt)):
             c = k * math.sqrt(vx * vx + vy * vy + vz * vz)
             vx, vy, vz = vx + (-c * vx) * dt, vy + (-c * vy) * dt, vz + (gz - c * vz) * dt
@@ -264,6 +277,7 @@ class DragEstimator(BatchEstimator):
                 f = gap / (gap - gap_next) if gap != gap_next else 0.0
                 t_cross = t_start + (i + f) * dt
                 point = np.array([x + f * (x_next - x), y_plane, z + f * (z_next - z)])
+                self._nominal_velocity = np.array([vx, vy, vz])  # the step's (semi-implicit) velocity
                 status = _CROSSES if i >= steps_now else _BEFORE_NOW
                 break
             if gap_next * vy <= 0.0 and gap_next * gap_start > 0.0:

@@ -100,6 +100,7 @@ class EpisodeRecord:
     n_saturated_steps: int = 0
     catch: str | None = None
     catch_contact_speed_mps: float | None = None
+    catch_final_speed_mps: float | None = None
     index: int | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -205,6 +206,7 @@ class Episode:
             n_saturated_steps=self.n_saturated_steps,
             catch=None if self.catch is None else self.catch.catch,
             catch_contact_speed_mps=None if self.catch is None else self.catch.contact_speed_mps,
+            catch_final_speed_mps=None if self.catch is None else self.catch.final_speed_mps,
             index=index,
         )
 

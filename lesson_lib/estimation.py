@@ -121,7 +121,7 @@ class TrajectoryFit:
                 out.append(None)
                 continue
             point = np.array([x + vx * tau, y_plane, z + vz * tau + 0.5 * a * tau * tau])
-            out.append(PredictedCrossing(self.t_last + tau, point))
+            out.append(PredictedCrossing(self.t_last + tau, point, velocity=np.array([vx, vy, vz + a * tau])))
         return out
 
     @property
@@ -133,12 +133,14 @@ class TrajectoryFit:
 @dataclass(frozen=True)
 class PredictedCrossing:
     """Predicted crossing: absolute simulation time ``t_cross`` (s) and world ``point``, and
-    the fit it was predicted from (with the plane's y), if any."""
+    the fit it was predicted from (with the plane's y), if any, and the ball's velocity
+    there when the estimator gives it (``velocity_xz``: the catching MPC's target)."""
 
     t_cross: float
     point: np.ndarray
     fit: TrajectoryFit | None = None
     y_plane: float = 0.0
+    velocity: np.ndarray | None = None  # the ball's predicted velocity at the crossing (m/s), if known
 
     sampler: Callable[[], list[PredictedCrossing | None]] | None = field(default=None, compare=False, repr=False)
 
@@ -163,6 +165,16 @@ class PredictedCrossing:
     @property
     def xz(self) -> np.ndarray:
         return self.point[[0, 2]]
+
+    @property
+    def velocity_xz(self) -> np.ndarray | None:
+        """The ball's predicted in-plane velocity (vx, vz) at the crossing (m/s): the given
+        ``velocity``, else the fit's at t_cross; None when neither is known."""
+        if self.velocity is not None:
+            return np.asarray(self.velocity, dtype=float)[[0, 2]]
+        if self.fit is not None:
+            return self.fit.velocity(self.t_cross)[[0, 2]]
+        return None
 
     @property
     def std(self) -> np.ndarray | None:

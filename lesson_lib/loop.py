@@ -27,6 +27,7 @@ from .estimation import BatchEstimator, Estimator, Fit, fit_trajectory
 from .feasibility import check_interception
 from .kalman import KalmanEstimator
 from .motors import TorqueController
+from .mpc.catching import CatchingMPC
 from .mpc.fixed_time import FixedTimeMPC
 from .mpc.plans import shifted_guess
 from .observer import Camera, Observer, gaussian_observer
@@ -88,19 +89,26 @@ class InterceptionLoop:
             if config.motors == "torque"
             else None
         )
-        fallback = (
-            FixedTimeMPC(self.arm, config.mpc, config.fallback_backend)
-            if config.fallback_backend not in (None, config.backend)
-            else None
-        )
+        if config.catching and config.catch_matching != "off":  # the catching MPC (lesson 11)
+            primary, fallback_backend = config.catch_backend, config.catch_fallback_backend
+        else:
+            primary, fallback_backend = config.backend, config.fallback_backend
         planners = Planners(
-            FixedTimeMPC(self.arm, config.mpc, config.backend),
-            fallback,
+            self._meeting_mpc(primary),
+            self._meeting_mpc(fallback_backend) if fallback_backend not in (None, primary) else None,
             FixedTimeMPC(self.arm, config.mpc, config.closest_approach_backend, closest_approach=True),
         )
         self.controller = Interceptor(self.arm, config, planners, check, warm_start, self.world.dt, plan_start)
         hold = max(config.hold_after_s, CATCH_HOLD_S + PHYSICS_DT) if config.catching else config.hold_after_s
         self.referee = Referee(self.arm.y_plane, config.hit_radius, hold)
+
+    def _meeting_mpc(self, backend: str) -> FixedTimeMPC | CatchingMPC:
+        """The MPC that meets the ball on this back-end: the interception MPC, or for a
+        catching arm with ``catch_matching`` on, the catching MPC (lesson 11)."""
+        cfg = self.config
+        if cfg.catching and cfg.catch_matching != "off":
+            return CatchingMPC(self.arm, cfg.mpc, backend, matching=cfg.catch_matching)
+        return FixedTimeMPC(self.arm, cfg.mpc, backend)
 
     def _default_estimator(self) -> Estimator:
         """The estimator the configuration names: the batch fit (around ``fit``) or the
@@ -227,13 +235,12 @@ class InterceptionLoop:
         # world the ball itself may meet the cup's rim before its centre reaches the plane)
         self.referee.watch(world.time, ball if world.ghost is None else world.ghost_position(), ee, q)
         ep.crossing = self.referee.crossing
-        if self.catch_judge is not None:
+        judge = self.catch_judge
+        if judge is not None:
             touching = world.ball_touches_arm()
-            start = self.catch_judge.start(world.time, ep.crossing.t if ep.crossing else None, touching)
-            if start is not None:
-                self.catch_judge.watch(
-                    world.time, ball, ee, float(q[1] + q[2]), touching, world.ball_velocity(), world.ee_velocity()
-                )
+            rel = judge.track(world.ball_velocity(), world.ee_velocity())
+            if judge.start(world.time, ep.crossing.t if ep.crossing else None, touching) is not None:
+                judge.watch(world.time, ball, ee, float(q[1] + q[2]), touching, rel)
 
     def _copy_log(self, ep: Episode) -> None:
         log, estimator = self.controller.log, self.controller.estimator

@@ -122,6 +122,8 @@ class World:
             self.apply_torques(np.zeros(len(self.joints)))
         else:
             self.command(qdot)
+        if self.catching:  # the contacts PyBullet reports are the last step's: refresh them for the new state
+            pb.performCollisionDetection(physicsClientId=c)
         self.time, self.steps = 0.0, 0
 
     @property

@@ -157,6 +157,7 @@ def test_cli_campaign_writes_the_json(tmp_path):
         "motor_effort_scale": 1.0,
         "estimator": "kalman",
         "catching": False,
+        "catch_matching": None,
     }
     assert data["policy"] == "early"  # the command line's default
     assert data["stopped_by"] is None and data["summary"]["partial"] is False

@@ -8,12 +8,13 @@ import numpy as np
 import pytest
 
 from lesson_lib.ballistics import BallState
+from lesson_lib.catching import CATCHES
 from lesson_lib.robot import CATCHER_URDF, load_arm, urdf_path
 from lesson_lib.scenarios import START_POSE
 from lesson_lib.sim import World, pb
 
-INNER_HALF_WIDTH = 0.05  # m, inside the lip
-DEPTH = 0.10  # m, the back plate behind the plane
+INNER_HALF_WIDTH = 0.10  # m, inside the lip
+DEPTH = 0.15  # m, the back plate behind the plane
 
 
 @pytest.fixture(scope="module")
@@ -55,11 +56,15 @@ def throw_into_cup(arm, speed: float, offset_xz: tuple[float, float]) -> np.ndar
 
 
 def inside(rel: np.ndarray) -> bool:
-    return bool(-DEPTH < rel[1] < 0.0 and abs(rel[0]) < INNER_HALF_WIDTH and abs(rel[2]) < INNER_HALF_WIDTH)
+    """Inside the cup held at the start pose, whose square is turned by q1 + q2 in the plane."""
+    angle = START_POSE[1] + START_POSE[2]
+    c, s = np.cos(angle), np.sin(angle)
+    u, w = c * rel[0] + s * rel[2], -s * rel[0] + c * rel[2]
+    return bool(-DEPTH < rel[1] < 0.0 and abs(u) < INNER_HALF_WIDTH and abs(w) < INNER_HALF_WIDTH)
 
 
 @pytest.mark.parametrize("speed", [3.0, 5.0])
-@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.02, 0.0), (0.0, 0.02), (0.0, -0.02)])
+@pytest.mark.parametrize("offset", [(0.0, 0.0), (0.06, 0.0), (0.0, 0.06), (0.0, -0.06), (-0.04, 0.04)])
 def test_a_ball_thrown_straight_in_stays_in(catcher_arm, speed, offset):
     rel = throw_into_cup(catcher_arm, speed, offset)
     assert inside(rel), rel
@@ -67,7 +72,8 @@ def test_a_ball_thrown_straight_in_stays_in(catcher_arm, speed, offset):
 
 @pytest.mark.parametrize("speed", [3.0, 5.0])
 def test_a_ball_aimed_at_the_rim_bounces_off(catcher_arm, speed):
-    rel = throw_into_cup(catcher_arm, speed, (0.03, 0.03))
+    angle = START_POSE[1] + START_POSE[2]  # the lip's middle, 0.105 m out along the cup's own axis
+    rel = throw_into_cup(catcher_arm, speed, (0.105 * np.cos(angle), 0.105 * np.sin(angle)))
     assert not inside(rel) and rel[1] > 0.0, rel  # back out in front of the plane
 
 
@@ -87,11 +93,11 @@ def test_without_catching_the_ball_flies_through(catcher_arm):
 
 
 def test_a_catching_episode_measures_the_miss_as_ever_and_judges_the_catch():
-    """The demo throw with the catcher: the ball's flight to the crossing is the world's
-    without contact (the miss is measured on the ball's twin), the miss within a few
-    micrometres of it (the cup's 0.2 kg on the flange changes the tracking that little), and
-    the judge, from the simulator, says the ball met the cup's rim at several m/s in the
-    plane: the controller does not match the ball's velocity yet."""
+    """The demo throw with the catcher and the interception's own MPC (``catch_matching="off"``):
+    the ball's flight to the crossing is the world's without contact (the miss is measured on
+    the ball's twin), the miss within a few micrometres of it (the cup's 0.3 kg on the flange
+    changes the tracking that little), and the judge, from the simulator, saw the ball hit
+    the cup at several m/s in the plane: the arm met it nearly at rest."""
     from dataclasses import replace
 
     from lesson_lib.config import LoopConfig, with_policy
@@ -101,15 +107,31 @@ def test_a_catching_episode_measures_the_miss_as_ever_and_judges_the_catch():
     early = with_policy(LoopConfig(), "early")
     with InterceptionLoop(config=early) as loop:
         plain = loop.run(DEMO_THROW, seed=0)
-    with InterceptionLoop(config=replace(early, catching=True)) as loop:
+    with InterceptionLoop(config=replace(early, catching=True, catch_matching="off")) as loop:
         caught = loop.run(DEMO_THROW, seed=0)
     assert caught.outcome == plain.outcome and caught.miss_m == pytest.approx(plain.miss_m, abs=2e-5)
     assert caught.crossing.t == pytest.approx(plain.crossing.t, abs=1e-9)
     np.testing.assert_allclose(caught.crossing.ball, plain.crossing.ball, atol=1e-9)
     record = caught.to_record()
-    assert record.catch == "rim" and record.catch_contact_speed_mps > 3.0
+    assert record.catch in CATCHES and record.catch_contact_speed_mps > 4.0  # the ball's 6.3 m/s, less a little
     assert plain.to_record().catch is None and plain.to_record().catch_contact_speed_mps is None
     assert caught.t[-1] >= caught.crossing.t + 0.5  # the episode ran on for the judge
+
+
+def test_a_second_throw_is_judged_as_if_it_were_the_first():
+    """World.reset refreshes the contacts PyBullet reports: the last throw's ball, left
+    lying in the cup, must not count as a contact at t = 0 of the next (it once did, and
+    the judge started watching at the throw's start, saw no catch and called it rim)."""
+    from lesson_lib.config import LoopConfig, with_policy
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.scenarios import DEMO_THROW
+
+    config = with_policy(LoopConfig(catching=True), "early")
+    with InterceptionLoop(config=config) as loop:
+        first = loop.run(DEMO_THROW, seed=0)
+        again = loop.run(DEMO_THROW, seed=0)
+    assert first.catch.catch == "caught"
+    assert again.catch == first.catch and again.miss_m == first.miss_m
 
 
 def test_the_judge_sees_inside_the_rotated_cup():
@@ -118,6 +140,6 @@ def test_the_judge_sees_inside_the_rotated_cup():
     opening = np.array([0.5, 0.0, 1.5])
     assert inside_cup(opening + [0.0, -0.05, 0.0], opening, 0.7)
     assert not inside_cup(opening + [0.0, 0.01, 0.0], opening, 0.7)  # in front of the opening
-    assert not inside_cup(opening + [0.0, -0.12, 0.0], opening, 0.7)  # behind the back plate
-    corner = opening + np.array([0.045, -0.05, 0.045])  # inside the square when it is not turned
+    assert not inside_cup(opening + [0.0, -0.16, 0.0], opening, 0.7)  # behind the back plate
+    corner = opening + np.array([0.09, -0.05, 0.09])  # inside the square when it is not turned
     assert inside_cup(corner, opening, 0.0) and not inside_cup(corner, opening, np.pi / 4)

@@ -9,7 +9,7 @@
   <link name="ball">
     <visual><geometry><sphere radius="0.03"/></geometry><material name="ball_green"/></visual>
     <collision><geometry><sphere radius="0.03"/></geometry></collision>
-    <contact><lateral_friction value="0.6"/><restitution value="0.75"/></contact>
+    <contact><lateral_friction value="0.6"/><rolling_friction value="0.05"/><spinning_friction value="0.05"/><restitution value="0.75"/></contact>
     <inertial><mass value="0.057"/><inertia ixx="2.05e-5" ixy="0" ixz="0" iyy="2.05e-5" iyz="0" izz="2.05e-5"/></inertial>
   </link>
 </robot>

@@ -122,38 +122,42 @@
 
   <!-- The catcher (issue #15): a square cup on the tool flange, everything else as in
        prr_arm.urdf.  Its opening lies in the arm's plane and faces the incoming ball (the
-       flange's local -z is world +y); its back plate is 0.10 m behind the plane; its walls
-       are 0.01 m thick with a 0.10 m square inside, and a 0.01 m lip around the opening
-       leaves 0.10 m: the 6 cm ball with 2 cm to spare on each side.  The lip is what keeps a
+       flange's local -z is world +y); its back plate is 0.15 m behind the plane; its walls
+       are 0.01 m thick with a 0.22 m square inside, and a 0.01 m lip around the opening
+       leaves 0.20 m: the 6 cm ball with 7 cm to spare on each side.  The lip is what keeps a
        ball that bounced off the back plate from rolling out along the bottom wall.
+       Why so wide (lesson 11): the ball needs (2 r + lip) / |vy| = 0.07 m / |vy| to pass the
+       lip, and meanwhile it drifts across the opening at its in-plane speed relative to the
+       cup.  With clearance c (opening half-width less the radius) it gets in when that
+       drift stays under 2 c, a relative speed of at most 2 c |vy| / 0.07 m per axis; the
+       throws' vy of 2-4 m/s and the relative speeds the arm's limits leave after velocity
+       matching (2-4 m/s) need c = 7 cm.  (A 0.10 m opening, c = 2 cm, took 1-2 m/s.)
        Contact: restitution 0.1 (a foam-lined cup; PyBullet multiplies it by the ball's 0.75,
        so an impact keeps 7.5 % of its normal speed), friction 0.8.  tests/test_catcher.py
-       measures what these give: a ball thrown straight in at 3 or 5 m/s, up to 2 cm off the
-       middle, stays in; one aimed at the rim bounces off.  (With restitution 0.2 a ball at
-       5 m/s, 2 cm off, bounced out.)  Only the catcher has collision shapes: the arm's
-       links cannot touch the ball. -->
+       measures what these give: a ball thrown straight in at 3 or 5 m/s, up to 6 cm off the
+       middle, stays in; one aimed at the rim bounces off.  Mass 0.3 kg.  Only the catcher
+       has collision shapes: the arm's links cannot touch the ball. -->
   <joint name="catcher_mount" type="fixed">
     <parent link="end_effector"/>
     <child link="catcher"/>
     <origin xyz="0 0 0" rpy="0 0 0"/>
   </joint>
-
   <link name="catcher">
-    <contact><lateral_friction value="0.8"/><restitution value="0.1"/></contact>
-    <visual><origin xyz="0 0 0.105"/><geometry><box size="0.16 0.16 0.01"/></geometry><material name="ee_red"/></visual>
-    <collision><origin xyz="0 0 0.105"/><geometry><box size="0.16 0.16 0.01"/></geometry></collision>
-    <visual><origin xyz="0.065 0 0.05"/><geometry><box size="0.01 0.14 0.10"/></geometry><material name="ee_red"/></visual>
-    <collision><origin xyz="0.065 0 0.05"/><geometry><box size="0.01 0.14 0.10"/></geometry></collision>
-    <visual><origin xyz="-0.065 0 0.05"/><geometry><box size="0.01 0.14 0.10"/></geometry><material name="ee_red"/></visual>
-    <collision><origin xyz="-0.065 0 0.05"/><geometry><box size="0.01 0.14 0.10"/></geometry></collision>
-    <visual><origin xyz="0 0.065 0.05"/><geometry><box size="0.14 0.01 0.10"/></geometry><material name="ee_red"/></visual>
-    <collision><origin xyz="0 0.065 0.05"/><geometry><box size="0.14 0.01 0.10"/></geometry></collision>
-    <visual><origin xyz="0 -0.065 0.05"/><geometry><box size="0.14 0.01 0.10"/></geometry><material name="ee_red"/></visual>
-    <collision><origin xyz="0 -0.065 0.05"/><geometry><box size="0.14 0.01 0.10"/></geometry></collision>
-    <collision><origin xyz="0.055 0 0.005"/><geometry><box size="0.01 0.12 0.01"/></geometry></collision>
-    <collision><origin xyz="-0.055 0 0.005"/><geometry><box size="0.01 0.12 0.01"/></geometry></collision>
-    <collision><origin xyz="0 0.055 0.005"/><geometry><box size="0.12 0.01 0.01"/></geometry></collision>
-    <collision><origin xyz="0 -0.055 0.005"/><geometry><box size="0.12 0.01 0.01"/></geometry></collision>
-    <inertial><origin xyz="0 0 0.06"/><mass value="0.2"/><inertia ixx="6e-4" ixy="0" ixz="0" iyy="6e-4" iyz="0" izz="6e-4"/></inertial>
+    <contact><lateral_friction value="0.8"/><rolling_friction value="0.05"/><spinning_friction value="0.05"/><restitution value="0.1"/></contact>
+    <visual><origin xyz="0 0 0.155"/><geometry><box size="0.24 0.24 0.01"/></geometry><material name="ee_red"/></visual>
+    <collision><origin xyz="0 0 0.155"/><geometry><box size="0.24 0.24 0.01"/></geometry></collision>
+    <visual><origin xyz="0.115 0 0.075"/><geometry><box size="0.01 0.22 0.15"/></geometry><material name="ee_red"/></visual>
+    <collision><origin xyz="0.115 0 0.075"/><geometry><box size="0.01 0.22 0.15"/></geometry></collision>
+    <visual><origin xyz="-0.115 0 0.075"/><geometry><box size="0.01 0.22 0.15"/></geometry><material name="ee_red"/></visual>
+    <collision><origin xyz="-0.115 0 0.075"/><geometry><box size="0.01 0.22 0.15"/></geometry></collision>
+    <visual><origin xyz="0 0.115 0.075"/><geometry><box size="0.22 0.01 0.15"/></geometry><material name="ee_red"/></visual>
+    <collision><origin xyz="0 0.115 0.075"/><geometry><box size="0.22 0.01 0.15"/></geometry></collision>
+    <visual><origin xyz="0 -0.115 0.075"/><geometry><box size="0.22 0.01 0.15"/></geometry><material name="ee_red"/></visual>
+    <collision><origin xyz="0 -0.115 0.075"/><geometry><box size="0.22 0.01 0.15"/></geometry></collision>
+    <collision><origin xyz="0.105 0 0.005"/><geometry><box size="0.01 0.22 0.01"/></geometry></collision>
+    <collision><origin xyz="-0.105 0 0.005"/><geometry><box size="0.01 0.22 0.01"/></geometry></collision>
+    <collision><origin xyz="0 0.105 0.005"/><geometry><box size="0.22 0.01 0.01"/></geometry></collision>
+    <collision><origin xyz="0 -0.105 0.005"/><geometry><box size="0.22 0.01 0.01"/></geometry></collision>
+    <inertial><origin xyz="0 0 0.09"/><mass value="0.3"/><inertia ixx="3e-3" ixy="0" ixz="0" iyy="3e-3" iyz="0" izz="3e-3"/></inertial>
   </link>
 </robot>

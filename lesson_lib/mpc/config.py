@@ -32,6 +32,13 @@ class MPCConfig:
     * ``free_time_effort_weight``: 0.001 per unit of squared acceleration;
     * ``free_time_T_bounds``: the interception times it may choose, s.
 
+    The catching MPC (lesson 11, ``mpc.catching``):
+
+    * ``catch_matching_weight``: w_v of the matching cost w_v |J(q_N) qdot_N - v_ball|^2,
+      (s/m)^2 (with ``catch_matching="cost"``);
+    * ``catch_brake_time_s``, ``catch_brake_intervals``: the braking phase after the
+      crossing, to rest (any joint stops from its top speed in 0.5 s), on its own grid.
+
     Solver caps and tolerances (``mpc.backends``):
 
     * ``max_iter``: iterations of IPOPT and fatrop;  ``max_time_s``: a plan arriving after
@@ -50,6 +57,9 @@ class MPCConfig:
     free_time_weight: float = 10.0
     free_time_effort_weight: float = 0.001
     free_time_T_bounds: tuple[float, float] = (0.05, 3.0)
+    catch_matching_weight: float = 3.0
+    catch_brake_time_s: float = 0.5
+    catch_brake_intervals: int = 12
     max_iter: int = 100
     max_time_s: float = 0.25
     ipopt_tol: float = 1e-8

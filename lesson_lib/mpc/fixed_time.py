@@ -32,7 +32,7 @@ from .ocp import (
     stage_variables,
     terminal_gap,
 )
-from .plans import NU, NX, MPCResult, straight_line_guess, unpack
+from .plans import NX, MPCResult, failed_plan, straight_line_guess, unpack
 
 RTI_TOLERANCE_M = 1e-2  # a real-time iteration's plan is used when it lands this close (m): a third of the hit radius
 
@@ -116,7 +116,7 @@ class FixedTimeMPC:
         target_xz = np.asarray(target_xz, dtype=float).reshape(2)
         N = self.config.N
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(target_xz)) and math.isfinite(T)) or T <= 0:
-            return self._failed(f"invalid problem data: x0 {x0}, target {target_xz}, T {T}", T)
+            return failed_plan(f"invalid problem data: x0 {x0}, target {target_xz}, T {T}", T, N, self.backend)
         if warm_start is None:
             warm_start = straight_line_guess(x0, q_goal, T, N)
         p = np.concatenate([x0, target_xz, [T]])
@@ -159,21 +159,4 @@ class FixedTimeMPC:
             np.asarray(out["lam_x"]).reshape(-1),
             float(out["f"]),
             float(terminal_error),
-        )
-
-    def _failed(self, status: str, T: float) -> MPCResult:
-        N = self.config.N
-        nan = np.full(1, np.nan)
-        return MPCResult(
-            False,
-            status,
-            np.full((N + 1, NX), np.nan),
-            np.full((N, NU), np.nan),
-            float(T),
-            0,
-            0.0,
-            self.backend,
-            nan,
-            nan,
-            nan,
         )

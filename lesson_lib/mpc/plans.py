@@ -23,7 +23,9 @@ NX, NU = 6, 3  # state [q; qdot] and control qddot sizes
 class MPCResult:
     """One solve: whether it succeeded and why, the plan (states X (N+1, 6), controls
     U (N, 3)) over horizon T, iteration count and wall time, and what a warm start of the
-    next solve needs (primal w, duals lam_g and lam_x)."""
+    next solve needs (primal w, duals lam_g and lam_x).  ``after``: a plan that starts where
+    this one ends, played once T has passed (the catching MPC's braking phase; None: hold
+    the final pose)."""
 
     success: bool
     status: str
@@ -38,6 +40,7 @@ class MPCResult:
     lam_x: np.ndarray = field(repr=False)
     cost: float = math.nan
     terminal_error: float = math.nan
+    after: MPCResult | None = field(default=None, repr=False)  # what follows T (the catching MPC's braking)
 
     @property
     def N(self) -> int:
@@ -81,6 +84,14 @@ class MPCResult:
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.T)
         k = np.minimum((t / self.dt).astype(int), self.N - 1)
         return self.U[k]
+
+
+def failed_plan(status: str, T: float, N: int, backend: str) -> MPCResult:
+    """A solve that could not be made (bad problem data): no plan, and the status says why."""
+    nan = np.full(1, np.nan)
+    return MPCResult(
+        False, status, np.full((N + 1, NX), np.nan), np.full((N, NU), np.nan), float(T), 0, 0.0, backend, nan, nan, nan
+    )
 
 
 def pack(X: np.ndarray, U: np.ndarray) -> np.ndarray:
