@@ -103,6 +103,21 @@ def _degrade(args: argparse.Namespace) -> int:
     )
 
 
+def _catches(args: argparse.Namespace) -> int:
+    from .campaign import catch_table, format_catch_table
+    from .config import LoopConfig, with_policy
+
+    config = with_policy(LoopConfig(), args.policy)
+    return _table(
+        "catches",
+        lambda: catch_table(args.n, args.seed, config, args.workers, progress=not args.quiet),
+        f"{args.n} throws, campaign seed {args.seed}, policy {args.policy}, the catcher on the arm, "
+        "the same noise in every row",
+        format_catch_table,
+        args.json,
+    )
+
+
 def _table(command: str, run_rows: Callable[[], list], header: str, fmt: Callable[[list], str], json_path) -> int:
     """Run the rows of a table command (a signal stops it: nothing written), print the
     header and the table, and write the rows to ``json_path`` if given."""
@@ -325,6 +340,17 @@ def build_parser() -> argparse.ArgumentParser:
     deg.add_argument("--json", type=output_file, help="write the table's rows to this file")
     deg.add_argument("--quiet", action="store_true", help="no progress bar")
     deg.set_defaults(func=_degrade, parser=deg)
+
+    catches = sub.add_parser(
+        "catches", help="the same throws caught with velocity matching off, as a cost, and as a constraint"
+    )
+    catches.add_argument("--n", type=integer(1, MAX_THROWS), default=200, help="number of throws (default 200)")
+    catches.add_argument("--seed", type=SEED, default=0, help="campaign seed (default 0)")
+    catches.add_argument("--policy", choices=list(POLICIES), default=CLI_POLICY, help=POLICY_HELP)
+    catches.add_argument("--workers", type=workers, default=1, help=f"local worker processes, 1 to {cores}")
+    catches.add_argument("--json", type=output_file, help="write the table's rows to this file")
+    catches.add_argument("--quiet", action="store_true", help="no progress bar")
+    catches.set_defaults(func=_catches, parser=catches)
 
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")
     bench.add_argument("--json", type=output_file, help="write the measurements to this file")

@@ -21,7 +21,7 @@ import sys
 import time
 from collections import Counter
 from collections.abc import Iterable, Iterator, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -553,6 +553,88 @@ def format_degradation(rows: Sequence[PolicyRow]) -> str:
         lines.append(
             f"| {r.policy} | {r.attempted} | {r.attempted_intercepted} ({share}) | {r.attempted_missed} | "
             f"{r.abandoned} | {stats(r.miss_mm)} | {stats(r.miss_mm_attempted)} | {solves} |"
+        )
+    return "\n".join(lines)
+
+
+@dataclass(frozen=True)
+class CatchRow:
+    """One way of catching on a campaign's throws (lesson 11): how many throws were
+    attempted, intercepted (the miss within the hit radius, on the ball's twin) and caught,
+    the other catch outcomes counted, the ball's in-plane speed relative to the cup at
+    contact (m/s), the miss over the attempts (mm), and the share of failed solves."""
+
+    label: str
+    attempted: int
+    intercepted: int
+    caught: int
+    catches: dict[str, int]
+    contact_speed_mps: MissStats | None
+    miss_mm_attempted: MissStats
+    failed_solve_share: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+CATCH_ROWS: tuple[tuple[str, dict[str, Any]], ...] = (
+    ("matching off (the interception MPC)", {"catch_matching": "off"}),
+    ("matching as a cost", {"catch_matching": "cost"}),
+    ("matching as a constraint", {"catch_matching": "constraint"}),
+)
+
+
+def catch_row(label: str, result: CampaignResult) -> CatchRow:
+    """A catching campaign's line of the catch table."""
+    s = result.summary
+    n_solves = sum(r.n_solves for r in result.records)
+    return CatchRow(
+        label,
+        s.predicted_feasible,
+        s.intercepted_of_feasible,
+        s.catches.get("caught", 0),
+        dict(sorted(s.catches.items())),
+        s.contact_speed_mps,
+        s.miss_mm_attempted,
+        s.failed_solves / n_solves if n_solves else 0.0,
+    )
+
+
+def catch_table(
+    n: int,
+    seed: int,
+    config: LoopConfig = LoopConfig(),
+    workers: int = 1,
+    rows: Sequence[tuple[str, dict[str, Any]]] = CATCH_ROWS,
+    progress: bool = False,
+) -> list[CatchRow]:
+    """The same n throws and noise, caught each way of ``rows`` (label, LoopConfig fields)."""
+    base = replace(config, catching=True)
+    return [
+        catch_row(label, run_campaign(n, seed, replace(base, **fields), workers=workers, progress=progress))
+        for label, fields in rows
+    ]
+
+
+def format_catch_table(rows: Sequence[CatchRow]) -> str:
+    """The catch table in Markdown."""
+
+    def stats(m: MissStats | None, digits: int) -> str:
+        if m is None or m.median is None:
+            return "-"
+        return f"{m.median:.{digits}f} / {m.p95:.{digits}f}"
+
+    lines = [
+        "| catching | attempted | intercepted | caught | the others | contact speed (m/s), median / p95 "
+        "| miss (mm), median / p95 | failed solves |",
+        "|" + "---|" * 8,
+    ]
+    for r in rows:
+        share = f" ({100 * r.caught / r.attempted:.1f} %)" if r.attempted else ""
+        others = ", ".join(f"{k} {v}" for k, v in r.catches.items() if k != "caught") or "-"
+        lines.append(
+            f"| {r.label} | {r.attempted} | {r.intercepted} | {r.caught}{share} | {others} | "
+            f"{stats(r.contact_speed_mps, 2)} | {stats(r.miss_mm_attempted, 1)} | {100 * r.failed_solve_share:.0f} % |"
         )
     return "\n".join(lines)
 

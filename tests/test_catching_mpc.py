@@ -161,3 +161,29 @@ def test_a_ball_still_rolling_in_the_cup_is_loose_not_caught():
     inside = np.array([0.0, -0.05, 0.0])
     _watched(judge, [(inside, True, np.zeros(3)), (inside, True, np.array([0.3, 0.0, 0.0]))])
     assert judge.judge().catch == "loose"
+
+
+def test_cli_catches_prints_the_three_ways_on_the_same_throws(tmp_path):
+    import json
+    import subprocess
+    import sys
+
+    out = tmp_path / "rows.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "lesson_lib", "catches", "--n", "6", "--seed", "1", "--quiet", "--json", str(out)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.count("| matching ") == 3
+    rows = json.loads(out.read_text())
+    assert [r["label"].split(" (")[0] for r in rows] == [
+        "matching off",
+        "matching as a cost",
+        "matching as a constraint",
+    ]
+    for r in rows:
+        assert r["caught"] <= r["attempted"] <= 6 and r["intercepted"] <= r["attempted"]
+        assert r["caught"] == r["catches"].get("caught", 0)

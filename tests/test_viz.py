@@ -168,3 +168,21 @@ def test_the_success_map_leaves_no_throw_out(campaign_200) -> None:
     plotted = sum(len(c.get_offsets()) for c in ax.collections)
     plt.close(fig)
     assert plotted == sum(r.ball_at_crossing is not None for r in records)
+
+
+def test_a_catching_episode_is_drawn_with_its_catcher(episode) -> None:
+    """The page of a catching episode draws the cup (its five visual boxes), and carries
+    the commands that put them on the end effector; an interception's page has no cup."""
+    from dataclasses import replace
+
+    from lesson_lib.config import LoopConfig, with_policy
+    from lesson_lib.loop import InterceptionLoop
+
+    with InterceptionLoop(config=replace(with_policy(LoopConfig(), "early"), catching=True)) as loop:
+        caught = loop.run(DEMO, seed=0)
+    arm = ms.episode_arm(caught)
+    assert len(read_urdf_scene(arm.urdf).visuals["catcher"]) == 5
+    assert "catcher" not in read_urdf_scene(ms.episode_arm(episode).urdf).visuals
+    paths = {c.get("path", "") for c in commands(episode_html(caught))}
+    assert any("/arm/catcher/visual4" in p for p in paths)
+    assert not any("catcher" in p for p in {c.get("path", "") for c in commands(episode_html(episode))})

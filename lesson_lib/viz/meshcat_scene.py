@@ -43,7 +43,7 @@ try:  # meshcat vendors umsgpack
 except ImportError:  # pragma: no cover
     from meshcat import umsgpack  # type: ignore
 
-from ..robot import BALL_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
+from ..robot import BALL_URDF, CATCHER_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
 from ..scenarios import START_POSE
 
 MESHCAT_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
@@ -450,9 +450,17 @@ def episode_frames(episode: Any, fps: int = ANIMATION_FPS) -> EpisodeFrames:
 
 
 # ------------------------------------------------------------------ pages
+def episode_arm(episode: Any) -> ArmModel:
+    """The arm an Episode ran with: a catching episode's carries its catcher
+    (``robot.CATCHER_URDF``; the ball drawn is the one that met it), else the course's arm."""
+    catching = bool(getattr(getattr(episode, "config", None), "catching", False))
+    return load_arm(urdf_path(CATCHER_URDF) if catching else None)
+
+
 def episode_html(episode: Any, arm: ArmModel | None = None, camera: str = "side") -> str:
-    """The self-contained page (three.js inlined, no server) that plays an Episode."""
-    scene = ArmScene(arm, camera=camera)
+    """The self-contained page (three.js inlined, no server) that plays an Episode (drawn
+    on ``arm``, by default ``episode_arm``'s)."""
+    scene = ArmScene(arm if arm is not None else episode_arm(episode), camera=camera)
     scene.animate(episode)
     return scene.html()
 
