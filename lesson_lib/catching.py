@@ -1,4 +1,4 @@
-"""Was the ball caught?  The catch judge, beside the referee (issue #15).
+"""Was the ball caught?  The catch judge, beside the referee (lesson 11).
 
 With the catcher of ``robot.CATCHER_URDF`` on the flange and ``LoopConfig(catching=True)``,
 the ball collides with the cup (the miss is still measured on a twin that does not: the

@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 ARM_URDF = "prr_arm.urdf"
-CATCHER_URDF = "prr_arm_catcher.urdf"  # the same arm with a catcher cup on its flange (issue #15)
+CATCHER_URDF = "prr_arm_catcher.urdf"  # the same arm with a catcher cup on its flange (lesson 11)
 BALL_URDF = "ball.urdf"
 JOINT_NAMES = ("slider", "shoulder", "elbow")
 END_EFFECTOR_LINK = "end_effector"

@@ -1,4 +1,4 @@
-"""The catcher (issue #15, its first part): the arm with a cup on its flange is the same arm,
+"""The catcher (lesson 11): the arm with a cup on its flange is the same arm,
 PyBullet reads the cup's contact parameters from the URDF, and those parameters do what the
 URDF's comment says: a ball thrown straight in stays in, one aimed at the rim bounces off."""
 
@@ -32,8 +32,9 @@ def test_pybullet_reads_the_contact_parameters(catcher_arm):
         cup = pb.getNumJoints(world.robot, physicsClientId=c) - 1
         cup_info = pb.getDynamicsInfo(world.robot, cup, physicsClientId=c)
         ball_info = pb.getDynamicsInfo(world.ball, -1, physicsClientId=c)
-    assert (cup_info[1], cup_info[5]) == pytest.approx((0.8, 0.1))  # friction, restitution
-    assert (ball_info[1], ball_info[5]) == pytest.approx((0.6, 0.75))
+    # friction, restitution, rolling and spinning friction
+    assert (cup_info[1], cup_info[5], cup_info[6], cup_info[7]) == pytest.approx((0.8, 0.1, 0.05, 0.05))
+    assert (ball_info[1], ball_info[5], ball_info[6], ball_info[7]) == pytest.approx((0.6, 0.75, 0.05, 0.05))
 
 
 def throw_into_cup(arm, speed: float, offset_xz: tuple[float, float]) -> np.ndarray:
@@ -143,3 +144,31 @@ def test_the_judge_sees_inside_the_rotated_cup():
     assert not inside_cup(opening + [0.0, -0.16, 0.0], opening, 0.7)  # behind the back plate
     corner = opening + np.array([0.09, -0.05, 0.09])  # inside the square when it is not turned
     assert inside_cup(corner, opening, 0.0) and not inside_cup(corner, opening, np.pi / 4)
+
+
+def speed_after_landing(arm, rolling: float, after_s: float) -> float:
+    """A ball thrown into the held cup at 5 m/s across the plane and 1 m/s within it, with
+    the cup's and the ball's rolling and spinning friction set to ``rolling``: its speed
+    ``after_s`` after it reaches the plane."""
+    with World(arm, catching=True) as world:
+        world.reset(np.array(START_POSE), BallState(np.array([0.0, 5.0, 1.0]), np.zeros(3)))
+        c = world.client
+        cup = pb.getNumJoints(world.robot, physicsClientId=c) - 1
+        for body, link in ((world.robot, cup), (world.ball, -1)):
+            pb.changeDynamics(body, link, rollingFriction=rolling, spinningFriction=rolling, physicsClientId=c)
+        T = 0.3 / 5.0
+        p0 = world.ee_position() + np.array([0.05, 0.3, 0.0])
+        pb.resetBasePositionAndOrientation(world.ball, p0.tolist(), [0, 0, 0, 1], physicsClientId=c)
+        pb.resetBaseVelocity(world.ball, [1.0, -5.0, 0.5 * 9.81 * T], [0, 0, 0], physicsClientId=c)
+        for _ in range(int(round((T + after_s) * 240))):
+            world.command(np.zeros(3))
+            world.step()
+        return float(np.linalg.norm(world.ball_velocity()))
+
+
+def test_the_foams_rolling_friction_brings_the_ball_to_rest(catcher_arm):
+    """Why the cup and the ball have rolling friction: with the URDF's 0.05 a ball that
+    landed in the cup is at rest 0.65 s later; with none it still rolls along the wall at
+    0.2 m/s then (it stops only in the corner, 0.15 s later)."""
+    assert speed_after_landing(catcher_arm, 0.05, 0.65) < 0.02
+    assert speed_after_landing(catcher_arm, 0.0, 0.65) > 0.1

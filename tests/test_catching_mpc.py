@@ -1,4 +1,4 @@
-"""The catching MPC and the arm that follows it (issue #15, lesson 11): the cup on the crossing
+"""The catching MPC and the arm that follows it (lesson 11): the cup on the crossing
 and moving with the ball there, at rest at the end of the braking phase, every limit held;
 the controller plays the braking phase after the crossing; the judge's contact speed is the
 one before the impact; and how the judge names the ways a ball gets away."""

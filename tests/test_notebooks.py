@@ -68,7 +68,7 @@ def meshcat_servers() -> set[int]:
 # ------------------------------------------------------------------ committed state
 def test_the_lessons_are_numbered_without_gaps() -> None:
     names = [p.stem for p in notebook_paths()]
-    assert [n[:2] for n in names] == [f"{i:02d}" for i in range(11)], names
+    assert [n[:2] for n in names] == [f"{i:02d}" for i in range(len(names))], names
 
 
 @pytest.mark.parametrize("path", notebook_paths(), ids=lambda p: p.stem)

@@ -1,9 +1,11 @@
 <?xml version="1.0"?>
 <!-- The thrown ball: a 3 cm sphere.  lesson_lib sets its damping to zero after loading
      (PyBullet damps every body by default) and turns its collisions off so that the
-     miss can be measured rather than bounced off; catching (issue #15) turns them on.
+     miss can be measured rather than bounced off; catching (lesson 11) turns them on.
      Contact: restitution 0.75, a tennis ball's (the ITF's rule, a rebound of 135-147 cm
-     from 254 cm, is a coefficient of 0.73-0.76); friction 0.6. -->
+     from 254 cm, is a coefficient of 0.73-0.76); friction 0.6; rolling and spinning
+     friction 0.05, as on the catcher's foam (Bullet combines the two bodies' values):
+     without them a ball rolls in the cup for as long as nothing stops it. -->
 <robot name="ball">
   <material name="ball_green"><color rgba="0.1 0.75 0.2 1"/></material>
   <link name="ball">

@@ -120,7 +120,7 @@
     <inertial><mass value="0.05"/><inertia ixx="1e-5" ixy="0" ixz="0" iyy="1e-5" iyz="0" izz="1e-5"/></inertial>
   </link>
 
-  <!-- The catcher (issue #15): a square cup on the tool flange, everything else as in
+  <!-- The catcher (lesson 11): a square cup on the tool flange, everything else as in
        prr_arm.urdf.  Its opening lies in the arm's plane and faces the incoming ball (the
        flange's local -z is world +y); its back plate is 0.15 m behind the plane; its walls
        are 0.01 m thick with a 0.22 m square inside, and a 0.01 m lip around the opening
@@ -133,7 +133,9 @@
        throws' vy of 2-4 m/s and the relative speeds the arm's limits leave after velocity
        matching (2-4 m/s) need c = 7 cm.  (A 0.10 m opening, c = 2 cm, took 1-2 m/s.)
        Contact: restitution 0.1 (a foam-lined cup; PyBullet multiplies it by the ball's 0.75,
-       so an impact keeps 7.5 % of its normal speed), friction 0.8.  tests/test_catcher.py
+       so an impact keeps 7.5 % of its normal speed), friction 0.8, rolling and spinning
+       friction 0.05 (as on the ball; without them the ball rolls on in the cup, and the
+       judge wants it at rest 0.5 s after the crossing).  tests/test_catcher.py
        measures what these give: a ball thrown straight in at 3 or 5 m/s, up to 6 cm off the
        middle, stays in; one aimed at the rim bounces off.  Mass 0.3 kg.  Only the catcher
        has collision shapes: the arm's links cannot touch the ball. -->
