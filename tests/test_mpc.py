@@ -126,3 +126,18 @@ def test_free_time_mpc_handles_an_in_plane_throw(arm):
     T = out.T
     ball_xz = np.array([3.0 - 3.0 * T, 1.0 + 3.0 * T - 0.5 * 9.81 * T**2])
     np.testing.assert_allclose(arm.fk(out.result.X[-1, :3]), ball_xz, atol=1e-5)
+
+
+def test_free_time_mpc_warm_starts_and_checks_its_terminal_error(arm):
+    """A warm start from its own solution converges sooner, to the same T; a solve stopped
+    before it reaches the ball records how far from it the end effector ends."""
+    coeffs = [3.0, -3.0, 0.0, 0.0, 1.0, 3.0, -9.81]
+    free = FreeTimeMPC(arm)
+    cold = free.solve(X0, coeffs, T_guess=0.6, q_goal=arm.ik_nearest(np.array([1.2, 1.04])).q)
+    assert cold.result.success and cold.result.terminal_error < 1e-6
+    warm = free.solve(X0, coeffs, T_guess=cold.T, warm_start=cold.result.w[:-1], previous=cold.result)
+    assert warm.result.success and warm.T == pytest.approx(cold.T, abs=1e-6)
+    assert warm.result.iterations < cold.result.iterations
+    capped = FreeTimeMPC(arm, MPCConfig(max_iter=2))
+    short = capped.solve(X0, coeffs, T_guess=0.6, q_goal=arm.ik_nearest(np.array([1.2, 1.04])).q)
+    assert not short.result.success and short.result.terminal_error > 1e-5

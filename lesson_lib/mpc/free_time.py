@@ -74,22 +74,45 @@ class FreeTimeMPC:
         )
 
     def solve(
-        self, x0: np.ndarray, ball_coefficients: Sequence[float], T_guess: float, q_goal: np.ndarray | None = None
+        self,
+        x0: np.ndarray,
+        ball_coefficients: Sequence[float],
+        T_guess: float,
+        q_goal: np.ndarray | None = None,
+        warm_start: np.ndarray | None = None,
+        previous: MPCResult | None = None,
     ) -> FreeTimeResult:
         """Solve from state x0 for a ball x = c0 + c1 t, y = c2 + c3 t,
-        z = c4 + c5 t + c6 t^2 / 2 (t from now), starting the search at T_guess."""
+        z = c4 + c5 t + c6 t^2 / 2 (t from now), starting the search at T_guess.
+
+        The initial guess is ``warm_start`` (the fixed-time layout's decision vector, for
+        example ``shifted_guess`` of the last plan, with T_guess appended here) when given,
+        else a straight line to ``q_goal`` in T_guess.  ``previous`` supplies duals for
+        back-ends that warm-start them.  As for the fixed-time MPC, a solve whose end
+        effector ends farther than ``terminal_tolerance_m`` from the ball is not a success,
+        whatever the solver says (``terminal_error`` is that distance)."""
         x0 = np.asarray(x0, dtype=float).reshape(NX)
         N = self.config.N
         coefficients = np.asarray(ball_coefficients, dtype=float).reshape(7)
         if not (np.all(np.isfinite(x0)) and np.all(np.isfinite(coefficients)) and math.isfinite(T_guess)):
             raise ValueError(f"invalid problem data: x0 {x0}, ball {coefficients}, T_guess {T_guess}")
-        guess = np.append(straight_line_guess(x0, q_goal, T_guess, N), T_guess)
+        if warm_start is None:
+            warm_start = straight_line_guess(x0, q_goal, T_guess, N)
+        guess = np.append(np.asarray(warm_start, dtype=float).reshape(-1), T_guess)
         p = np.concatenate([x0, coefficients])
-        out, stats, elapsed = self._nlp.solve(p, guess, None, None)
+        same = previous is not None and previous.backend == self._nlp.backend.name
+        out, stats, elapsed = self._nlp.solve(
+            p, guess, previous.lam_g if same else None, previous.lam_x if same else None
+        )
         success, status, iterations = solver_status(stats)
         w = np.asarray(out["x"]).reshape(-1)
         T = float(w[-1])
         X, U = unpack(w[:-1], N)
+        c = coefficients
+        ball_xz = np.array([c[0] + c[1] * T, c[4] + c[5] * T + 0.5 * c[6] * T * T])
+        terminal_error = math.hypot(*(self.arm.fk(X[-1, :3]) - ball_xz))
+        if success and not (terminal_error <= self.config.terminal_tolerance_m and math.isfinite(w.sum())):
+            success, status = False, f"{status} but the terminal error is {terminal_error:.2e} m"
         result = MPCResult(
             success,
             status,
@@ -103,6 +126,7 @@ class FreeTimeMPC:
             np.asarray(out["lam_g"]).reshape(-1),
             np.asarray(out["lam_x"]).reshape(-1),
             float(out["f"]),
+            float(terminal_error),
         )
         return FreeTimeResult(result, T)
 
