@@ -27,8 +27,8 @@ PHYSICS_DT = 1.0 / 240.0  # PyBullet's step, s
 # Air drag on the course's ball, F = -1/2 rho C_d A |v| v, as an acceleration -k |v| v with
 # k = rho C_d pi r^2 / (2 m).  The ball is the size and mass of a tennis ball (3 cm radius,
 # 57 g, as urdf/ball.urdf); C_d = 0.55 is the drag coefficient measured for tennis balls in
-# wind tunnels (R. Mehta and J. Pallis, "The aerodynamics of a tennis ball", Sports Engineering
-# 4, 2001: 0.55-0.6); rho = 1.2 kg/m^3 is air at about 20 C at sea level.
+# wind tunnels, 0.55-0.6 ([Mehta 2001] in REFERENCES.md); rho = 1.2 kg/m^3 is air at about
+# 20 C at sea level.
 AIR_DENSITY = 1.2  # kg/m^3
 BALL_DRAG_COEFFICIENT = 0.55
 BALL_MASS = 0.057  # kg

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ast
 import inspect
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -232,3 +233,17 @@ def test_the_package_docstring_names_every_module():
     modules |= {p.name + "/" for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
     missing = {m for m in modules if f"    {m}" not in doc}
     assert not missing, missing
+
+
+CITATION = re.compile(r"\[([A-Z][\w\-]+(?: and [A-Z]\w+)? (?:19|20)\d\d[a-z]?)\]")
+
+
+def test_every_cited_work_is_in_the_bibliography():
+    """A tag such as [Bäuml 2010] in a lesson, the README or the library names an entry of
+    REFERENCES.md, and every entry is cited somewhere."""
+    root = Path(__file__).resolve().parents[1]
+    entries = set(re.findall(r"^\*\*\[([^\]]+)\]\*\*", (root / "REFERENCES.md").read_text(), flags=re.MULTILINE))
+    sources = [*root.glob("notebooks/*.ipynb"), root / "README.md", *root.glob("lesson_lib/**/*.py")]
+    cited = {tag for path in sources for tag in CITATION.findall(path.read_text(encoding="utf-8"))}
+    assert cited - entries == set(), f"cited but not in REFERENCES.md: {sorted(cited - entries)}"
+    assert entries - cited - {"Write-up"} == set(), f"listed but cited nowhere: {sorted(entries - cited)}"
