@@ -27,7 +27,7 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     workers      worker processes that survive a worker's death and stop cleanly on a signal
     bench        speed of the back-ends, the loop and campaigns
     viz/         plots, meshcat scenes and animations, the classroom panel (read records only)
-    grading      the exercises' checks, adapters and the instructor's commands
+    grading/     the exercises' checks (one module each), adapters, grading runs and the instructor's commands
     sandbox      the confined process a submission runs in (bubblewrap: no network, read-only files)
     arguments    the command line's argument checks (one-line errors, exit code 2)
     files        output files checked before the work and written atomically

@@ -384,9 +384,11 @@ def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
     (folder / "notes.ipynb").write_text(json.dumps({"cells": [], "metadata": {}, "nbformat": 4, "nbformat_minor": 5}))
     out = tmp_path / "grades.csv"
     args = argparse.Namespace(submissions=str(folder), exercise=None, csv=str(out), timeout=120.0)
-    # reuse the zips already built
+    # reuse the zips already built (the batch, lesson_lib.grading.batch, is what builds them)
     monkeypatch.setattr(
-        grading, "make_autograders", lambda out_dir, names=EXERCISES, workers=1: {n: built["zips"][n] for n in names}
+        grading.batch,
+        "make_autograders",
+        lambda out_dir, names=EXERCISES, workers=1: {n: built["zips"][n] for n in names},
     )
     code = grading.cli(args)
     rows = {r["submission"]: r for r in csv.DictReader(out.open())}

@@ -1,0 +1,195 @@
+"""The student exercises: their checks, the adapters that plug a student's code into the real
+pipeline, and the instructor's commands.  Built on otter-grader 7.
+
+Where things live
+-----------------
+* ``exercises/masters/NN_name.ipynb``: the instructor's masters (otter-assign format: solutions,
+  public and hidden checks).  The only place hidden checks are written down.
+* ``exercises/student/NN_name.ipynb``: what a student opens, generated from the masters by
+  ``python -m lesson_lib.grading assign`` (no solution, no hidden check).
+* autograder zips: made from the masters on demand (``otter assign``) whenever a folder of
+  submissions is graded, never committed.
+
+A check (the test cells of the masters) calls one of the ``check_*`` functions of its
+exercise's module.  Each raises ``AssertionError`` with a message in the lesson's terms (what
+went in, what was expected, what came back, and, for the usual mistakes, what the mistake
+probably is), and each calls the student's code under a time limit so that an endless loop
+fails one check instead of the whole notebook.
+
+Modules (each imports only the ones listed before it)
+-------
+    feedback                  what every check uses to talk to the student and to call the student's
+                              code safely: time limits, numbers in the lesson's terms, known mistakes
+    ex01_forward_kinematics   one module per exercise: its checks, its typical mistakes, its hidden
+    ex02_plane_crossing       cases and its reference helpers (a helper several exercises share
+    ex03_estimator            lives in the first that needs it: ``DEMO_THROW`` in ex01, the
+    ex04_ocp                  write-up's throws ``_throws`` in ex02, ``ballistic_observations`` in
+    ex05_feasibility          ex03, ``reference_plan`` in ex06)
+    ex06_receding_horizon
+    ex09_kalman_filter
+    ex10_real_robot
+    pipelines                 the adapters that plug a student's function into the real loop or the
+                              simulator (``run_interception``, ``student_*``), for the notebooks'
+                              pipeline cells, and the simulator runs and plots those cells show
+    runner                    the exercises' notebooks, ``otter assign`` (student notebooks,
+                              autograder zips), one submission graded in a confined child process
+    batch                     a folder of submissions into a gradebook, ``python -m lesson_lib grade``
+                              (``cli``) and this package's command line (``main``, ``__main__``)
+
+Every name the exercises, the notebooks and the tests use is re-exported here, so they write
+``from lesson_lib import grading`` and ``grading.check_fk_numpy(...)``, ``grading.DEMO_THROW``.
+
+Commands
+--------
+    python -m lesson_lib.grading assign            # regenerate exercises/student/ from the masters
+    python -m lesson_lib.grading autograder DIR    # write the autograder zips into DIR
+    python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]
+"""
+
+from __future__ import annotations
+
+from .batch import cli, csv_text, format_summary, grade_folder, infer_exercise, main, with_skipped_rows, write_csv
+from .ex01_forward_kinematics import (
+    DEMO_THROW,
+    check_arms,
+    check_fk_against_simulator,
+    check_fk_casadi,
+    check_fk_numpy,
+    random_joints,
+)
+from .ex02_plane_crossing import check_crossing_time, check_crossing_time_never, check_plane_crossing
+from .ex03_estimator import ballistic_observations, check_fit_exact, check_fit_least_squares, check_predicted_crossing
+from .ex04_ocp import check_dynamics_step, check_node_bounds, check_ocp_equalities, true_model_terminal_error
+from .ex05_feasibility import (
+    _INTERVAL_CASES,
+    check_feasibility,
+    check_fixed_horizon,
+    check_reachable_interval,
+    feasibility_cases,
+)
+from .ex06_receding_horizon import check_plan_state_at, check_shifted_warm_start, reference_plan
+from .ex09_kalman_filter import (
+    check_crossing_time_std,
+    check_information_update,
+    reference_crossing_time_std,
+    reference_information_update,
+)
+from .ex10_real_robot import check_drag_step, check_late_plan_start
+from .feedback import CALL_LIMIT_S, StudentTimeout, as_array, as_pair, call_student, fmt, fmt_q, time_limit
+from .pipelines import (
+    OpenLoopInterception,
+    SimulatedCrossing,
+    StudentFixedTimeMPC,
+    StudentFKArm,
+    arm_with_student_fk,
+    open_loop_interception,
+    plot_episode_xz,
+    plot_verdicts,
+    run_interception,
+    simulate_crossing,
+    student_drag_estimator,
+    student_dynamics_in_mpc,
+    student_estimator,
+    student_feasibility,
+    student_filter_fit,
+    student_receding_horizon,
+    verdicts_over_throws,
+)
+from .runner import (
+    EXERCISES,
+    SubmissionGrade,
+    exercises_dir,
+    grade_submission,
+    make_autograders,
+    make_student_notebooks,
+    master_path,
+    nbformat_reads,
+    notebook_problem,
+    otter_assign,
+    question_points,
+    student_path,
+)
+
+__all__ = [
+    # feedback
+    "CALL_LIMIT_S",
+    "StudentTimeout",
+    "time_limit",
+    "call_student",
+    "fmt",
+    "fmt_q",
+    "as_array",
+    "as_pair",
+    # the exercises (_INTERVAL_CASES: exercise 05's hidden check reads it)
+    "DEMO_THROW",
+    "random_joints",
+    "check_arms",
+    "check_fk_numpy",
+    "check_fk_casadi",
+    "check_fk_against_simulator",
+    "check_crossing_time",
+    "check_crossing_time_never",
+    "check_plane_crossing",
+    "ballistic_observations",
+    "check_fit_exact",
+    "check_fit_least_squares",
+    "check_predicted_crossing",
+    "check_dynamics_step",
+    "check_ocp_equalities",
+    "check_node_bounds",
+    "true_model_terminal_error",
+    "check_fixed_horizon",
+    "_INTERVAL_CASES",
+    "check_reachable_interval",
+    "feasibility_cases",
+    "check_feasibility",
+    "reference_plan",
+    "check_plan_state_at",
+    "check_shifted_warm_start",
+    "reference_information_update",
+    "check_information_update",
+    "reference_crossing_time_std",
+    "check_crossing_time_std",
+    "check_late_plan_start",
+    "check_drag_step",
+    # pipelines
+    "run_interception",
+    "plot_episode_xz",
+    "StudentFKArm",
+    "arm_with_student_fk",
+    "SimulatedCrossing",
+    "simulate_crossing",
+    "OpenLoopInterception",
+    "open_loop_interception",
+    "student_estimator",
+    "StudentFixedTimeMPC",
+    "student_dynamics_in_mpc",
+    "student_feasibility",
+    "verdicts_over_throws",
+    "plot_verdicts",
+    "student_receding_horizon",
+    "student_filter_fit",
+    "student_drag_estimator",
+    # runner
+    "EXERCISES",
+    "exercises_dir",
+    "master_path",
+    "student_path",
+    "otter_assign",
+    "make_student_notebooks",
+    "make_autograders",
+    "SubmissionGrade",
+    "question_points",
+    "notebook_problem",
+    "nbformat_reads",
+    "grade_submission",
+    # batch
+    "infer_exercise",
+    "grade_folder",
+    "with_skipped_rows",
+    "csv_text",
+    "write_csv",
+    "format_summary",
+    "cli",
+    "main",
+]

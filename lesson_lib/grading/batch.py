@@ -1,0 +1,207 @@
+"""A class's worth of submissions: a folder graded into a gradebook (``grade_folder``,
+``csv_text``, ``write_csv``, ``format_summary``), ``python -m lesson_lib grade`` (``cli``) and this
+package's own command line (``main``: ``python -m lesson_lib.grading``)."""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import csv
+import io
+import json
+import sys
+import tempfile
+from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+from .. import sandbox
+from ..files import save_output, write_atomic
+from .runner import (
+    EXERCISES,
+    SubmissionGrade,
+    _grade_one_child,
+    exercises_dir,
+    grade_submission,
+    make_autograders,
+    make_student_notebooks,
+    master_path,
+)
+
+
+def infer_exercise(path: Path) -> str | None:
+    """The exercise a submission belongs to: otter's assignment name in its metadata, else the
+    exercise name (or its number, e.g. "03") in the file name."""
+    try:
+        meta = json.loads(path.read_text(encoding="utf-8")).get("metadata", {})
+        name = meta.get("otter", {}).get("assignment_name")
+        if name in EXERCISES:
+            return name
+    except (OSError, ValueError, AttributeError, TypeError):  # not JSON, or not a notebook's shape
+        pass
+    for name in EXERCISES:
+        if name in path.name:
+            return name
+    for name in EXERCISES:
+        if path.name.startswith(name[:3]) or f"_{name[:2]}_" in path.name or path.stem.endswith(f"_{name[:2]}"):
+            return name
+    return None
+
+
+def grade_folder(
+    submissions: Path,
+    exercise: str | None = None,
+    timeout: float = 300.0,
+    workers: int = 1,
+    autograder_dir: Path | None = None,
+    confined: bool = True,
+) -> tuple[list[SubmissionGrade], list[str]]:
+    """Grade every .ipynb in ``submissions``; returns the grades and the files skipped (and why)."""
+    paths = sorted(p for p in Path(submissions).glob("*.ipynb") if not p.name.startswith("."))
+    skipped, jobs = [], []
+    for p in paths:
+        name = exercise or infer_exercise(p)
+        if name is None:
+            skipped.append(f"{p.name}: cannot tell which exercise it is (use --exercise)")
+        else:
+            jobs.append((p, name))
+    with contextlib.ExitStack() as stack:
+        ag_dir = autograder_dir or Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="lesson_lib_ag_")))
+        needed = sorted({name for _, name in jobs})
+        zips = {n: z for n, z in ((n, ag_dir / n / f"{n}-autograder.zip") for n in needed) if z.is_file()}
+        zips.update(make_autograders(ag_dir, [n for n in needed if n not in zips], workers=max(1, workers)))
+        with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+            grades = list(pool.map(lambda job: grade_submission(job[0], job[1], zips[job[1]], timeout, confined), jobs))
+    return grades, skipped
+
+
+def with_skipped_rows(grades: Sequence[SubmissionGrade], skipped: Sequence[str]) -> list[SubmissionGrade]:
+    """The grades plus one row for each file that could not be graded at all (status
+    ``skipped``, no points), so that the gradebook loses no student."""
+    rows = list(grades)
+    for entry in skipped:
+        name, _, why = entry.partition(": ")
+        rows.append(SubmissionGrade(name, "", "skipped", errors=[why]))
+    return rows
+
+
+def csv_text(grades: Sequence[SubmissionGrade]) -> str:
+    """One row per submission: its points per question, total, possible, status, notes."""
+    questions: list[str] = []
+    for g in grades:
+        questions += [q for q in g.possible if q not in questions]
+    out = io.StringIO(newline="")
+    w = csv.writer(out)
+    w.writerow(["submission", "exercise", *questions, "total", "possible", "status", "notes"])
+    for g in grades:
+        notes = " | ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
+        w.writerow(
+            [
+                Path(g.submission).name,
+                g.exercise,
+                *[_num(g.points[q]) if q in g.possible else "" for q in questions],
+                _num(g.total),
+                _num(g.total_possible),
+                g.status,
+                notes,
+            ]
+        )
+    return out.getvalue()
+
+
+def write_csv(grades: Sequence[SubmissionGrade], path: Path) -> None:
+    """The gradebook CSV (``csv_text``), written atomically: a failure keeps the old file."""
+    write_atomic(path, csv_text(grades))
+
+
+def _num(x: float) -> str:
+    return f"{x:g}"
+
+
+def format_summary(grades: Sequence[SubmissionGrade], skipped: Sequence[str] = ()) -> str:
+    lines = []
+    for name in sorted({g.exercise for g in grades}):
+        gs = [g for g in grades if g.exercise == name]
+        totals = np.array([g.total for g in gs])
+        lines.append(
+            f"{name}: {len(gs)} submission(s), mean {totals.mean():.2f} / {gs[0].total_possible:g}, "
+            f"full marks {sum(g.total == g.total_possible for g in gs)}"
+        )
+        for q, pts in gs[0].possible.items():
+            got = np.array([g.points.get(q, 0.0) for g in gs])
+            lines.append(f"    {q:<24} mean {got.mean():.2f} / {pts:g}")
+    for g in grades:
+        if g.status != "graded" or g.errors:
+            lines.append(f"  ! {Path(g.submission).name} [{g.status}]: {'; '.join(g.errors)[:400]}")
+    for s in skipped:
+        lines.append(f"  ! skipped {s}")
+    return "\n".join(lines) if lines else "no submissions found"
+
+
+def cli(args: argparse.Namespace) -> int:
+    """``python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]``:
+    grade a folder of notebooks into a CSV and print a summary.  Exit code 0 when every
+    notebook was graded (whatever its score), 1 when some could not be, 2 for bad arguments."""
+    folder = Path(args.submissions)
+    if not folder.is_dir():
+        print(f"grade: {folder} is not a folder of notebooks", file=sys.stderr)
+        return 2
+    if args.exercise is not None and args.exercise not in EXERCISES:
+        print(f"grade: unknown exercise {args.exercise!r}; choose one of {', '.join(EXERCISES)}", file=sys.stderr)
+        return 2
+    missing = [n for n in ([args.exercise] if args.exercise else EXERCISES) if not master_path(n).is_file()]
+    if missing:
+        print(
+            f"grade: the exercise masters are not in {exercises_dir() / 'masters'} (missing {', '.join(missing)}): "
+            "run from a checkout of the course, or set LESSON_LIB_EXERCISES to its exercises/ folder",
+            file=sys.stderr,
+        )
+        return 2
+    confined = not getattr(args, "unconfined", False)
+    why = sandbox.unavailable() if confined else None
+    if why is not None:
+        print(
+            f"grade: cannot confine the submissions: {why}; or pass --unconfined to run them with "
+            "your own powers (trusted notebooks only)",
+            file=sys.stderr,
+        )
+        return 2
+    workers = getattr(args, "workers", None) or 1  # the command line reads $LESSON_LIB_GRADE_WORKERS
+    grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers, confined=confined)
+    print(format_summary(grades, skipped))
+    if save_output(csv_text(with_skipped_rows(grades, skipped)), Path(args.csv), "grade", "grades") != 0:
+        return 1
+    return 0 if all(g.status == "graded" for g in grades) and not skipped else 1
+
+
+# ============================================================ command line of this module
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m lesson_lib.grading")
+    sub = parser.add_subparsers(dest="command", required=True)
+    a = sub.add_parser("assign", help="regenerate the student notebooks (exercises/student/) from the masters")
+    a.add_argument("--out", help="write them here instead of exercises/student/")
+    a.add_argument("names", nargs="*", help="only these exercises")
+    ag = sub.add_parser("autograder", help="write the autograder zips (with the hidden checks) into a folder")
+    ag.add_argument("out")
+    ag.add_argument("names", nargs="*")
+    one = sub.add_parser("_grade-one", help=argparse.SUPPRESS)
+    one.add_argument("zip")
+    one.add_argument("submission")
+    one.add_argument("out_json")
+    one.add_argument("cell_timeout", type=float)
+    args = parser.parse_args(argv)
+    if args.command == "assign":
+        for p in make_student_notebooks(Path(args.out) if args.out else None, args.names or EXERCISES):
+            print(f"wrote {p}")
+        return 0
+    if args.command == "autograder":
+        for name, z in make_autograders(Path(args.out), args.names or EXERCISES).items():
+            print(f"{name}: {z}")
+        return 0
+    return _grade_one_child(args.zip, args.submission, args.out_json, args.cell_timeout)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

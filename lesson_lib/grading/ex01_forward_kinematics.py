@@ -1,0 +1,125 @@
+"""Exercise 01, forward kinematics: the checks of ``fk_numpy`` and ``fk_casadi`` (against
+lesson_lib's FK on two arms, and against PyBullet) and the usual slips they name; the
+write-up's throw under the name the exercises use (``DEMO_THROW``)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .. import scenarios
+from ..robot import ArmModel, load_arm
+from .feedback import _diagnose, as_array, call_student, fmt, fmt_q
+
+DEMO_THROW = scenarios.DEMO_THROW  # the write-up's throw (the name the exercises use)
+
+
+# ============================================================ 01 forward kinematics
+def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
+    q0, q1, q2 = q
+    right = arm.fk(q)
+    c, s = math.cos, math.sin
+    return {
+        f"z is low by z_base = {arm.z_base:.3f} m: the shoulder sits z_base above the rails "
+        "(add arm.z_base to z).": right - [0.0, arm.z_base],
+        "x ignores the slider: the whole arm rides on the carriage, add q0 to x.": right - [q0, 0.0],
+        "the second link's angle is q1 + q2 (the elbow angle is relative to the upper arm), not q2.": np.array(
+            [arm.x_base + q0 + arm.l1 * c(q1) + arm.l2 * c(q2), arm.z_base + arm.l1 * s(q1) + arm.l2 * s(q2)]
+        ),
+        "cos and sin are swapped: x uses cos, z uses sin.": np.array(
+            [arm.x_base + q0 + arm.l1 * s(q1) + arm.l2 * s(q1 + q2), arm.z_base + arm.l1 * c(q1) + arm.l2 * c(q1 + q2)]
+        ),
+        "x is off by x_base: the shoulder sits at x_base + q0 along the rails (add arm.x_base to x).": right
+        - [arm.x_base, 0.0],
+        "the link lengths are arm.l1 and arm.l2 (read from the URDF), not 1.0 m.": np.array(
+            [arm.x_base + q0 + c(q1) + c(q1 + q2), arm.z_base + s(q1) + s(q1 + q2)]
+        ),
+    }
+
+
+def random_joints(n: int, seed: int, arm: ArmModel | None = None) -> np.ndarray:
+    """n joint vectors drawn uniformly within the joint limits."""
+    arm = arm or load_arm()
+    return np.random.default_rng(seed).uniform(arm.q_lower, arm.q_upper, size=(n, 3))
+
+
+def check_arms() -> list[ArmModel]:
+    """The course's arm, and one with other link lengths and its shoulder off the origin: an
+    FK that types in 1.0 m or leaves out the base passes on the first and not on the second."""
+    arm = load_arm()
+    return [arm, dataclasses.replace(arm, l1=0.8, l2=1.3, x_base=0.4, z_base=0.25)]
+
+
+def _arm_words(arm: ArmModel) -> str:
+    return (
+        f"an arm with l1 = {arm.l1} m, l2 = {arm.l2} m, shoulder at (x_base, z_base) = ({arm.x_base}, {arm.z_base}) m"
+    )
+
+
+def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 1e-9) -> None:
+    """fk_numpy(q, arm) must give the end effector's world (x, z) for joint values q, for the
+    course's arm and for another (``check_arms``)."""
+    for arm in check_arms():
+        for q in random_joints(n, seed, arm):
+            got = as_array(
+                call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,), "fk_numpy(q, arm)"
+            )
+            _require_fk(got, q, arm, atol, f"forward kinematics of {_arm_words(arm)}", "fk_numpy returned")
+
+
+def _require_fk(got: np.ndarray, q: np.ndarray, arm: ArmModel, atol: float, what: str, returned: str) -> None:
+    """Raise, in the lesson's terms, when a student's FK point is not the FK of q."""
+    expected = arm.fk(q)
+    if not np.allclose(got, expected, atol=atol, rtol=0):
+        raise AssertionError(
+            f"{what} at joint values q = {fmt_q(q)}: expected the end effector at (x, z) = "
+            f"{fmt(expected)} m, {returned} {fmt(got)} m." + _diagnose(got, _fk_mistakes(arm, q), 1e-6)
+        )
+
+
+def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float = 1e-9) -> None:
+    """fk_casadi(q, arm) must build a CasADi expression (x, z) from a symbolic 3-vector q
+    (SX and MX, as the MPC uses) that evaluates to the same point as the FK."""
+    import casadi as ca
+
+    for arm, sym in ((a, sym) for a in check_arms() for sym in (ca.SX, ca.MX)):
+        q_sym = sym.sym("q", 3)
+        expr = call_student(fk_casadi, q_sym, arm, what=f"fk_casadi(q, arm) with a symbolic {sym.__name__} q")
+        try:
+            if isinstance(expr, (list, tuple, np.ndarray)):
+                expr = ca.vertcat(*list(np.asarray(expr, dtype=object).reshape(-1)))
+            f = ca.Function("fk", [q_sym], [expr])
+        except Exception as exc:
+            raise AssertionError(
+                f"fk_casadi must return a CasADi expression built from the symbolic q "
+                f"(use ca.cos, ca.sin and ca.vertcat); building a Function from what it "
+                f"returned ({expr!r}) failed: {exc}"
+            ) from None
+        if f.size_out(0) not in ((2, 1), (1, 2)):
+            raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {f.size_out(0)} expression")
+        for q in random_joints(n, seed, arm):
+            what = f"CasADi forward kinematics of {_arm_words(arm)}"
+            _require_fk(np.asarray(f(q)).reshape(-1), q, arm, atol, what, "fk_casadi gave")
+
+
+def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, atol: float = 1e-6) -> None:
+    """The student's FK must agree with PyBullet's getLinkState of the end-effector link."""
+    from ..sim import World
+
+    arm = load_arm()
+    with World(arm) as world:
+        for q in random_joints(n, seed, arm):
+            world.reset(q, DEMO_THROW)
+            sim = world.ee_position()
+            got = as_array(
+                call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,), "fk_numpy(q, arm)"
+            )
+            if not np.allclose(got, sim[[0, 2]], atol=atol, rtol=0):
+                raise AssertionError(
+                    f"at joint values q = {fmt_q(q)} PyBullet (getLinkState) puts the end "
+                    f"effector at (x, z) = {fmt(sim[[0, 2]])} m, fk_numpy says {fmt(got)} m."
+                    + _diagnose(got, _fk_mistakes(arm, q), 1e-5)
+                )

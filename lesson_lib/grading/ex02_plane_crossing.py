@@ -1,0 +1,102 @@
+"""Exercise 02, the plane crossing: the checks of ``crossing_time`` and ``plane_crossing``, their
+hidden cases and the usual slips; ``_throws``, the write-up's throws that later exercises check on too."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+from .. import scenarios
+from ..ballistics import BallState, NoCrossing
+from .ex01_forward_kinematics import DEMO_THROW
+from .feedback import CALL_LIMIT_S, _diagnose, as_array, as_pair, call_student, fmt, time_limit
+
+
+# ============================================================ 02 plane crossing
+def _crossing_time_cases(hidden: bool) -> list[tuple[float, float, float]]:
+    if not hidden:
+        return [(3.0, -3.0, 0.0), (2.5, -4.0, 0.0)]
+    return [(3.7, -2.2, 0.0), (-2.0, 2.5, 0.0), (3.0, -3.0, 0.5), (1.0, -1.0, 1.0)]
+
+
+def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:
+    """crossing_time(y0, vy, y_plane) = (y_plane - y0) / vy for a ball that approaches."""
+    from ..ballistics import crossing_time as reference
+
+    for y0, vy, y_plane in _crossing_time_cases(hidden):
+        call = f"crossing_time(y0 = {y0}, vy = {vy}, y_plane = {y_plane})"
+        got = as_array(call_student(crossing_time, y0, vy, y_plane, what=call), (), call)
+        expected = reference(y0, vy, y_plane)
+        if not math.isclose(float(got), expected, abs_tol=1e-9):
+            hints = {
+                "the sign is wrong: the time is (y_plane - y0) / vy, positive for a ball moving "
+                "towards the plane.": -expected,
+                "y_plane is ignored: the gap to cover is y_plane - y0.": -y0 / vy,
+            }
+            raise AssertionError(
+                f"a ball at y0 = {y0:.3f} m moving with vy = {vy:.3f} m/s reaches the plane "
+                f"y = {y_plane:.3f} m after T_cross = {expected:.4f} s; {call} returned "
+                f"{float(got):.4f} s."
+                + _diagnose(np.array(float(got)), {k: np.array(v) for k, v in hints.items()}, 1e-9)
+            )
+
+
+def check_crossing_time_never(crossing_time: Callable) -> None:
+    """A ball that moves away from the plane, or parallel to it, never crosses: NoCrossing."""
+    for y0, vy, why in ((3.0, 2.0, "moves away from the plane"), (3.0, 0.0, "flies parallel to the plane")):
+        if not callable(crossing_time):
+            raise AssertionError("crossing_time is not defined (run its cell first)")
+        try:
+            with time_limit(CALL_LIMIT_S, f"crossing_time({y0}, {vy})"):
+                got = crossing_time(y0, vy, 0.0)
+        except NoCrossing:
+            continue
+        except AssertionError:
+            raise
+        except Exception as exc:
+            raise AssertionError(
+                f"a ball at y0 = {y0} m with vy = {vy} m/s {why}: crossing_time should raise "
+                f"NoCrossing, it raised {type(exc).__name__}: {exc}"
+            ) from None
+        raise AssertionError(
+            f"a ball at y0 = {y0} m with vy = {vy} m/s {why}, so it never crosses y = 0: "
+            f"crossing_time should raise NoCrossing, it returned {got!r}"
+        )
+
+
+def _throws(n: int, seed: int) -> list[BallState]:
+    return scenarios.WRITE_UP_THROWS.sample(n, seed)
+
+
+def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:
+    """plane_crossing(p0, v0, y_plane) = (T_cross, p(T_cross)) with p(t) = p0 + v0 t + g t^2/2."""
+    from ..ballistics import GRAVITY, propagate
+    from ..ballistics import plane_crossing as reference
+
+    for throw in [DEMO_THROW] + _throws(n, seed):
+        call = f"plane_crossing(p0 = {fmt(throw.p, 3)}, v0 = {fmt(throw.v, 3)})"
+        t, point = as_pair(call_student(plane_crossing, throw.p.copy(), throw.v.copy(), 0.0, what=call), call)
+        t = float(as_array(t, (), call + "[0] (the time)"))
+        point = as_array(point, (3,), call + "[1] (the point)")
+        exp = reference(throw)
+        if not math.isclose(t, exp.t, abs_tol=1e-9):
+            raise AssertionError(
+                f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses y = 0 "
+                f"at T_cross = {exp.t:.4f} s; {call} gave t = {t:.4f} s."
+                + (" Probably: the sign is wrong, T_cross = (y_plane - y0) / vy." if math.isclose(t, -exp.t) else "")
+            )
+        if not np.allclose(point, exp.point, atol=1e-9, rtol=0):
+            tt = exp.t
+            hints = {
+                "gravity has the wrong sign: p(t) = p0 + v0 t + g t^2 / 2 with g = (0, 0, -9.81).": propagate(throw, tt)
+                - GRAVITY * tt**2,
+                "the 1/2 is missing: p(t) = p0 + v0 t + g t^2 / 2.": propagate(throw, tt) + 0.5 * GRAVITY * tt**2,
+                "gravity is missing: p(t) = p0 + v0 t + g t^2 / 2.": throw.p + throw.v * tt,
+            }
+            raise AssertionError(
+                f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses at "
+                f"(x, y, z) = {fmt(exp.point)} m after {tt:.4f} s; {call} gave {fmt(point)} m."
+                + _diagnose(point, hints, 1e-6)
+            )

@@ -1,0 +1,141 @@
+"""Exercise 05, the fixed horizon and feasibility: the checks of ``fixed_horizon``,
+``reachable_interval`` and ``check_throw``, their cases (``_INTERVAL_CASES``, ``feasibility_cases``)
+and the usual slips."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from .. import scenarios
+from ..robot import load_arm
+from .ex02_plane_crossing import _throws
+from .feedback import _diagnose, as_array, as_pair, call_student, fmt, fmt_q
+
+
+# ============================================================ 05 fixed horizon and feasibility
+def check_fixed_horizon(
+    fixed_horizon: Callable, cases: Sequence[tuple[float, float, int]] = ((1.0, 0.15, 20), (0.95, 0.45, 10))
+) -> None:
+    """fixed_horizon(t_cross, t_now, N) = (T, dt): T = t_cross - t_now, the time left; dt = T / N."""
+    for t_cross, t_now, N in cases:
+        call = f"fixed_horizon(t_cross = {t_cross}, t_now = {t_now}, N = {N})"
+        T, dt = as_pair(call_student(fixed_horizon, t_cross, t_now, N, what=call), call)
+        T, dt = float(as_array(T, (), call + ": T")), float(as_array(dt, (), call + ": dt"))
+        eT = t_cross - t_now
+        if not (math.isclose(T, eT, abs_tol=1e-12) and math.isclose(dt, eT / N, abs_tol=1e-12)):
+            hint = ""
+            if math.isclose(T, t_cross):
+                hint = " Probably: T is the time left until the crossing, t_cross - t_now, not t_cross."
+            elif math.isclose(T, eT) and math.isclose(dt, eT):
+                hint = " Probably: dt is one of the N intervals, T / N."
+            raise AssertionError(
+                f"at t_now = {t_now} s with the ball predicted to cross at t_cross = {t_cross} s, the "
+                f"horizon is T = {eT:.4f} s and each of the N = {N} steps lasts dt = {eT / N:.4f} s; "
+                f"{call} gave T = {T:.4f} s, dt = {dt:.4f} s.{hint}"
+            )
+
+
+_INTERVAL_CASES = [  # q, qdot, lower, upper, v_max, a_max, T, N
+    (0.0, 0.0, -2.0, 2.0, 2.0, 4.0, 0.4, 20),
+    (0.0, 0.0, -2.0, 2.0, 2.0, 4.0, 1.5, 20),
+    (1.2, 0.5, 0.05, 2.0, 5.0, 10.0, 0.3, 20),
+    (-1.8, -1.0, -3.09, -0.05, 5.0, 10.0, 0.8, 20),
+    (0.5, 1.9, -2.0, 2.0, 2.0, 4.0, 0.6, 10),
+]
+
+
+def _interval_mistakes(case: tuple) -> dict[str, np.ndarray]:
+    q, qdot, lower, upper, v_max, a_max, T, N = case
+    dt = T / N
+
+    def extreme(sign: float, use_v: bool, clip: bool) -> float:
+        p, v = q * sign, qdot * sign
+        for _ in range(N):
+            u = float(np.clip((v_max - v) / dt, -a_max, a_max)) if use_v else a_max
+            p, v = p + v * dt + 0.5 * u * dt**2, v + u * dt
+        return p * sign
+
+    no_v = np.array([extreme(-1, False, True), extreme(1, False, True)])
+    return {
+        "the velocity limit is ignored: a joint cannot accelerate past v_max, so u_k = min(a_max, (v_max - v_k) / dt).": np.array(
+            [max(no_v[0], lower), min(no_v[1], upper)]
+        ),
+        "the position limits are ignored: clip the interval to [lower, upper].": np.array(
+            [extreme(-1, True, False), extreme(1, True, False)]
+        ),
+    }
+
+
+def check_reachable_interval(reachable_interval: Callable, cases: Sequence[tuple] = tuple(_INTERVAL_CASES[:3])) -> None:
+    """reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N) = [q_min, q_max] after N
+    steps of T / N, accelerating as hard as the limits allow as early as possible."""
+    from ..feasibility import reachable_interval as reference
+
+    for case in cases:
+        call = "reachable_interval(q = {}, qdot = {}, lower = {}, upper = {}, v_max = {}, a_max = {}, T = {}, N = {})".format(
+            *case
+        )
+        lo, hi = as_pair(call_student(reachable_interval, *case, what=call), call)
+        got = np.array([float(as_array(lo, (), call)), float(as_array(hi, (), call))])
+        expected = np.array(reference(*case))
+        if not np.allclose(got, expected, atol=1e-9, rtol=0):
+            raise AssertionError(
+                f"a joint at q = {case[0]} with qdot = {case[1]} (limits [{case[2]}, {case[3]}], "
+                f"|qdot| <= {case[4]}, |u| <= {case[5]}) can be anywhere in [{expected[0]:.4f}, "
+                f"{expected[1]:.4f}] after T = {case[6]} s on N = {case[7]} steps; {call[:18]} gave "
+                f"[{got[0]:.4f}, {got[1]:.4f}]." + _diagnose(got, _interval_mistakes(case), 1e-9)
+            )
+
+
+def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float, str]]:
+    """(q, qdot, target_xz, T, expected reason): at least one of every reason."""
+    from ..feasibility import check_interception
+
+    arm = load_arm()
+    from ..loop import LoopConfig
+
+    q, qd = np.array(LoopConfig().q_start, dtype=float), np.zeros(3)
+    cases = [
+        (q, qd, np.array([0.3, 1.5]), 0.8),
+        (q, qd, np.array([0.3, 0.01]), 0.8),
+        (q, qd, np.array([0.3, 1.5]), 0.05),
+        (q, qd, np.array([0.3, 2.5]), 0.8),
+        (q, qd, np.array([1.9, 1.2]), 0.3),
+        (q, qd, np.array([-1.5, 0.6]), 0.9),
+        (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35),
+    ]
+    for throw in _throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
+        from ..ballistics import plane_crossing
+
+        c = plane_crossing(throw)
+        cases.append((q, qd, c.point[[0, 2]], c.t - scenarios.OBSERVATION_WINDOW_S))
+    # two reasons at once: the first in lesson 05's order is the verdict (the order is checked)
+    cases += [
+        (q, qd, np.array([0.3, 0.01]), 0.05),  # below the ground and too soon
+        (q, qd, np.array([5.0, 0.0]), 0.8),  # below the ground and out of reach
+        (q, qd, np.array([0.3, 2.5]), 0.05),  # too soon and out of reach
+        (q, qd, np.array([4.5, 0.5]), 0.3),  # out of reach, and no time to get there either
+    ]
+    return [(a, b, c, T, check_interception(arm, a, b, c, T).reason.value) for a, b, c, T in cases]
+
+
+def check_feasibility(check_throw: Callable, cases: Sequence[tuple] | None = None) -> None:
+    """check_throw(arm, q, qdot, target_xz, T, N) must give lesson 05's verdict, one of
+    'below_ground', 'too_soon', 'out_of_reach', 'not_in_time', 'feasible', checked in that order."""
+    from ..feasibility import check_interception
+
+    arm = load_arm()
+    for q, qdot, target, T, expected in cases if cases is not None else feasibility_cases():
+        call = f"check_throw(arm, q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, target_xz = {fmt(target, 3)}, T = {T:.3f}, N = 20)"
+        got = call_student(check_throw, arm, q.copy(), qdot.copy(), target.copy(), T, 20, what=call, seconds=10)
+        got = getattr(got, "value", got)
+        if got != expected:
+            why = check_interception(arm, q, qdot, target, T).message
+            raise AssertionError(
+                f"the arm at q = {fmt_q(q)}, moving at qdot = {fmt(qdot, 3)}, and a crossing at "
+                f"(x, z) = {fmt(target, 3)} m in T = {T:.3f} s: the verdict should be {expected!r} "
+                f"({why}); check_throw said {got!r}."
+            )

@@ -1,0 +1,101 @@
+"""What every check uses to talk to the student and to call the student's code safely: a time
+limit on each call (``call_student``, ``time_limit``), numbers and joint values in the lesson's
+terms (``fmt``, ``fmt_q``), the shape of what came back (``as_array``, ``as_pair``) and the known
+mistake a wrong answer matches (``_diagnose``)."""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import signal
+import threading
+from collections.abc import Iterator, Sequence
+from typing import Any
+
+import numpy as np
+
+from ..robot import JOINT_NAMES
+
+CALL_LIMIT_S = 3.0  # seconds one call of a student's function may take inside a check
+
+
+# ============================================================ feedback helpers
+class StudentTimeout(BaseException):
+    """A student's function ran past its time limit (a BaseException, so that neither the
+    student's own `except Exception` nor call_student's swallows it)."""
+
+
+@contextlib.contextmanager
+def time_limit(seconds: float, what: str) -> Iterator[None]:
+    """Raise AssertionError if the block runs longer than ``seconds`` (SIGALRM: main thread,
+    POSIX; elsewhere the block simply runs unlimited)."""
+    if seconds is None or threading.current_thread() is not threading.main_thread() or not hasattr(signal, "setitimer"):
+        yield
+        return
+
+    def expire(signum: int, frame: Any) -> None:
+        raise StudentTimeout()
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, seconds)
+    try:
+        yield
+    except StudentTimeout:
+        raise AssertionError(f"{what} did not return within {seconds:g} s: is there an endless loop?") from None
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+
+
+def call_student(fn: Any, *args: Any, what: str, seconds: float = CALL_LIMIT_S, **kwargs: Any) -> Any:
+    """Call the student's ``fn``; turn "not defined", exceptions and endless loops into
+    AssertionErrors that say which call it was."""
+    if not callable(fn):
+        raise AssertionError(f"{what}: the function is not defined (run its cell first)")
+    with time_limit(seconds, what):
+        try:
+            return fn(*args, **kwargs)
+        except AssertionError:
+            raise
+        except Exception as exc:
+            raise AssertionError(f"{what} raised {type(exc).__name__}: {exc}") from exc
+
+
+def fmt(v: Any, digits: int = 4) -> str:
+    """(a, b, c) with a fixed number of decimals; scalars as one number."""
+    a = np.asarray(v, dtype=float)
+    if a.ndim == 0:
+        return f"{float(a):.{digits}f}"
+    return "(" + ", ".join(f"{x:.{digits}f}" for x in a.reshape(-1)) + ")"
+
+
+def fmt_q(q: Sequence[float]) -> str:
+    units = ("m", "rad", "rad")
+    return "(" + ", ".join(f"{n} {float(v):.3f} {u}" for n, v, u in zip(JOINT_NAMES, q, units, strict=False)) + ")"
+
+
+def as_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``value`` as a float array of ``shape``, or an AssertionError that says what came."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise AssertionError(f"{what} must return numbers of shape {shape}; it returned {value!r} ({exc})") from None
+    if a.shape != shape and a.size == math.prod(shape):
+        a = a.reshape(shape)
+    if a.shape != shape:
+        raise AssertionError(f"{what} must return shape {shape}; it returned shape {a.shape}: {value!r}")
+    return a
+
+
+def as_pair(value: Any, what: str) -> tuple[Any, Any]:
+    if not isinstance(value, (tuple, list)) or len(value) != 2:
+        raise AssertionError(f"{what} must return a pair (two values); it returned {value!r}")
+    return value[0], value[1]
+
+
+def _diagnose(got: np.ndarray, candidates: dict[str, np.ndarray], atol: float) -> str:
+    """The explanation of the first known mistake whose result matches ``got``."""
+    for hint, wrong in candidates.items():
+        if np.allclose(got, wrong, atol=atol, rtol=0):
+            return " Probably: " + hint
+    return ""
