@@ -381,6 +381,15 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"submissions graded at the same time, 1 to {cores} (default: $LESSON_LIB_GRADE_WORKERS, else 1)",
     )
     grade.add_argument(
+        "--written",
+        type=Path,
+        help="folder for the written answers, one file per question, and marks.csv to fill in "
+        "(default: written/ beside the CSV)",
+    )
+    grade.add_argument(
+        "--marks", help="the filled-in marks.csv: its points are merged into the CSV as the written questions' marks"
+    )
+    grade.add_argument(
         "--unconfined",
         action="store_true",
         help="run the submissions without the sandbox, with your own powers (trusted notebooks only)",

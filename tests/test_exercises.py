@@ -298,7 +298,9 @@ def _solution_lines(built, name):
 
 @pytest.mark.parametrize("name", EXERCISES)
 def test_student_notebook_holds_no_solution_and_no_hidden_check(built, name):
+    # otter frames a written question's prompt with these comments in the student's notebook
     text = grading.student_path(name).read_text()
+    text = text.replace("<!-- BEGIN QUESTION -->", "").replace("<!-- END QUESTION -->", "")
     nb = nbformat.read(grading.student_path(name), as_version=4)
     sources = "\n".join(c.source for c in nb.cells if c.cell_type == "code")
     for marker in ("BEGIN SOLUTION", "END SOLUTION", "BEGIN PROMPT", "BEGIN TESTS", "BEGIN QUESTION"):
@@ -394,9 +396,26 @@ def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
     rows = {r["submission"]: r for r in csv.DictReader(out.open())}
     assert code == 1  # notes.ipynb could not be matched to an exercise
     assert "skipped notes.ipynb" in capsys.readouterr().out
-    assert rows["alice.ipynb"]["total"] == rows["alice.ipynb"]["possible"] == "6"
+    assert rows["alice.ipynb"]["total"] == "6" and rows["alice.ipynb"]["possible"] == "8"  # 2 written, unmarked
     assert rows["bob_05.ipynb"]["total"] == "0" and rows["bob_05.ipynb"]["check_throw"] == "0"
     assert "fixed_horizon:" in rows["bob_05.ipynb"]["notes"]
+    assert "why_check_first (written): not marked yet" in rows["alice.ipynb"]["notes"]
+    # the written answers, one file per question beside the CSV, and the marks to fill in
+    page = (tmp_path / "written" / name / "why_check_first.md").read_text()
+    assert "## Rubric" in page and "### bob_05.ipynb\n\n(no answer)" in page
+    marks = list(csv.DictReader((tmp_path / "written" / "marks.csv").open()))
+    assert {r["submission"] for r in marks} == {"alice.ipynb", "bob_05.ipynb"}
+    for r in marks:
+        r["points"] = "1.5" if r["submission"] == "alice.ipynb" else ""
+    with (tmp_path / "marks.csv").open("w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=list(marks[0]))
+        w.writeheader()
+        w.writerows(marks)
+    args.marks = str(tmp_path / "marks.csv")
+    grading.cli(args)
+    rows = {r["submission"]: r for r in csv.DictReader(out.open())}
+    assert rows["alice.ipynb"]["why_check_first (written)"] == "1.5" and rows["alice.ipynb"]["total"] == "7.5"
+    assert "1 marks merged" in capsys.readouterr().out
 
 
 def test_grading_check_fits_the_ci_budget(built, batch):

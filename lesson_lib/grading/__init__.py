@@ -33,6 +33,8 @@ Modules (each imports only the ones listed before it)
                               pipeline cells, and the simulator runs and plots those cells show
     runner                    the exercises' notebooks, ``otter assign`` (student notebooks,
                               autograder zips), one submission graded in a confined child process
+    written                   the written questions (otter's manual ones): each question's answers
+                              collected into one file for marking, the marks checked and merged
     batch                     a folder of submissions into a gradebook, ``python -m lesson_lib grade``
                               (``cli``) and this package's command line (``main``, ``__main__``)
 
@@ -44,6 +46,7 @@ Commands
     python -m lesson_lib.grading assign            # regenerate exercises/student/ from the masters
     python -m lesson_lib.grading autograder DIR    # write the autograder zips into DIR
     python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]
+                                   [--written DIR] [--marks marks.csv]
 """
 
 from __future__ import annotations

@@ -29,6 +29,7 @@ from .runner import (
     make_student_notebooks,
     master_path,
 )
+from .written import MarksError, collect_written, read_marks, with_marks
 
 
 def infer_exercise(path: Path) -> str | None:
@@ -169,8 +170,26 @@ def cli(args: argparse.Namespace) -> int:
         )
         return 2
     workers = getattr(args, "workers", None) or 1  # the command line reads $LESSON_LIB_GRADE_WORKERS
+    marks_file = getattr(args, "marks", None)
+    try:  # the marks are checked before anything is graded: a bad file costs no run
+        marks = read_marks(Path(marks_file)) if marks_file else {}
+    except MarksError as exc:
+        print(f"grade: {exc}", file=sys.stderr)
+        return 2
     grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers, confined=confined)
+    written_dir = Path(getattr(args, "written", None) or Path(args.csv).parent / "written")
+    collected = collect_written(grades, written_dir)
+    grades = with_marks(grades, marks)
     print(format_summary(grades, skipped))
+    if collected:
+        n_marked = len(marks)
+        print(
+            f"written answers: one file per question in {written_dir}, marks to fill in {written_dir / 'marks.csv'}"
+            f" ({n_marked} marks merged from {marks_file})"
+            if marks_file
+            else f"written answers: one file per question in {written_dir}, marks to fill in "
+            f"{written_dir / 'marks.csv'}; merge them with --marks"
+        )
     if save_output(csv_text(with_skipped_rows(grades, skipped)), Path(args.csv), "grade", "grades") != 0:
         return 1
     return 0 if all(g.status == "graded" for g in grades) and not skipped else 1

@@ -131,7 +131,8 @@ class SubmissionGrade:
 
 
 def question_points(name: str) -> dict[str, float]:
-    """The questions of an exercise and their points, read from its master."""
+    """The automatically graded questions of an exercise and their points, read from its
+    master (its written questions, ``manual: true``, are marked by hand: ``written``)."""
     import nbformat
     import yaml
 
@@ -141,7 +142,8 @@ def question_points(name: str) -> dict[str, float]:
         src = cell.source.lstrip()
         if cell.cell_type == "raw" and src.upper().startswith("# BEGIN QUESTION"):
             cfg = yaml.safe_load("\n".join(src.splitlines()[1:])) or {}
-            out[str(cfg["name"])] = float(cfg.get("points", 1))
+            if not cfg.get("manual"):
+                out[str(cfg["name"])] = float(cfg.get("points", 1))
     return out
 
 
