@@ -26,6 +26,7 @@ Each file is one role; data flows one way (the README's "Architecture" section):
     campaign     many throws, serial or parallel; the summary (and the all-knowing bound)
     workers      worker processes that survive a worker's death and stop cleanly on a signal
     bench        speed of the back-ends, the loop and campaigns
+    site         the course as a static website: the lessons executed, then built by Sphinx with myst-nb
     viz/         plots, meshcat scenes and animations, the classroom panel (read records only)
     grading/     the exercises' checks (one module each), adapters, grading runs and the instructor's commands
     sandbox      the confined process a submission runs in (bubblewrap: no network, read-only files)

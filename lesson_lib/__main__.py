@@ -136,6 +136,22 @@ def _table(command: str, run_rows: Callable[[], list], header: str, fmt: Callabl
     return 0
 
 
+def _site(args: argparse.Namespace) -> int:
+    from .site import SiteError, build_site
+
+    try:
+        build = build_site(args.out, args.full, args.lessons)
+    except SiteError as exc:
+        print(f"site: {exc}", file=sys.stderr)
+        return 1
+    print(
+        f"site: {len(build.lessons)} lessons and {len(build.exercises)} exercises in {build.index} "
+        f"(executing {build.seconds['execute']:.0f} s, sphinx {build.seconds['sphinx']:.0f} s, "
+        f"{len(build.warnings)} warnings)"
+    )
+    return 0
+
+
 def _bench(args: argparse.Namespace) -> int:
     from .bench import main as bench_main
 
@@ -351,6 +367,14 @@ def build_parser() -> argparse.ArgumentParser:
     catches.add_argument("--json", type=output_file, help="write the table's rows to this file")
     catches.add_argument("--quiet", action="store_true", help="no progress bar")
     catches.set_defaults(func=_catches, parser=catches)
+
+    site = sub.add_parser(
+        "site", help="build the course as a static website from the executed lessons (Sphinx, myst-nb)"
+    )
+    site.add_argument("--out", type=Path, default=Path("site"), help="output folder (default site/)")
+    site.add_argument("--full", action="store_true", help="run the lessons' full sweeps (minutes per lesson)")
+    site.add_argument("--lessons", nargs="+", metavar="NN", help="only these lessons (numbers or names)")
+    site.set_defaults(func=_site, parser=site)
 
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")
     bench.add_argument("--json", type=output_file, help="write the measurements to this file")

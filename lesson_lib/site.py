@@ -1,0 +1,221 @@
+"""The course as a website: the lessons executed, then built into static HTML by Sphinx with
+myst-nb.  ``python -m lesson_lib site [--out DIR] [--full] [--lessons NN ...]`` (``__main__``).
+
+Why Sphinx and myst-nb (not Jupyter Book): Jupyter Book 1 is itself Sphinx with myst-nb and a
+configuration layer on top, and Jupyter Book 2 has moved to a Node.js toolchain (mystmd); the
+two packages used here are the engine either way, are on PyPI, and need nothing else.
+
+The build:
+
+1. every lesson notebook is executed (``nbclient``, in test mode unless ``full``: the same
+   shortened sweeps CI runs), in a staging folder, so that its figures, tables and the
+   meshcat animations (self-contained pages in iframes, three.js inlined) are in the outputs;
+2. the exercises' student notebooks are copied as they are (they are questions to answer,
+   not results to show), and REFERENCES.md beside them;
+3. a contents page lists the lessons (each one's title and first learning objective) and the
+   exercises;
+4. ``sphinx-build -b html`` turns the folder into the site, executing nothing more
+   (``nb_execution_mode = "off"``).
+
+The figures and the animations work offline.  Formulas are typeset by MathJax, which
+Sphinx loads from its CDN: without a network they show as LaTeX source.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]  # the checkout: notebooks/, exercises/, REFERENCES.md
+CELL_TIMEOUT_S = 900
+
+CONF_PY = """\
+project = "Intercepting a thrown ball with a planar arm and MPC"
+extensions = ["myst_nb"]
+nb_execution_mode = "off"
+myst_enable_extensions = ["dollarmath", "amsmath"]
+html_theme = "alabaster"
+html_title = project
+html_theme_options = {"page_width": "1100px", "sidebar_width": "230px"}
+exclude_patterns = ["_build", "**.ipynb_checkpoints"]
+suppress_warnings = ["mystnb.unknown_mime_type", "myst.header", "misc.highlighting_failure"]
+"""
+
+
+class SiteError(RuntimeError):
+    """The site could not be built; the message says which step and why."""
+
+
+@dataclass
+class SiteBuild:
+    """What a build made: the folder, the lesson and exercise pages (names without the
+    suffix), how long each step took (s), and Sphinx's warnings."""
+
+    out: Path
+    lessons: list[str]
+    exercises: list[str]
+    seconds: dict[str, float] = field(default_factory=dict)
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def index(self) -> Path:
+        return self.out / "index.html"
+
+
+def lesson_notebooks(root: Path = ROOT) -> list[Path]:
+    return sorted((root / "notebooks").glob("[0-9][0-9]_*.ipynb"))
+
+
+def exercise_notebooks(root: Path = ROOT) -> list[Path]:
+    return sorted((root / "exercises" / "student").glob("[0-9][0-9]_*.ipynb"))
+
+
+def execute_notebook(src: Path, dst: Path, full: bool) -> None:
+    """Run ``src`` top to bottom in a fresh kernel (in its own folder, as a student would)
+    and write it with its outputs to ``dst``; a cell that raises stops the build."""
+    import nbformat
+    from nbclient import NotebookClient
+    from nbclient.exceptions import CellExecutionError
+
+    nb = nbformat.read(src, as_version=4)
+    before = os.environ.get("LESSON_LIB_TEST_MODE")
+    os.environ["LESSON_LIB_TEST_MODE"] = "0" if full else "1"
+    try:
+        NotebookClient(
+            nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(src.parent)}}
+        ).execute()
+    except CellExecutionError as exc:
+        raise SiteError(f"{src.name} failed while executing: {str(exc).strip().splitlines()[-1]}") from None
+    finally:
+        if before is None:
+            os.environ.pop("LESSON_LIB_TEST_MODE", None)
+        else:
+            os.environ["LESSON_LIB_TEST_MODE"] = before
+    nbformat.write(nb, dst)
+
+
+def _first_heading_and_objective(path: Path) -> tuple[str, str]:
+    """A notebook's title (its first Markdown heading) and its first learning objective."""
+    cells = json.loads(path.read_text(encoding="utf-8"))["cells"]
+    text = "".join(cells[0]["source"]) if cells and cells[0]["cell_type"] == "markdown" else ""
+    lines = text.splitlines()
+    title = next((ln.lstrip("# ").strip() for ln in lines if ln.startswith("#")), path.stem)
+    objective = next((ln.lstrip("* ").strip() for ln in lines if ln.startswith("* ")), "")
+    return title, objective
+
+
+def contents_page(lessons: Sequence[Path], exercises: Sequence[Path]) -> str:
+    """The site's index: the lessons with their first objective, the exercises, the references."""
+    lines = [
+        "# Intercepting a thrown ball with a planar arm and model predictive control",
+        "",
+        "A course in executed notebooks: a 3-DOF planar arm (a slider and two links) catches a ball it sees "
+        "only through noisy observations, with a fixed-horizon MPC re-planned at 20 Hz in a PyBullet "
+        "simulation. The figures and the 3D animations below were produced by running each lesson "
+        "(the animations play offline: use their Animations > play control).",
+        "",
+        "## Lessons",
+        "",
+    ]
+    for path in lessons:
+        title, objective = _first_heading_and_objective(path)
+        lines.append(f"* [{title}](lessons/{path.stem}.ipynb): {objective}" if objective else f"* [{title}]")
+    lines += ["", "## Exercises", "", "The student notebooks, as a student opens them (graded with otter-grader).", ""]
+    for path in exercises:
+        title, _ = _first_heading_and_objective(path)
+        lines.append(f"* [{title}](exercises/{path.stem}.ipynb)")
+    lines += [
+        "",
+        "## References",
+        "",
+        "* [The works the lessons cite](REFERENCES.md)",
+        "",
+        "```{toctree}",
+        ":hidden:",
+        ":caption: Lessons",
+        "",
+        *[f"lessons/{p.stem}" for p in lessons],
+        "```",
+        "",
+        "```{toctree}",
+        ":hidden:",
+        ":caption: Exercises",
+        "",
+        *[f"exercises/{p.stem}" for p in exercises],
+        "REFERENCES",
+        "```",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def build_site(out: Path, full: bool = False, lessons: Sequence[str] | None = None, root: Path = ROOT) -> SiteBuild:
+    """Build the site into ``out`` (replaced if it exists).  ``lessons``: the lesson numbers or
+    names to include (default all); ``full``: execute them without test mode (the long
+    sweeps, minutes per lesson).  Raises SiteError naming the step that failed."""
+    try:
+        import myst_nb  # noqa: F401
+        import sphinx  # noqa: F401
+    except ImportError as exc:
+        raise SiteError(f"building the site needs Sphinx and myst-nb: pip install -e '.[site]' ({exc.name})") from None
+    chosen = lesson_notebooks(root)
+    if lessons:
+        wanted = {str(w) for w in lessons}
+        chosen = [p for p in chosen if p.stem in wanted or p.stem[:2] in wanted]
+        if not chosen:
+            raise SiteError(f"no lesson matches {', '.join(sorted(wanted))}")
+    exercises = exercise_notebooks(root)
+    out = Path(out)
+    _replaceable(out)  # before minutes of executing, and again before replacing
+    build = SiteBuild(out, [p.stem for p in chosen], [p.stem for p in exercises])
+    with tempfile.TemporaryDirectory(prefix="lesson_lib_site_") as tmp:
+        staging = Path(tmp)
+        (staging / "lessons").mkdir()
+        (staging / "exercises").mkdir()
+        start = time.perf_counter()
+        for path in chosen:
+            execute_notebook(path, staging / "lessons" / path.name, full)
+        build.seconds["execute"] = time.perf_counter() - start
+        for path in exercises:
+            shutil.copy(path, staging / "exercises" / path.name)
+        shutil.copy(root / "REFERENCES.md", staging / "REFERENCES.md")
+        (staging / "conf.py").write_text(CONF_PY)
+        (staging / "index.md").write_text(contents_page(chosen, exercises))
+        start = time.perf_counter()
+        html = staging / "_build"
+        done = subprocess.run(
+            [sys.executable, "-m", "sphinx", "-b", "html", "-q", str(staging), str(html)],
+            capture_output=True,
+            text=True,
+        )
+        build.seconds["sphinx"] = time.perf_counter() - start
+        build.warnings = [ln for ln in done.stderr.splitlines() if "WARNING" in ln or "ERROR" in ln]
+        if done.returncode != 0 or not (html / "index.html").is_file():
+            raise SiteError(f"sphinx-build failed (exit {done.returncode}):\n{done.stderr[-3000:]}")
+        _replaceable(out)
+        if out.exists():
+            shutil.rmtree(out)
+        shutil.copytree(html, out)
+        (out / MARKER).write_text("built by python -m lesson_lib site; the next build replaces this folder\n")
+    return build
+
+
+MARKER = ".lesson_lib_site"  # in a folder this command built, which the next build may replace
+
+
+def _replaceable(out: Path) -> None:
+    """Refuse to replace anything but a missing folder, an empty one, or an earlier build."""
+    if not out.exists():
+        return
+    if not out.is_dir():
+        raise SiteError(f"{out} is a file, not a folder for the site")
+    if any(out.iterdir()) and not (out / MARKER).is_file():
+        raise SiteError(f"refusing to replace {out}: it is not empty and not a site this command built")
