@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from lesson_lib import grading
-from lesson_lib.mpc import shifted_guess, unpack
+from lesson_lib.mpc import MPCConfig, shifted_guess, unpack
 
 
 def fk_right(q, arm):
@@ -106,3 +106,11 @@ def test_a_feasibility_check_in_another_order_fails():
     grading.check_feasibility(too_soon_first, [c for c in cases if c[3] >= FAILSAFE_TIME_S or c[4] == "too_soon"])
     with pytest.raises(AssertionError, match="below_ground"):
         grading.check_feasibility(too_soon_first, cases)
+
+
+def test_an_unfinished_check_throw_in_the_pipeline_says_what_to_do(arm):
+    """Exercise 05's pipeline with the untouched stub: the error names the verdicts and the
+    question to finish, not a bare "'not implemented' is not a valid Reason"."""
+    check = grading.student_feasibility(lambda arm, q, qdot, target_xz, T, N: "not implemented")
+    with pytest.raises(ValueError, match="not one of lesson 05's verdicts .*finish check_throw"):
+        check(arm, np.zeros(3), np.zeros(3), np.array([0.5, 1.0]), 0.8, MPCConfig())

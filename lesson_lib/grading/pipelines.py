@@ -329,6 +329,12 @@ def student_feasibility(check_throw: Callable) -> Callable:
         verdict = str(getattr(answer, "value", answer))
         if not check_ground and verdict == Reason.BELOW_GROUND.value:
             verdict = Reason.FEASIBLE.value  # the loop judges the ground once, when it decides to try
+        verdicts = ("below_ground", "too_soon", "out_of_reach", "not_in_time", "feasible")
+        if verdict not in verdicts:
+            raise ValueError(
+                f"your check_throw returned {verdict!r}, which is not one of lesson 05's verdicts "
+                f"({', '.join(verdicts)}): finish check_throw (Question 3) first"
+            )
         reason = Reason(verdict)
         if reason is not Reason.FEASIBLE:
             return Feasibility(reason, f"your check_throw said {verdict}")
