@@ -491,3 +491,21 @@ def test_notebooks_run_in_place_with_feedback_and_pipeline(built, tmp_path):
             assert "outcome: intercepted" in pipeline, f"{name}: the solved pipeline did not intercept: {pipeline}"
         if kind == "solution" and name in ("02_plane_crossing", "05_fixed_horizon_feasibility"):
             assert "HIT" in pipeline, f"{name}: the open-loop plan missed: {pipeline}"
+
+
+@pytest.mark.parametrize(
+    "name, formula",
+    [
+        ("01_forward_kinematics", "l1 cos(q1) + l2 cos(q1 + q2)"),
+        ("04_ocp_dynamics_constraints", "q + qdot dt + u dt^2 / 2"),
+        ("03_estimator", "A c = b (`np.linalg.lstsq`)"),
+    ],
+)
+def test_the_derivation_exercises_do_not_print_the_answer(name, formula):
+    """Exercises 01, 03 and 04 ask for the derivation (the FK from the chain, the normal
+    equations, the exact discretisation): the student's notebook states the problem, not
+    the formula it leads to."""
+    text = "".join(
+        c.source for c in nbformat.read(grading.student_path(name), as_version=4).cells if c.cell_type == "markdown"
+    )
+    assert formula not in text and "erive" in text
