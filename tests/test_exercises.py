@@ -151,6 +151,27 @@ def drag_step(P, V, dt, k):
             "drag_step": "the position moves with the new velocity",
         },
     ),
+    "11_catching": (
+        {
+            "passage": """
+def passage(vy, opening, ball_radius, lip):
+    tau = 2 * ball_radius / abs(vy)  # the lip forgotten
+    return tau, 2 * (opening / 2 - ball_radius) / tau
+""",
+            "cup_velocity": """
+def cup_velocity(q, qdot, arm):
+    q0, q1, q2 = q
+    d0, d1, d2 = qdot
+    vx = d0 - arm.l1 * np.sin(q1) * d1 - arm.l2 * np.sin(q2) * d2  # the elbow's angle as if absolute
+    vz = arm.l1 * np.cos(q1) * d1 + arm.l2 * np.cos(q2) * d2
+    return np.array([vx, vz])
+""",
+        },
+        {
+            "passage": "the lip's thickness is missing",
+            "cup_velocity": "the forearm's angle from the x axis is q1 + q2",
+        },
+    ),
     "06_receding_horizon": (
         {
             "plan_state_at": """
@@ -489,6 +510,8 @@ def test_notebooks_run_in_place_with_feedback_and_pipeline(built, tmp_path):
         assert pipeline.strip(), f"{name}: the pipeline cells showed nothing"
         if kind == "solution" and name != "02_plane_crossing":
             assert "outcome: intercepted" in pipeline, f"{name}: the solved pipeline did not intercept: {pipeline}"
+        if kind == "solution" and name == "11_catching":
+            assert "catch: caught" in pipeline, f"{name}: the solved pipeline did not catch: {pipeline}"
         if kind == "solution" and name in ("02_plane_crossing", "05_fixed_horizon_feasibility"):
             assert "HIT" in pipeline, f"{name}: the open-loop plan missed: {pipeline}"
 

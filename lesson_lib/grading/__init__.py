@@ -28,6 +28,7 @@ Modules (each imports only the ones listed before it)
     ex06_receding_horizon
     ex09_kalman_filter
     ex10_real_robot
+    ex11_catching
     pipelines                 the adapters that plug a student's function into the real loop or the
                               simulator (``run_interception``, ``student_*``), for the notebooks'
                               pipeline cells, and the simulator runs and plots those cells show
@@ -78,6 +79,7 @@ from .ex09_kalman_filter import (
     reference_information_update,
 )
 from .ex10_real_robot import check_drag_step, check_late_plan_start
+from .ex11_catching import check_cup_velocity, check_passage, reference_passage
 from .feedback import CALL_LIMIT_S, StudentTimeout, as_array, as_pair, call_student, fmt, fmt_q, time_limit
 from .pipelines import (
     OpenLoopInterception,
@@ -154,6 +156,9 @@ __all__ = [
     "reference_crossing_time_std",
     "check_crossing_time_std",
     "check_late_plan_start",
+    "check_passage",
+    "check_cup_velocity",
+    "reference_passage",
     "check_drag_step",
     # pipelines
     "run_interception",

@@ -31,6 +31,7 @@ EXERCISES = (
     "06_receding_horizon",
     "09_kalman_filter",
     "10_real_robot",
+    "11_catching",
 )
 
 
