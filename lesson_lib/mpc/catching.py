@@ -1,7 +1,8 @@
 """The catching MPC: meet the ball moving with it, then brake to rest.  Lesson 11.
 
-The interception MPC (``fixed_time``) brings the cup to the crossing nearly at rest, and the
-ball arrives at several m/s within the arm's plane: it hits the cup's side.  Catching asks
+The interception MPC (``fixed_time``) brings the cup to the crossing with only a penalty on
+its speed (10 |qdot_N|^2), and the ball arrives at several m/s within the arm's plane: it hits
+the cup's side (on the write-up's throw at 6.5 m/s, the cup moving up while the ball falls).  Catching asks
 for more at the crossing and after it.  One plan, two phases on one decision vector:
 
 * to the crossing, N intervals of dt = T / N: the double integrator, FK(q_N) = the
@@ -73,7 +74,6 @@ class CatchingMPC:
         cost = sum(ca.mtimes([u.T, Wm, u]) * (dt if k < N else dt_b) for k, u in enumerate(U))
         if matching == "cost":
             cost = cost + config.catch_matching_weight * ca.dot(mismatch, mismatch)
-        self._gap_rows = slice(6 * (N + 1), 6 * (N + 1) + 2)
         lbw, ubw = node_bounds(arm, N + M)
         ubw[-3:] = lbw[-3:] = 0.0  # at rest at the end of braking
         self.lbw, self.ubw = lbw, ubw
