@@ -532,15 +532,21 @@ def degradation_table(
     return rows
 
 
+def _spread(m: MissStats | None, digits: int, with_max: bool = False) -> str:
+    """ "median / p95" (and "/ max"), or "-" when there is nothing to show."""
+    if m is None or m.median is None:
+        return "-"
+    shown = [m.median, m.p95] + ([m.max] if with_max else [])
+    return " / ".join(f"{v:.{digits}f}" for v in shown)
+
+
 def format_degradation(rows: Sequence[PolicyRow]) -> str:
     """The degradation table in Markdown: attempts and how they ended, the miss over the
     intercepted and over every attempt (a missed throw's miss counts there), solves per
     attempt."""
 
     def stats(m: MissStats | None) -> str:
-        if m is None or m.median is None:
-            return "-"
-        return f"{m.median:.1f} / {m.p95:.1f} / {m.max:.1f}"
+        return _spread(m, 1, with_max=True)
 
     lines = [
         "| world | attempted | intercepted | missed | abandoned | miss (mm) of the intercepted, "
@@ -619,10 +625,7 @@ def catch_table(
 def format_catch_table(rows: Sequence[CatchRow]) -> str:
     """The catch table in Markdown."""
 
-    def stats(m: MissStats | None, digits: int) -> str:
-        if m is None or m.median is None:
-            return "-"
-        return f"{m.median:.{digits}f} / {m.p95:.{digits}f}"
+    stats = _spread
 
     lines = [
         "| catching | attempted | intercepted | caught | the others | contact speed (m/s), median / p95 "

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from test_notebooks import meshcat_servers
-from test_viz import commands
+from test_viz import commands, widgets_by_type
 
 import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
 from lesson_lib.robot import JOINT_NAMES
@@ -168,14 +168,7 @@ def test_throw_controls_play_the_throw_live(live, episode) -> None:
         return episode
 
     panel = live.throw_controls(run_throw, speed=math.inf)
-    found: dict[str, list] = {}
-
-    def walk(w):
-        found.setdefault(type(w).__name__, []).append(w)
-        for child in getattr(w, "children", ()):
-            walk(child)
-
-    walk(panel)
+    found = widgets_by_type(panel)
     found["IntText"][0].value = 5
     assert_arm_at(live, np.array(START_POSE))
     found["Button"][0].click()

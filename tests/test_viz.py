@@ -42,6 +42,19 @@ def commands(page: str) -> list[dict]:
     return [umsgpack.unpackb(base64.b64decode(b)) for b in blobs]
 
 
+def widgets_by_type(root) -> dict[str, list]:
+    """Every widget under ``root`` (ipywidgets boxes nest them in ``children``), by class name."""
+    found: dict[str, list] = {}
+
+    def walk(w):
+        found.setdefault(type(w).__name__, []).append(w)
+        for child in getattr(w, "children", ()):
+            walk(child)
+
+    walk(root)
+    return found
+
+
 def test_scene_chain_is_the_fk(arm, rng) -> None:
     """The link frames the scene draws, from the URDF's chain, put the end effector where
     ArmModel.fk_world does."""
@@ -129,14 +142,7 @@ def test_the_demo_panel_throws_what_the_sliders_say():
 
     calls = []
     panel = throw_panel(lambda p0, v0, seed: calls.append((p0, v0, seed)), initial=([4.0, 3.0, 1.5], [-4.0, -3.0, 5.0]))
-    found: dict[str, list] = {}
-
-    def walk(w):
-        found.setdefault(type(w).__name__, []).append(w)
-        for child in getattr(w, "children", ()):
-            walk(child)
-
-    walk(panel)
+    found = widgets_by_type(panel)
     sliders = {s.description.split()[0]: s for s in found["FloatSlider"]}
     assert set(sliders) == {"x0", "y0", "z0", "vx", "vy", "vz"}
     sliders["vy"].value = -2.5
