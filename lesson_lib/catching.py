@@ -76,7 +76,6 @@ class CatchJudge:
         self.contact_speed: float | None = None
         self.final_speed: float | None = None
         self.exit_in_plane = False  # whether it left moving more within the plane than across it
-        self.steps_watched = 0
         self._rel_before: np.ndarray | None = None  # the relative velocity one step back
         self._rel_now: np.ndarray | None = None
 
@@ -109,7 +108,6 @@ class CatchJudge:
         assert self.t_start is not None, "start() says when the judging begins"
         if t > self.t_start + self.hold_s:
             return
-        self.steps_watched += 1
         inside = inside_cup(ball, opening, angle)
         if inside:
             self.was_inside = True
