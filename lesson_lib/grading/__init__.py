@@ -34,6 +34,8 @@ Modules (each imports only the ones listed before it)
                               pipeline cells, and the simulator runs and plots those cells show
     runner                    the exercises' notebooks, ``otter assign`` (student notebooks,
                               autograder zips), one submission graded in a confined child process
+    delegation                answers that call the library's own implementation score zero (read
+                              from the submission's code in the grader's process)
     written                   the written questions (otter's manual ones): each question's answers
                               collected into one file for marking, the marks checked and merged
     batch                     a folder of submissions into a gradebook, ``python -m lesson_lib grade``

@@ -19,6 +19,7 @@ import numpy as np
 
 from .. import sandbox
 from ..files import save_output, write_atomic
+from .delegation import without_delegations
 from .runner import (
     EXERCISES,
     SubmissionGrade,
@@ -75,7 +76,8 @@ def grade_folder(
         zips.update(make_autograders(ag_dir, [n for n in needed if n not in zips], workers=max(1, workers)))
         with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
             grades = list(pool.map(lambda job: grade_submission(job[0], job[1], zips[job[1]], timeout, confined), jobs))
-    return grades, skipped
+    # decided here, in the grader's process, from the submission's code as written
+    return [without_delegations(g) for g in grades], skipped
 
 
 def with_skipped_rows(grades: Sequence[SubmissionGrade], skipped: Sequence[str]) -> list[SubmissionGrade]:

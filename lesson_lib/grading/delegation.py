@@ -1,0 +1,180 @@
+"""Answers that delegate to the library: a question whose function calls lesson_lib's own
+implementation of the very thing it asks scores zero, with a note that says so.
+
+The library ships every exercise's answer (``ArmModel.fk`` is exercise 01's, for one), and a
+submission that calls it passes every check.  ``delegations`` reads the submission's code
+cells from the notebook's JSON, in the grader's process (nothing of the submission runs,
+and nothing it does in its kernel changes this verdict), and finds, in the body of each
+question's function:
+
+* a name imported from a ``lesson_lib`` module that is one of that question's answers
+  (``from lesson_lib.estimation import fit_trajectory``, under any alias), or any of the
+  grading package's ``reference_*`` helpers;
+* an attribute of a ``lesson_lib`` module bound to a name (``import lesson_lib.control as c``,
+  then ``c.late_plan_start``), the same way;
+* a method of the arm that is the answer (``arm.fk`` in ``fk_numpy``, ``arm.jacobian`` in
+  ``cup_velocity``).
+
+It is a reading of the code, so it is only as good as the code is plain: an answer that
+reaches the library through a helper function of its own, or builds the name at run time
+(``getattr``), is not found.  Those need the library sealed away from the submission (the
+grading issue's remaining work).
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+from pathlib import Path
+
+from .runner import SubmissionGrade, question_points
+
+# per exercise and question: the library's names that implement it, and the arm's methods that do
+LIBRARY_ANSWERS: dict[str, dict[str, tuple[frozenset[str], frozenset[str]]]] = {
+    "01_forward_kinematics": {
+        "fk_numpy": (frozenset({"planar_fk"}), frozenset({"fk", "fk_world", "fk_casadi"})),
+        "fk_casadi": (frozenset({"planar_fk"}), frozenset({"fk_casadi", "fk"})),
+    },
+    "02_plane_crossing": {
+        "crossing_time": (frozenset({"crossing_time", "plane_crossing"}), frozenset()),
+        "plane_crossing": (frozenset({"plane_crossing", "propagate", "crossing_time"}), frozenset()),
+    },
+    "03_estimator": {
+        "fit_ball": (frozenset({"fit_trajectory", "BatchEstimator", "KalmanEstimator"}), frozenset()),
+        "predicted_crossing": (frozenset({"predict_crossing", "crossing_time", "crossing_of"}), frozenset()),
+    },
+    "04_ocp_dynamics_constraints": {
+        "dynamics_step": (frozenset({"double_integrator_step", "rollout"}), frozenset()),
+        "ocp_equalities": (frozenset({"ocp_equalities", "dynamics_equalities", "terminal_gap"}), frozenset()),
+        "node_bounds": (frozenset({"node_bounds"}), frozenset()),
+    },
+    "05_fixed_horizon_feasibility": {
+        "reachable_interval": (frozenset({"reachable_interval", "reachable_box", "reachable_boxes"}), frozenset()),
+        "check_throw": (frozenset({"check_interception", "feasible_many"}), frozenset()),
+    },
+    "06_receding_horizon": {
+        "plan_state_at": (frozenset({"MPCResult"}), frozenset({"state_at", "position_at", "reference_at"})),
+        "shifted_warm_start": (frozenset({"shifted_guess"}), frozenset()),
+    },
+    "09_kalman_filter": {
+        "information_update": (frozenset({"KalmanEstimator"}), frozenset()),
+        "crossing_time_std": (frozenset({"crossing_covariance", "PredictedCrossing"}), frozenset()),
+    },
+    "10_real_robot": {
+        "late_plan_start": (frozenset({"late_plan_start"}), frozenset()),
+        "drag_step": (frozenset({"step_with_drag", "drag_acceleration"}), frozenset()),
+    },
+    "11_catching": {
+        "cup_velocity": (frozenset({"cup_velocity_casadi"}), frozenset({"jacobian"})),
+    },
+}
+
+
+def _code_cells(path: Path) -> list[str]:
+    try:
+        cells = json.loads(Path(path).read_text(encoding="utf-8")).get("cells", [])
+    except (OSError, ValueError, AttributeError):
+        return []
+    out = []
+    for cell in cells if isinstance(cells, list) else []:
+        if isinstance(cell, dict) and cell.get("cell_type") == "code":
+            source = cell.get("source", "")
+            text = "".join(source) if isinstance(source, list) else str(source)
+            # IPython's magics and shell lines are not Python: blank them, keep the line numbers
+            out.append("\n".join("" if ln.lstrip().startswith(("%", "!")) else ln for ln in text.splitlines()))
+    return out
+
+
+def _trees(path: Path) -> list[ast.Module]:
+    trees = []
+    for text in _code_cells(path):
+        try:
+            trees.append(ast.parse(text))
+        except SyntaxError:
+            continue  # a cell that does not parse defines nothing the checks could call
+    return trees
+
+
+def _library_bindings(trees: list[ast.Module]) -> tuple[dict[str, str], set[str]]:
+    """{alias: library name} for names imported from lesson_lib modules, and the aliases
+    bound to lesson_lib modules themselves."""
+    names: dict[str, str] = {}
+    modules: set[str] = set()
+    for tree in trees:
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").split(".")[0] == "lesson_lib":
+                for a in node.names:
+                    bound = a.asname or a.name
+                    # ``from lesson_lib import grading`` binds a module; a name otherwise
+                    if node.module == "lesson_lib" and a.name.islower() and a.name not in ("load_arm", "urdf_path"):
+                        modules.add(bound)
+                    else:
+                        names[bound] = a.name
+            elif isinstance(node, ast.Import):
+                for a in node.names:
+                    if a.name.split(".")[0] == "lesson_lib":
+                        modules.add(a.asname or a.name.split(".")[0])
+    return names, modules
+
+
+def _base_name(node: ast.AST) -> str | None:
+    while isinstance(node, ast.Attribute):
+        node = node.value
+    return node.id if isinstance(node, ast.Name) else None
+
+
+def delegations(path: Path, exercise: str) -> dict[str, str]:
+    """{question: why it scores zero} for the questions of ``exercise`` whose function, in the
+    submission at ``path``, calls the library's own answer."""
+    answers = LIBRARY_ANSWERS.get(exercise, {})
+    trees = _trees(path)
+    names, modules = _library_bindings(trees)
+    functions: dict[str, ast.FunctionDef] = {}
+    for tree in trees:  # the last definition of each function is the one the checks call
+        for node in tree.body:
+            if isinstance(node, ast.FunctionDef):
+                functions[node.name] = node
+    for own in functions:  # a function the submission defines is its own, whatever it imported under that name
+        names.pop(own, None)
+    found: dict[str, str] = {}
+    for question in question_points(exercise):
+        fn = functions.get(question)
+        if fn is None:
+            continue
+        library, methods = answers.get(question, (frozenset(), frozenset()))
+        for node in ast.walk(fn):
+            used = None
+            if isinstance(node, ast.Name) and node.id in names:
+                real = names[node.id]
+                if real in library or real.startswith("reference_"):
+                    used = f"lesson_lib's own {real}"
+            elif isinstance(node, ast.Attribute):
+                base = _base_name(node.value)
+                if base in modules and (node.attr in library or node.attr.startswith("reference_")):
+                    used = f"lesson_lib's own {node.attr}"
+                elif node.attr in methods and base not in modules:
+                    used = f"the arm's own method .{node.attr}"
+            if used:
+                found[question] = (
+                    f"{question} calls {used}, the answer this question asks you to write: it scores 0 "
+                    "(write it from the lesson instead)"
+                )
+                break
+    return found
+
+
+def without_delegations(grade: SubmissionGrade) -> SubmissionGrade:
+    """The grade with every question that delegates to the library at 0 points, and why."""
+    import dataclasses
+
+    if grade.status != "graded":
+        return grade
+    found = delegations(Path(grade.submission), grade.exercise)
+    if not found:
+        return grade
+    points, failures = dict(grade.points), dict(grade.failures)
+    for question, why in found.items():
+        if question in grade.possible:
+            points[question] = 0.0
+            failures[question] = why
+    return dataclasses.replace(grade, points=points, failures=failures)
