@@ -418,6 +418,17 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="run the submissions without the sandbox, with your own powers (trusted notebooks only)",
     )
+    grade.add_argument(
+        "--seed",
+        type=integer(0, 2**31 - 1),
+        default=None,
+        help="seed of the checks' random cases (default: a fresh secret each run, printed in the summary)",
+    )
+    grade.add_argument(
+        "--pipelines",
+        action="store_true",
+        help="also run the pipeline cells (the student's code driving the arm); they score nothing and cost time",
+    )
     grade.set_defaults(func=_grade, parser=grade)
     return parser
 

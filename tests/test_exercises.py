@@ -271,7 +271,7 @@ def batch(built, tmp_path_factory):
         nbformat.write(_with_replaced(_solution_nb(built, name), repl), folder / f"{label}_{name}.ipynb")
         kinds[f"{label}_{name}.ipynb"] = (label, name)
     start = time.perf_counter()
-    grades, skipped = grading.grade_folder(folder, timeout=BATCH_TIMEOUT_S, workers=2, autograder_dir=built["dir"])
+    grades, skipped = grading.grade_folder(folder, timeout=BATCH_TIMEOUT_S, workers=2)
     seconds = time.perf_counter() - start
     by_file = {Path(g.submission).name: g for g in grades}
     return {"grades": by_file, "kinds": kinds, "skipped": skipped, "seconds": seconds, "folder": folder}
@@ -384,18 +384,24 @@ def test_a_submission_that_loops_forever_is_cut_off_and_the_batch_goes_on(batch)
     assert g.points["crossing_time"] == g.possible["crossing_time"], g.failures
     assert g.points["plane_crossing"] == 0.0
     assert "did not return within" in g.failures["plane_crossing"]
-    assert any(e.startswith("KeyboardInterrupt") for e in g.errors), g.errors  # the hanging cell, cut off
+    assert any(e.startswith("CellTimeout") for e in g.errors), g.errors  # the hanging cell, cut off
     assert g.seconds < BATCH_TIMEOUT_S
     assert len(batch["grades"]) == len(batch["kinds"]) and not batch["skipped"]
 
 
 def test_a_submission_past_its_time_limit_gets_zero_with_the_reason(built, tmp_path):
+    """A notebook whose cells take longer than the submission's whole limit (here one that
+    sleeps 30 s, against a limit of 3 s): stopped at the limit, zero, and the reason."""
     name = "01_forward_kinematics"
-    nb = tmp_path / f"{name}.ipynb"
-    nbformat.write(_solution_nb(built, name), nb)
-    g = grading.grade_submission(nb, name, built["zips"][name], timeout=2.0)
+    nb = _solution_nb(built, name)
+    nb.cells.append(nbformat.v4.new_code_cell("import time\ntime.sleep(30)"))
+    path = tmp_path / f"{name}.ipynb"
+    nbformat.write(nb, path)
+    start = time.perf_counter()
+    g = grading.grade_submission(path, name, timeout=3.0)
     assert g.status == "timeout" and g.total == 0.0
-    assert "2 s limit" in g.errors[0]
+    assert "3 s limit" in g.errors[-1]
+    assert time.perf_counter() - start < 10.0  # stopped, not waited for
 
 
 def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
@@ -407,12 +413,6 @@ def test_grade_cli_writes_the_csv(built, tmp_path, capsys, monkeypatch):
     (folder / "notes.ipynb").write_text(json.dumps({"cells": [], "metadata": {}, "nbformat": 4, "nbformat_minor": 5}))
     out = tmp_path / "grades.csv"
     args = argparse.Namespace(submissions=str(folder), exercise=None, csv=str(out), timeout=120.0)
-    # reuse the zips already built (the batch, lesson_lib.grading.batch, is what builds them)
-    monkeypatch.setattr(
-        grading.batch,
-        "make_autograders",
-        lambda out_dir, names=EXERCISES, workers=1: {n: built["zips"][n] for n in names},
-    )
     code = grading.cli(args)
     rows = {r["submission"]: r for r in csv.DictReader(out.open())}
     assert code == 1  # notes.ipynb could not be matched to an exercise

@@ -53,7 +53,7 @@ def _with_prelude(autograders, prelude: str) -> nbformat.NotebookNode:
 
 
 def _grade(folder: Path, autograders: Path, csv_path: Path) -> dict[str, dict[str, str]]:
-    grades, skipped = grading.grade_folder(folder, timeout=120.0, workers=2, autograder_dir=autograders)
+    grades, skipped = grading.grade_folder(folder, timeout=120.0, workers=2)
     grading.write_csv(grading.with_skipped_rows(grades, skipped), csv_path)
     with open(csv_path, newline="") as f:
         return {row["submission"]: row for row in csv.DictReader(f)}

@@ -1,11 +1,15 @@
-"""``python -m lesson_lib.grading``: the instructor's commands (``batch.main``); the grader's
-child process comes in here too (``_grade-one``)."""
+"""``python -m lesson_lib.grading``: the instructor's commands (``batch.main``); a submission's
+confined process comes in here too (``_serve``, ``serve.main``)."""
 
 from __future__ import annotations
 
 import sys
 
-from .batch import main
-
 if __name__ == "__main__":
+    if sys.argv[1:2] == ["_serve"]:
+        from .serve import main as serve
+
+        sys.exit(serve(sys.argv[2:]))
+    from .batch import main
+
     sys.exit(main())

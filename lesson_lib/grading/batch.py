@@ -5,12 +5,11 @@ package's own command line (``main``: ``python -m lesson_lib.grading``)."""
 from __future__ import annotations
 
 import argparse
-import contextlib
 import csv
 import io
 import json
+import secrets
 import sys
-import tempfile
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -20,10 +19,10 @@ import numpy as np
 from .. import sandbox
 from ..files import save_output, write_atomic
 from .delegation import without_delegations
+from .feedback import run_seed
 from .runner import (
     EXERCISES,
     SubmissionGrade,
-    _grade_one_child,
     exercises_dir,
     grade_submission,
     make_autograders,
@@ -57,10 +56,13 @@ def grade_folder(
     exercise: str | None = None,
     timeout: float = 300.0,
     workers: int = 1,
-    autograder_dir: Path | None = None,
     confined: bool = True,
+    pipelines: bool = False,
+    seed: int | None = None,
 ) -> tuple[list[SubmissionGrade], list[str]]:
-    """Grade every .ipynb in ``submissions``; returns the grades and the files skipped (and why)."""
+    """Grade every .ipynb in ``submissions``; returns the grades and the files skipped (and why).
+    The checks' random cases are drawn from ``seed`` (default: a fresh secret), which each
+    grade records: the same seed grades the same way again."""
     paths = sorted(p for p in Path(submissions).glob("*.ipynb") if not p.name.startswith("."))
     skipped, jobs = [], []
     for p in paths:
@@ -69,13 +71,11 @@ def grade_folder(
             skipped.append(f"{p.name}: cannot tell which exercise it is (use --exercise)")
         else:
             jobs.append((p, name))
-    with contextlib.ExitStack() as stack:
-        ag_dir = autograder_dir or Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="lesson_lib_ag_")))
-        needed = sorted({name for _, name in jobs})
-        zips = {n: z for n, z in ((n, ag_dir / n / f"{n}-autograder.zip") for n in needed) if z.is_file()}
-        zips.update(make_autograders(ag_dir, [n for n in needed if n not in zips], workers=max(1, workers)))
-        with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-            grades = list(pool.map(lambda job: grade_submission(job[0], job[1], zips[job[1]], timeout, confined), jobs))
+    seed = secrets.randbits(31) if seed is None else int(seed)
+    with run_seed(seed), ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        grades = list(pool.map(lambda job: grade_submission(job[0], job[1], timeout, confined, pipelines), jobs))
+    for g in grades:
+        g.seed = seed
     # decided here, in the grader's process, from the submission's code as written
     return [without_delegations(g) for g in grades], skipped
 
@@ -140,6 +140,9 @@ def format_summary(grades: Sequence[SubmissionGrade], skipped: Sequence[str] = (
             lines.append(f"  ! {Path(g.submission).name} [{g.status}]: {'; '.join(g.errors)[:400]}")
     for s in skipped:
         lines.append(f"  ! skipped {s}")
+    seeds = sorted({g.seed for g in grades if g.seed is not None})
+    if seeds:
+        lines.append(f"checks' random cases drawn from seed {seeds[0]} (--seed {seeds[0]} grades the same way again)")
     return "\n".join(lines) if lines else "no submissions found"
 
 
@@ -178,7 +181,9 @@ def cli(args: argparse.Namespace) -> int:
     except MarksError as exc:
         print(f"grade: {exc}", file=sys.stderr)
         return 2
-    grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers, confined=confined)
+    pipelines = bool(getattr(args, "pipelines", False))
+    seed = getattr(args, "seed", None)
+    grades, skipped = grade_folder(folder, args.exercise, float(args.timeout), workers, confined, pipelines, seed)
     written_dir = Path(getattr(args, "written", None) or Path(args.csv).parent / "written")
     collected = collect_written(grades, written_dir)
     grades = with_marks(grades, marks)
@@ -207,11 +212,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     ag = sub.add_parser("autograder", help="write the autograder zips (with the hidden checks) into a folder")
     ag.add_argument("out")
     ag.add_argument("names", nargs="*")
-    one = sub.add_parser("_grade-one", help=argparse.SUPPRESS)
-    one.add_argument("zip")
-    one.add_argument("submission")
-    one.add_argument("out_json")
-    one.add_argument("cell_timeout", type=float)
     args = parser.parse_args(argv)
     if args.command == "assign":
         for p in make_student_notebooks(Path(args.out) if args.out else None, args.names or EXERCISES):
@@ -221,7 +221,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for name, z in make_autograders(Path(args.out), args.names or EXERCISES).items():
             print(f"{name}: {z}")
         return 0
-    return _grade_one_child(args.zip, args.submission, args.out_json, args.cell_timeout)
+    return 2
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@ import numpy as np
 
 from .. import scenarios
 from ..robot import ArmModel, load_arm
-from .feedback import _diagnose, as_array, call_student, fmt, fmt_q
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
+from .symbolic import symbolic_values
 
 DEMO_THROW = scenarios.DEMO_THROW  # the write-up's throw (the name the exercises use)
 
@@ -43,7 +44,7 @@ def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
 def random_joints(n: int, seed: int, arm: ArmModel | None = None) -> np.ndarray:
     """n joint vectors drawn uniformly within the joint limits."""
     arm = arm or load_arm()
-    return np.random.default_rng(seed).uniform(arm.q_lower, arm.q_upper, size=(n, 3))
+    return np.random.default_rng(case_seed(seed)).uniform(arm.q_lower, arm.q_upper, size=(n, 3))
 
 
 def check_arms() -> list[ArmModel]:
@@ -82,27 +83,19 @@ def _require_fk(got: np.ndarray, q: np.ndarray, arm: ArmModel, atol: float, what
 
 def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float = 1e-9) -> None:
     """fk_casadi(q, arm) must build a CasADi expression (x, z) from a symbolic 3-vector q
-    (SX and MX, as the MPC uses) that evaluates to the same point as the FK."""
-    import casadi as ca
-
-    for arm, sym in ((a, sym) for a in check_arms() for sym in (ca.SX, ca.MX)):
-        q_sym = sym.sym("q", 3)
-        expr = call_student(fk_casadi, q_sym, arm, what=f"fk_casadi(q, arm) with a symbolic {sym.__name__} q")
-        try:
-            if isinstance(expr, (list, tuple, np.ndarray)):
-                expr = ca.vertcat(*list(np.asarray(expr, dtype=object).reshape(-1)))
-            f = ca.Function("fk", [q_sym], [expr])
-        except Exception as exc:
-            raise AssertionError(
-                f"fk_casadi must return a CasADi expression built from the symbolic q "
-                f"(use ca.cos, ca.sin and ca.vertcat); building a Function from what it "
-                f"returned ({expr!r}) failed: {exc}"
-            ) from None
-        if f.size_out(0) not in ((2, 1), (1, 2)):
-            raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {f.size_out(0)} expression")
-        for q in random_joints(n, seed, arm):
-            what = f"CasADi forward kinematics of {_arm_words(arm)}"
-            _require_fk(np.asarray(f(q)).reshape(-1), q, arm, atol, what, "fk_casadi gave")
+    (SX and MX, as the MPC uses) that evaluates to the same point as the FK.  The expression
+    is built and evaluated beside the student's code (``symbolic``); the check judges the
+    numbers."""
+    for arm, kind in ((a, kind) for a in check_arms() for kind in ("SX", "MX")):
+        Q = random_joints(n, seed, arm)
+        what = f"fk_casadi(q, arm) with a symbolic {kind} q"
+        shape, values = as_pair(symbolic_values(fk_casadi, "fk_casadi", arm, kind, Q, what=what), what)
+        shape = tuple(int(v) for v in as_array(shape, (2,), what + ": the shape of the expression"))
+        if shape not in ((2, 1), (1, 2)):
+            raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {shape} expression")
+        values = as_array(values, (n, 2), what + " evaluated at the check's joint values")
+        for q, got in zip(Q, values, strict=True):
+            _require_fk(got, q, arm, atol, f"CasADi forward kinematics of {_arm_words(arm)}", "fk_casadi gave")
 
 
 def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, atol: float = 1e-6) -> None:

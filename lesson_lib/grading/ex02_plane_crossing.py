@@ -11,7 +11,7 @@ import numpy as np
 from .. import scenarios
 from ..ballistics import BallState, NoCrossing
 from .ex01_forward_kinematics import DEMO_THROW
-from .feedback import CALL_LIMIT_S, _diagnose, as_array, as_pair, call_student, fmt, time_limit
+from .feedback import CALL_LIMIT_S, _diagnose, as_array, as_pair, call_student, case_seed, fmt, time_limit
 
 
 # ============================================================ 02 plane crossing
@@ -67,7 +67,7 @@ def check_crossing_time_never(crossing_time: Callable) -> None:
 
 
 def _throws(n: int, seed: int) -> list[BallState]:
-    return scenarios.WRITE_UP_THROWS.sample(n, seed)
+    return scenarios.WRITE_UP_THROWS.sample(n, case_seed(seed))
 
 
 def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 from ..ballistics import PHYSICS_DT, BallState
 from .ex01_forward_kinematics import DEMO_THROW
 from .ex02_plane_crossing import _throws
-from .feedback import _diagnose, as_array, as_pair, call_student, fmt
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 
 
 # ============================================================ 03 estimator
@@ -23,7 +23,7 @@ def ballistic_observations(
     from ..ballistics import propagate
 
     t = t_first + np.arange(n) * PHYSICS_DT
-    p = propagate(throw, t) + np.random.default_rng(seed).normal(0.0, sigma, size=(n, 3))
+    p = propagate(throw, t) + np.random.default_rng(case_seed(seed)).normal(0.0, sigma, size=(n, 3))
     return t, p
 
 
@@ -93,7 +93,7 @@ def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] 
     from ..estimation import TrajectoryFit, predict_crossing
 
     for seed in seeds:
-        rng = np.random.default_rng(seed)
+        rng = np.random.default_rng(case_seed(seed))
         cx, cy = (
             np.array([rng.uniform(3.5, 5), rng.uniform(-5, -3)]),
             np.array([rng.uniform(2, 4), rng.uniform(-4, -2)]),

@@ -11,7 +11,8 @@ import numpy as np
 
 from ..dynamics import rollout
 from ..robot import JOINT_NAMES, ArmModel, load_arm
-from .feedback import _diagnose, as_array, as_pair, call_student, fmt
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from .symbolic import symbolic_values
 
 
 # ============================================================ 04 dynamics and constraints
@@ -29,9 +30,7 @@ def _step_mistakes(q: np.ndarray, qdot: np.ndarray, u: np.ndarray, dt: float) ->
 
 def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
     """step(q, qdot, u, dt) = (q + qdot dt + u dt^2/2, qdot + u dt), on NumPy arrays and on CasADi symbols."""
-    import casadi as ca
-
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(case_seed(seed))
     for _ in range(n):
         q, qdot, u = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-8, 8, 3)
         dt = float(rng.uniform(0.02, 0.1))
@@ -46,60 +45,51 @@ def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
                 f"qdot+ = {fmt(expected[3:])}; dynamics_step gave q+ = {fmt(got[:3])}, "
                 f"qdot+ = {fmt(got[3:])}." + _diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12)
             )
-    x, u, dt = ca.SX.sym("x", 6), ca.SX.sym("u", 3), ca.SX.sym("dt")
-    out = call_student(step, x[:3], x[3:], u, dt, what="dynamics_step on CasADi symbols (as the OCP calls it)")
-    try:
-        ca.Function("step", [x, u, dt], [ca.vertcat(*as_pair(out, "dynamics_step"))])
-    except AssertionError:
-        raise
-    except Exception as exc:
+    what = "dynamics_step on CasADi symbols (as the OCP calls it)"
+    rng = np.random.default_rng(case_seed(seed + 1))
+    points = [(rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-8, 8, 3), float(rng.uniform(0.02, 0.1)))]
+    got = as_array(symbolic_values(step, "dynamics_step", points, what=what), (1, 6), what)[0]
+    q, qdot, u, dt = points[0]
+    expected = np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot + u * dt])
+    if not np.allclose(got, expected, atol=1e-12, rtol=1e-12):
         raise AssertionError(
-            f"dynamics_step must also work on CasADi symbols (use only +, -, *, /, **): {exc}"
-        ) from None
-
-
-def _equalities_function(ocp_equalities: Callable, arm: ArmModel, N: int) -> Any:
-    import casadi as ca
-
-    X = [ca.MX.sym(f"x{k}", 6) for k in range(N + 1)]
-    U = [ca.MX.sym(f"u{k}", 3) for k in range(N)]
-    x0, target, T = ca.MX.sym("x0", 6), ca.MX.sym("target", 2), ca.MX.sym("T")
-    g = call_student(
-        ocp_equalities, X, U, x0, target, T, arm, what=f"ocp_equalities(X, U, x0, target, T, arm) with N = {N}"
-    )
-    try:
-        g = ca.vertcat(*g) if isinstance(g, (list, tuple)) else g
-        f = ca.Function("g", [ca.vertcat(*X, *U), x0, target, T], [ca.vec(g)])
-    except Exception as exc:
-        raise AssertionError(
-            "ocp_equalities must return a list of CasADi expressions (or one vertcat) built "
-            f"from X, U, x0, target and T: {exc}"
-        ) from None
-    if f.numel_out(0) == 0:
-        raise AssertionError(
-            "ocp_equalities returned no equalities: the OCP needs x_0 = x0, the dynamics "
-            "between every pair of nodes and FK(q_N) = target"
+            f"{what}, evaluated at q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, u = {fmt(u, 3)}, dt = {dt:.3f}, "
+            f"gives q+ = {fmt(got[:3])}, qdot+ = {fmt(got[3:])}; the step is q+ = {fmt(expected[:3])}, "
+            f"qdot+ = {fmt(expected[3:])} (on NumPy arrays it was right: does it branch on its inputs?)"
         )
-    return f
 
 
 def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) -> None:
     """The equalities g = 0 of the OCP: x_0 = measured state, the dynamics between every pair of
     nodes, FK(q_N) = target.  Zero on a trajectory that satisfies them, non-zero as soon as
-    one of them is broken (in whatever order and sign you stack them)."""
+    one of them is broken (in whatever order and sign you stack them).  The student's g is
+    built and evaluated beside the student's code, at trajectories chosen here
+    (``symbolic``)."""
     arm = load_arm()
-    rng = np.random.default_rng(seed)
-    g = _equalities_function(ocp_equalities, arm, N)
+    rng = np.random.default_rng(case_seed(seed))
     x0 = np.concatenate([[0.1, 1.0, -1.5], rng.uniform(-0.5, 0.5, 3)])
     T = 0.6
     U = rng.uniform(-3, 3, (N, 3))
     X = rollout(x0, U, T / N)
     target = arm.fk(X[-1, :3])
-
-    def residual(X: np.ndarray, U: np.ndarray, x0: np.ndarray, target: np.ndarray) -> float:
-        return float(np.max(np.abs(np.asarray(g(np.concatenate([X.reshape(-1), U.reshape(-1)]), x0, target, T)))))
-
-    r = residual(X, U, x0, target)
+    # every trajectory the check asks about: the right one, then each equality broken in turn
+    cases = [(X, x0, target), (X, x0 + 0.1 * np.eye(6)[0], target), (X, x0, target + 0.1)]
+    for k in range(N):  # every interval, not only one
+        Xb = X.copy()
+        Xb[k + 1, :3] += 0.05
+        Xb[k + 2 :] = rollout(Xb[k + 1], U[k + 1 :], T / N)[1:]
+        cases.append((Xb, x0, arm.fk(Xb[-1, :3])))
+    points = [(np.concatenate([Xc.reshape(-1), U.reshape(-1)]), a, b, T) for Xc, a, b in cases]
+    what = f"ocp_equalities(X, U, x0, target, T, arm) with N = {N}"
+    n_g, values = as_pair(symbolic_values(ocp_equalities, "ocp_equalities", arm, N, points, what=what), what)
+    n_g = int(as_array(n_g, (), what + ": the number of equalities"))
+    if n_g <= 0:
+        raise AssertionError(
+            "ocp_equalities returned no equalities: the OCP needs x_0 = x0, the dynamics "
+            "between every pair of nodes and FK(q_N) = target"
+        )
+    residuals = np.max(np.abs(as_array(values, (len(points), n_g), what + " evaluated")), axis=1)
+    r = float(residuals[0])
     if not r < 1e-9:
         raise AssertionError(
             f"a trajectory that starts at x0, follows q+ = q + qdot dt + u dt^2/2, qdot+ = qdot + u dt "
@@ -107,22 +97,18 @@ def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) ->
             f"equality, yet your equalities are off by up to {r:.3e} there (is dt = T / N? is "
             f"the dynamics exact? is the terminal constraint FK(q_N) - target?)"
         )
-    if residual(X, U, x0 + 0.1 * np.eye(6)[0], target) < 1e-6:
+    if residuals[1] < 1e-6:
         raise AssertionError(
             "the initial state is not constrained: the measured state x0 moved 0.1 m in the slider, "
             "away from X[0], but every equality is still zero (add X[0] - x0)"
         )
-    if residual(X, U, x0, target + 0.1) < 1e-6:
+    if residuals[2] < 1e-6:
         raise AssertionError(
             "the terminal constraint is missing: the target moved 0.1 m away from FK(q_N), but every "
             "equality is still zero (add FK(q_N) - target)"
         )
-    for k in range(N):  # every interval, not only one
-        Xb = X.copy()
-        Xb[k + 1, :3] += 0.05
-        Xb[k + 2 :] = rollout(Xb[k + 1], U[k + 1 :], T / N)[1:]
-        tb = arm.fk(Xb[-1, :3])
-        if residual(Xb, U, x0, tb) < 1e-6:
+    for k in range(N):
+        if residuals[3 + k] < 1e-6:
             raise AssertionError(
                 f"the dynamics between node {k} and node {k + 1} are not constrained: X[{k + 1}] "
                 "was moved off the integrator's prediction but every equality is still zero"

@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..robot import load_arm
-from .feedback import as_array, as_pair, call_student, fmt
+from .feedback import as_array, as_pair, call_student, case_seed, fmt
 
 
 # ============================================================ 06 receding horizon
@@ -33,7 +33,10 @@ def check_plan_state_at(plan_state_at: Callable, plan: Any = None, n: int = 25, 
     the model moves between nodes (q quadratic, qdot linear in t), clamped to [0, T]."""
     plan = plan if plan is not None else reference_plan()
     ts = np.concatenate(
-        [[0.0, plan.dt, 0.5 * plan.dt, plan.T, plan.T + 0.2, -0.1], np.random.default_rng(seed).uniform(0, plan.T, n)]
+        [
+            [0.0, plan.dt, 0.5 * plan.dt, plan.T, plan.T + 0.2, -0.1],
+            np.random.default_rng(case_seed(seed)).uniform(0, plan.T, n),
+        ]
     )
     for t in ts:
         call = f"plan_state_at(X, U, T = {plan.T:.3f}, t = {t:.4f})"

@@ -12,7 +12,7 @@ from .. import scenarios
 from .ex01_forward_kinematics import DEMO_THROW
 from .ex02_plane_crossing import _throws
 from .ex03_estimator import ballistic_observations
-from .feedback import _diagnose, as_array, as_pair, call_student, fmt
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 
 
 # ============================================================ 09 the Kalman filter
@@ -57,7 +57,7 @@ def check_information_update(information_update: Callable, hidden: bool = False)
     observations accumulated with the gravity prior, which must give the batch fit."""
     from ..estimation import fit_trajectory
 
-    rng = np.random.default_rng(9 if hidden else 0)
+    rng = np.random.default_rng(case_seed(9 if hidden else 0))
     cases = [(np.zeros((3, 3)), np.zeros(3), 0.1, 1.5, 0.005)]
     if hidden:  # start from information already there, other sigmas
         for _ in range(4):
@@ -117,7 +117,7 @@ def reference_crossing_time_std(y: float, vy: float, cov_y: np.ndarray, y_plane:
 def check_crossing_time_std(crossing_time_std: Callable, hidden: bool = False) -> None:
     """The first-order standard deviation of T_cross = (y_plane - y) / vy from the covariance
     of (y, vy), on cases where the correlation matters."""
-    rng = np.random.default_rng(13 if hidden else 3)
+    rng = np.random.default_rng(case_seed(13 if hidden else 3))
     cases = [(3.0, -3.0, np.array([[2.5e-5, -1.5e-4], [-1.5e-4, 1.4e-3]]), 0.0)]
     for _ in range(6 if hidden else 1):
         sy, sv, rho = rng.uniform(0.002, 0.03), rng.uniform(0.01, 0.5), rng.uniform(-0.95, 0.95)

@@ -12,7 +12,7 @@ import numpy as np
 from .. import scenarios
 from ..ballistics import PHYSICS_DT
 from .ex06_receding_horizon import reference_plan
-from .feedback import _diagnose, as_array, as_pair, call_student, fmt, fmt_q
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
 
 
 # ============================================================ 10 towards a real robot
@@ -30,7 +30,7 @@ def check_late_plan_start(late_plan_start: Callable, hidden: bool = False) -> No
     from ..control import late_plan_start as reference
 
     plan = reference_plan()
-    rng = np.random.default_rng(17 if hidden else 5)
+    rng = np.random.default_rng(case_seed(17 if hidden else 5))
     cases = [(0.15, 0.35, 0.03)]
     if hidden:
         cases += [
@@ -103,7 +103,7 @@ def check_drag_step(drag_step: Callable, hidden: bool = False) -> None:
     v += (g - k |v| v) dt, then p += v dt; and stepped on, the demo throw's crossing."""
     from ..ballistics import DRAG_K, step_with_drag
 
-    rng = np.random.default_rng(23 if hidden else 7)
+    rng = np.random.default_rng(case_seed(23 if hidden else 7))
     cases = [(np.array([[4.0, 3.0, 1.5]]), np.array([[-4.0, -3.0, 5.0]]), PHYSICS_DT, DRAG_K)]
     cases.append((rng.uniform(-3, 3, (4, 3)), rng.uniform(-8, 8, (4, 3)), PHYSICS_DT, DRAG_K))
     if hidden:

@@ -10,7 +10,7 @@ import numpy as np
 
 from ..robot import ArmModel
 from .ex01_forward_kinematics import _arm_words, check_arms, random_joints
-from .feedback import _diagnose, as_array, as_pair, call_student, fmt
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 
 _PASSAGE_CASES = [  # vy (m/s), opening (m), ball radius (m), lip (m)
     (-3.0, 0.20, 0.03, 0.01),
@@ -86,7 +86,7 @@ def check_cup_velocity(cup_velocity: Callable, n: int = 3, seed: int = 0, atol: 
     """cup_velocity(q, qdot, arm) = J(q) qdot, the cup's in-plane (x, z) velocity, on the
     course's arm and (hidden) on a second arm with other lengths and a base offset."""
     for k, arm in enumerate(check_arms()):
-        rng = np.random.default_rng(seed + 17 * k)
+        rng = np.random.default_rng(case_seed(seed + 17 * k))
         for q in random_joints(n, seed + k, arm):
             qdot = rng.uniform(-arm.qdot_max, arm.qdot_max)
             call = f"cup_velocity(q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, arm)"

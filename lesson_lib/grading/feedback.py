@@ -18,6 +18,28 @@ from ..robot import JOINT_NAMES
 
 CALL_LIMIT_S = 3.0  # seconds one call of a student's function may take inside a check
 
+# The grader's seed for this run (``run_seed``): None in a student's notebook and in the unit
+# tests (the checks draw from their fixed seeds), a secret drawn per batch when grading
+_RUN_SEED: list[int | None] = [None]
+
+
+@contextlib.contextmanager
+def run_seed(seed: int | None) -> Iterator[None]:
+    """Within the block, every check draws its random cases from ``seed`` mixed with its own
+    (``case_seed``): inputs no submission can know in advance (the grader holds the seed and
+    sends only the inputs), the same for every submission of the run."""
+    previous, _RUN_SEED[0] = _RUN_SEED[0], seed
+    try:
+        yield
+    finally:
+        _RUN_SEED[0] = previous
+
+
+def case_seed(seed: int) -> int:
+    """The seed a check draws its cases from: its own, mixed with the run's when grading."""
+    run = _RUN_SEED[0]
+    return int(seed) if run is None else (int(run) * 1_000_003 + int(seed)) % 2**63
+
 
 # ============================================================ feedback helpers
 class StudentTimeout(BaseException):
@@ -52,6 +74,15 @@ def call_student(fn: Any, *args: Any, what: str, seconds: float = CALL_LIMIT_S, 
     AssertionErrors that say which call it was."""
     if not callable(fn):
         raise AssertionError(f"{what}: the function is not defined (run its cell first)")
+    from .harness import RemoteFunction
+
+    if isinstance(fn, RemoteFunction):  # the submission's process runs it; the grader bounds the wait
+        try:
+            return fn.call(args, kwargs, seconds=seconds, what=what)
+        except AssertionError:
+            raise
+        except Exception as exc:
+            raise AssertionError(f"{what} raised {type(exc).__name__}: {exc}") from exc
     with time_limit(seconds, what):
         try:
             return fn(*args, **kwargs)

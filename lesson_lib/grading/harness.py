@@ -1,0 +1,405 @@
+"""The grader's side of grading: verdicts reached outside the student's process.
+
+A submission runs in its own confined process (``serve``, under ``sandbox``), which holds
+the notebook's functions and nothing of the grading: no master, no check, no hidden case,
+no seed.  The grader reads the master's checks (``master_questions``), calls each check
+here, in its own process, and hands it, for each function the check asks for, a
+``RemoteFunction``: calling it sends the arguments to the submission's process as plain data
+(``wire``), which calls the student's function and sends its return value back, again as
+plain data.  The comparison, the points (a question's points shared equally among its test
+cases, as otter does) and the result are the grader's alone.
+
+``Session`` is one submission's process: started, asked, restarted (at most twice) if a call
+kills it, and stopped with everything it started.  Time limits are the grader's: each call
+has its own (the check's ``seconds``), the whole submission has one, and a submission that
+never answers is stopped, not waited for.
+"""
+
+from __future__ import annotations
+
+import functools
+import inspect
+import json
+import os
+import re
+import secrets
+import select
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from .. import sandbox
+from . import wire
+from .feedback import CALL_LIMIT_S
+
+_HIDDEN = re.compile(r"BEGIN TEST CONFIG(.*?)END TEST CONFIG", re.S)
+MAX_RESTARTS = 2
+
+
+# ============================================================ the master's checks
+@dataclass(frozen=True)
+class TestCase:
+    """One of a question's checks: a ``test_*`` function of the master's test cells."""
+
+    name: str
+    source: str
+    hidden: bool
+
+
+@dataclass(frozen=True)
+class Question:
+    name: str
+    points: float
+    cases: tuple[TestCase, ...]
+
+
+def _cell_source(cell: dict[str, Any]) -> str:
+    src = cell.get("source", "")
+    return "".join(src) if isinstance(src, list) else str(src)
+
+
+def _parse_master(path: Path) -> tuple[Question, ...]:
+    import yaml
+
+    nb = json.loads(Path(path).read_text(encoding="utf-8"))
+    questions: list[Question] = []
+    config: dict[str, Any] | None = None
+    cases: list[TestCase] = []
+    in_tests = False
+    for cell in nb["cells"]:
+        src = _cell_source(cell).strip()
+        head = src.upper()
+        if cell["cell_type"] == "raw" and head.startswith("# BEGIN QUESTION"):
+            config, cases = yaml.safe_load("\n".join(src.splitlines()[1:])) or {}, []
+        elif cell["cell_type"] == "raw" and head.startswith("# BEGIN TESTS"):
+            in_tests = True
+        elif cell["cell_type"] == "raw" and head.startswith("# END TESTS"):
+            in_tests = False
+        elif cell["cell_type"] == "raw" and head.startswith("# END QUESTION") and config is not None:
+            if not config.get("manual"):
+                questions.append(Question(str(config["name"]), float(config.get("points", 1)), tuple(cases)))
+            config = None
+        elif in_tests and cell["cell_type"] == "code":
+            block = _HIDDEN.search(src)
+            lines = [ln for ln in (block.group(1) if block else "").splitlines() if '"""' not in ln]
+            hidden = bool((yaml.safe_load("\n".join(lines)) or {}).get("hidden")) if block else False
+            (name,) = re.findall(r"^def (test_\w+)\(", src, re.M)
+            cases.append(TestCase(name, src, hidden))
+    return tuple(questions)
+
+
+@functools.lru_cache(maxsize=32)
+def _master_questions_cached(path: str, mtime: float) -> tuple[Question, ...]:
+    return _parse_master(Path(path))
+
+
+def master_questions(exercise: str) -> tuple[Question, ...]:
+    """The automatically graded questions of an exercise, each with its test cases, read
+    from its master (which only the grader reads)."""
+    from .runner import master_path
+
+    path = master_path(exercise)
+    return _master_questions_cached(str(path), path.stat().st_mtime)
+
+
+def test_function(case: TestCase) -> Callable[..., None]:
+    """The master's test function of ``case`` (master code: trusted, run in the grader)."""
+    namespace: dict[str, Any] = {}
+    exec(compile(case.source, f"<{case.name}>", "exec"), namespace)
+    return namespace[case.name]
+
+
+# ============================================================ one submission's process
+class SessionError(Exception):
+    """The submission's process could not be started or answered no more: ``status`` is
+    what the gradebook records (``error``, ``timeout``)."""
+
+    def __init__(self, status: str, message: str):
+        super().__init__(message)
+        self.status = status
+
+
+class OutOfTime(BaseException):
+    """The submission's whole time is up (a BaseException: no check's ``except`` stops it)."""
+
+
+class StudentError(Exception):
+    """An exception the student's code raised, rebuilt by name and message: never the
+    student's own object."""
+
+
+def _exception(type_name: str, message: str) -> BaseException:
+    """The exception a remote call raised, as an exception of this process: AssertionError
+    and the course's own exceptions keep their class; any other becomes a StudentError
+    subclass of the same name (so that the messages read as they would in a kernel)."""
+    from ..ballistics import NoCrossing
+
+    known: dict[str, type[BaseException]] = {
+        "AssertionError": AssertionError,
+        "NoCrossing": NoCrossing,
+        "ValueError": ValueError,
+        "TypeError": TypeError,
+        "ZeroDivisionError": ZeroDivisionError,
+        "IndexError": IndexError,
+        "KeyError": KeyError,
+        "NotImplementedError": NotImplementedError,
+    }
+    if type_name in known:
+        return known[type_name](message)
+    name = type_name if type_name.isidentifier() and len(type_name) <= 60 else "Exception"
+    return type(name, (StudentError,), {})(message)
+
+
+def _sandbox_env() -> dict[str, str]:
+    """The whole environment of a confined run: its own home and temporary folder, the
+    interpreter's folder on PATH, lesson_lib importable from where it is."""
+    package_root = str(Path(__file__).resolve().parents[2])
+    bin_dir = str(Path(sys.executable).parent)
+    return {
+        "HOME": "/tmp",
+        "TMPDIR": "/tmp",
+        "PATH": f"{bin_dir}:/usr/local/bin:/usr/bin:/bin",
+        "PYTHONPATH": package_root,
+        "PYTHONWARNINGS": "ignore",
+        "MPLBACKEND": "Agg",
+        "LANG": "C.UTF-8",
+    }
+
+
+@dataclass
+class Session:
+    """One submission's confined process, answering the grader's calls."""
+
+    notebook: Path
+    deadline: float  # time.monotonic() by which everything must be done
+    cell_timeout: float
+    confined: bool = True
+    pipelines: bool = False
+    functions: frozenset[str] = frozenset()
+    cell_errors: list[str] = field(default_factory=list)
+    restarts: int = 0
+    _proc: subprocess.Popen | None = None
+    _buffer: bytes = b""
+    _tmp: tempfile.TemporaryDirectory | None = None
+
+    # ---------------------------------------------------------------- lifecycle
+    def start(self) -> None:
+        """Start the process and wait until the notebook has run (``SessionError`` if it
+        dies or takes past the deadline)."""
+        self._tmp = tempfile.TemporaryDirectory(prefix="lesson_lib_grade_")
+        tmp = Path(self._tmp.name)
+        stderr_path = tmp / "stderr.txt"
+        serve = ["-m", "lesson_lib.grading", "_serve"]
+        if self.confined:
+            where = "/tmp/submission"
+            argv = [sys.executable, *serve, f"{where}/submission.ipynb", str(self.cell_timeout)]
+            from .runner import exercises_dir
+
+            cmd = sandbox.command(
+                argv + (["--pipelines"] if self.pipelines else []),
+                where,
+                inputs={"submission.ipynb": self.notebook},
+                env=_sandbox_env(),
+                hide=[exercises_dir() / "masters"],
+                keep=[Path(__file__).resolve().parents[2], Path(sys.prefix), Path(sys.base_prefix)],
+            )
+            limits = sandbox.Limits(cpu_seconds=int(max(10.0, self.deadline - time.monotonic())) + 30)
+            popen: dict[str, Any] = {"preexec_fn": sandbox.apply_limits(limits)}
+        else:
+            cmd = [sys.executable, *serve, str(self.notebook), str(self.cell_timeout)]
+            cmd += ["--pipelines"] if self.pipelines else []
+            popen = {
+                "start_new_session": True,
+                "env": {**os.environ, **_sandbox_env(), "HOME": str(tmp), "TMPDIR": str(tmp)},
+            }
+        with open(stderr_path, "wb") as err:
+            self._proc = subprocess.Popen(
+                cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, cwd=tmp, **popen
+            )
+        self._buffer = b""
+        ready: dict[str, Any] = {}
+        while ready.get("ready") is not True:  # lines the student's code wrote itself are skipped
+            ready = self._receive(self.deadline, "while its cells ran")
+        names = ready.get("functions", [])
+        self.functions = (
+            frozenset(str(n) for n in names if isinstance(n, str)) if isinstance(names, list) else frozenset()
+        )
+        errors = ready.get("errors", [])
+        if not self.cell_errors:  # those of the first run: a restart runs the same cells
+            self.cell_errors = [str(e)[:300] for e in errors][:50] if isinstance(errors, list) else []
+
+    def close(self) -> None:
+        """Stop the process and everything it started; remove its temporary folder."""
+        proc, self._proc = self._proc, None
+        if proc is not None:
+            for stream in (proc.stdin, proc.stdout):
+                try:
+                    stream.close()  # type: ignore[union-attr]
+                except OSError:
+                    pass
+            try:
+                os.killpg(proc.pid, signal.SIGKILL)
+            except (ProcessLookupError, PermissionError):
+                pass
+            proc.wait()
+        if self._tmp is not None:
+            self._tmp.cleanup()
+            self._tmp = None
+
+    def __enter__(self) -> Session:
+        return self
+
+    def __exit__(self, *exc: Any) -> None:
+        self.close()
+
+    def _stderr_tail(self) -> str:
+        try:
+            text = (Path(self._tmp.name) / "stderr.txt").read_bytes()[-4000:].decode(errors="replace")  # type: ignore[union-attr]
+        except (OSError, AttributeError):
+            return ""
+        lines = [ln for ln in text.splitlines() if ln.strip()][-2:]
+        return (": " + " | ".join(lines)) if lines else ""
+
+    # ---------------------------------------------------------------- messages
+    def _receive(self, until: float, doing: str) -> dict[str, Any]:
+        """The next line from the process, by ``until`` (monotonic time)."""
+        assert self._proc is not None and self._proc.stdout is not None
+        fd = self._proc.stdout.fileno()
+        while b"\n" not in self._buffer:
+            left = min(until, self.deadline) - time.monotonic()
+            if left <= 0:
+                if until >= self.deadline:
+                    self.close()
+                    raise OutOfTime()
+                raise TimeoutError()
+            ready, _, _ = select.select([fd], [], [], left)
+            if not ready:
+                continue
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                code = self._proc.poll()
+                why = self._stderr_tail()
+                self.close()
+                raise SessionError("error", f"the submission's process ended {doing} (exit code {code}){why}")
+            self._buffer += chunk
+            if len(self._buffer) > wire.MAX_LINE_BYTES:
+                self.close()
+                raise SessionError("error", "the submission's process sent more than the grader reads")
+        line, _, self._buffer = self._buffer.partition(b"\n")
+        try:
+            return wire.loads(line)
+        except wire.WireError as exc:
+            self.close()
+            raise SessionError("error", f"the submission's process sent something unreadable: {exc}") from None
+
+    def _send(self, data: bytes, until: float) -> None:
+        """Write a request without ever blocking past ``until`` (a process that stops
+        reading cannot hang the grader)."""
+        assert self._proc is not None and self._proc.stdin is not None
+        fd = self._proc.stdin.fileno()
+        os.set_blocking(fd, False)
+        while data:
+            left = min(until, self.deadline) - time.monotonic()
+            if left <= 0:
+                raise TimeoutError()
+            _, writable, _ = select.select([], [fd], [], left)
+            if writable:
+                try:
+                    data = data[os.write(fd, data) :]
+                except BlockingIOError:
+                    continue
+                except OSError:
+                    self.close()
+                    raise SessionError("error", "the submission's process had ended") from None
+
+    def request(self, message: dict[str, Any], seconds: float, what: str) -> Any:
+        """Send one request; the decoded result, or the exception the call raised (rebuilt),
+        or AssertionError for a call that timed out or killed the process."""
+        if self._proc is None:
+            if self.restarts >= MAX_RESTARTS:
+                raise AssertionError(f"{what}: the submission's process had stopped, and was restarted too often")
+            self.restarts += 1
+            self.start()
+        # an id the submission cannot guess: a reply it wrote ahead of the request is ignored
+        request_id = secrets.token_hex(16)
+        message = dict(message, id=request_id, seconds=seconds)
+        until = time.monotonic() + seconds + 2.0
+        try:
+            self._send(wire.dumps(message), until)
+            while True:
+                reply = self._receive(until, f"during {what}")
+                if reply.get("id") == request_id:
+                    break  # anything else is a line the student's code wrote itself: ignored
+        except TimeoutError:
+            self.close()  # it did not stop when told: a fresh process for the next call
+            raise AssertionError(f"{what} did not return within {seconds:g} s: is there an endless loop?") from None
+        except SessionError as exc:
+            raise AssertionError(f"{what}: {exc}") from None
+        if reply.get("timeout"):
+            raise AssertionError(f"{what} did not return within {seconds:g} s: is there an endless loop?")
+        if "raised" in reply:
+            raised = reply["raised"] if isinstance(reply["raised"], dict) else {}
+            raise _exception(str(raised.get("type", "Exception"))[:80], str(raised.get("message", ""))[:1000])
+        try:
+            return wire.decode(reply.get("ok"), trusted=False)
+        except wire.WireError as exc:
+            raise AssertionError(f"{what} returned something that is not numbers or text: {exc}") from None
+
+    def function(self, name: str) -> RemoteFunction | None:
+        """The notebook's function ``name`` (None if the notebook did not define it)."""
+        return RemoteFunction(self, name) if name in self.functions else None
+
+
+class RemoteFunction:
+    """A function of the submission's process, called from the grader: arguments out and
+    results back as plain data."""
+
+    def __init__(self, session: Session, name: str):
+        self.session, self.__name__ = session, name
+
+    def __repr__(self) -> str:
+        return f"<the submission's {self.__name__}>"
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.call(args, kwargs, seconds=CALL_LIMIT_S, what=f"{self.__name__}(...)")
+
+    def call(self, args: tuple[Any, ...], kwargs: dict[str, Any], seconds: float | None, what: str) -> Any:
+        message = {"op": "call", "name": self.__name__, "args": wire.encode(list(args)), "kwargs": wire.encode(kwargs)}
+        return self.session.request(message, CALL_LIMIT_S if seconds is None else seconds, what)
+
+    def symbolic(self, adapter: str, args: tuple[Any, ...], what: str, seconds: float) -> Any:
+        message = {"op": "symbolic", "adapter": adapter, "name": self.__name__, "args": wire.encode(list(args))}
+        message["kwargs"] = wire.encode({})
+        return self.session.request(message, seconds, what)
+
+
+# ============================================================ one question
+@dataclass
+class QuestionResult:
+    points: float
+    failure: str | None
+
+
+def grade_question(question: Question, session: Session) -> QuestionResult:
+    """Run each of the question's test cases here, on the submission's functions; the
+    points are shared equally among the cases; the failure is the first failing case's."""
+    passed, failure = 0, None
+    for case in question.cases:
+        test = test_function(case)
+        args = [session.function(name) for name in inspect.signature(test).parameters]
+        try:
+            test(*args)
+            passed += 1
+        except AssertionError as exc:
+            failure = failure or (str(exc).strip() or "a check failed")[:1000]
+        except (OutOfTime, SessionError):
+            raise
+        except Exception as exc:  # what came back broke the check: the answer is not right
+            failure = failure or f"the check could not use what came back: {type(exc).__name__}: {exc}"[:1000]
+    return QuestionResult(question.points * passed / max(1, len(question.cases)), failure)
