@@ -114,3 +114,50 @@ def test_an_unfinished_check_throw_in_the_pipeline_says_what_to_do(arm):
     check = grading.student_feasibility(lambda arm, q, qdot, target_xz, T, N: "not implemented")
     with pytest.raises(ValueError, match="not one of lesson 05's verdicts .*finish check_throw"):
         check(arm, np.zeros(3), np.zeros(3), np.array([0.5, 1.0]), 0.8, MPCConfig())
+
+
+def test_the_fk_questions_get_the_arms_numbers_not_its_answers():
+    """fk_numpy, fk_casadi and cup_velocity are called with the arm's numbers only: an
+    answer that asks the arm for its own FK or Jacobian fails, saying why."""
+    with pytest.raises(AssertionError, match="holds only its numbers"):
+        grading.check_fk_numpy(lambda q, arm: arm.fk(q))
+    with pytest.raises(AssertionError, match="holds only its numbers"):
+        grading.check_fk_casadi(lambda q, arm: arm.fk_casadi(q))
+    with pytest.raises(AssertionError, match="holds only its numbers"):
+        grading.check_cup_velocity(lambda q, qdot, arm: arm.jacobian(q) @ qdot)
+    params = grading.arm_parameters(grading.check_arms()[1])
+    assert (params.l1, params.l2, params.x_base, params.z_base) == (0.8, 1.3, 0.4, 0.25)
+
+
+def test_the_usual_slips_of_the_issue_are_named():
+    """np.polyfit's coefficient order, the missing 1/2 in predicted_crossing, angles taken
+    for degrees, and a transposed array (which is reported, never reshaped)."""
+
+    def polyfit_order(t, p):
+        return tuple(np.polyfit(t, p[:, i], deg) for i, deg in ((0, 1), (1, 1), (2, 2)))
+
+    with pytest.raises(AssertionError, match="np.polyfit's order"):
+        grading.check_fit_exact(polyfit_order)
+
+    def no_half(cx, cy, cz):
+        t = -cy[0] / cy[1]
+        return t, np.array([cx[0] + cx[1] * t, 0.0, cz[0] + cz[1] * t + cz[2] * t**2])
+
+    with pytest.raises(AssertionError, match="the 1/2 is missing"):
+        grading.check_predicted_crossing(no_half)
+
+    def degrees(q, arm):
+        return fk_right(np.array([q[0], np.radians(q[1]), np.radians(q[2])]), arm)
+
+    with pytest.raises(AssertionError, match="already in radians"):
+        grading.check_fk_numpy(degrees)
+
+    from lesson_lib.mpc import node_bounds
+
+    def transposed(arm, N):
+        lo, hi = node_bounds(arm, N)
+        (X_lo, U_lo), (X_hi, U_hi) = unpack(lo, N), unpack(hi, N)
+        return X_lo.T, X_hi.T, U_lo, U_hi
+
+    with pytest.raises(AssertionError, match="its transpose"):
+        grading.check_node_bounds(transposed)

@@ -299,7 +299,7 @@ def test_the_grader_never_builds_an_object_from_what_a_submission_sends():
 def test_the_master_questions_share_their_points_like_otter():
     """Exercise 02's crossing_time (2 points) has three checks, one public: each is worth 2/3,
     and the public one alone is not full marks."""
-    questions = {q.name: q for q in harness.master_questions(NAME)}
+    questions = {q.name: q for q in harness.master_questions(grading.master_path(NAME))}
     q = questions["crossing_time"]
     assert q.points == 2.0 and [c.hidden for c in q.cases] == [False, True, True]
     assert set(questions) == set(grading.question_points(NAME))

@@ -1,5 +1,6 @@
 """The student exercises: their checks, the adapters that plug a student's code into the real
-pipeline, and the instructor's commands.  Built on otter-grader 7.
+pipeline, and the instructor's commands.  The notebooks are otter-grader 7's (``otter
+assign``); the grading is this package's own, with the verdicts outside the student's process.
 
 Where things live
 -----------------
@@ -7,8 +8,17 @@ Where things live
   public and hidden checks).  The only place hidden checks are written down.
 * ``exercises/student/NN_name.ipynb``: what a student opens, generated from the masters by
   ``python -m lesson_lib.grading assign`` (no solution, no hidden check).
-* autograder zips: made from the masters on demand (``otter assign``) whenever a folder of
-  submissions is graded, never committed.
+* otter's autograder zips: only on request (``autograder DIR``); grading reads the checks from
+  the masters itself.
+
+How a submission is graded
+--------------------------
+The submission runs in a confined process of its own (``serve``, under ``..sandbox``): its
+cells, then the grader's calls of its functions, answered as plain data (``wire``).  The
+checks run in the grader (``harness``): each test function of the master gets, for each
+function it asks for, a proxy (``harness.RemoteFunction``) that forwards the call.  So the
+verdict, the points and every file written are the grader's; nothing of the grading is in
+the submission's process.
 
 A check (the test cells of the masters) calls one of the ``check_*`` functions of its
 exercise's module.  Each raises ``AssertionError`` with a message in the lesson's terms (what
@@ -16,10 +26,14 @@ went in, what was expected, what came back, and, for the usual mistakes, what th
 probably is), and each calls the student's code under a time limit so that an endless loop
 fails one check instead of the whole notebook.
 
-Modules (each imports only the ones listed before it)
+Modules (each imports at its top only the ones listed before it)
 -------
     feedback                  what every check uses to talk to the student and to call the student's
-                              code safely: time limits, numbers in the lesson's terms, known mistakes
+                              code safely: time limits, numbers in the lesson's terms, known mistakes,
+                              the run's seed (``run_seed``, ``case_seed``)
+    wire                      plain data both ways: what the grader sends and the submission returns
+    serve                     the submission's side: its cells run, then its functions called on request
+    symbolic                  the CasADi answers, built and evaluated beside the student's code
     ex01_forward_kinematics   one module per exercise: its checks, its typical mistakes, its hidden
     ex02_plane_crossing       cases and its reference helpers (a helper several exercises share
     ex03_estimator            lives in the first that needs it: ``DEMO_THROW`` in ex01, the
@@ -32,14 +46,17 @@ Modules (each imports only the ones listed before it)
     pipelines                 the adapters that plug a student's function into the real loop or the
                               simulator (``run_interception``, ``student_*``), for the notebooks'
                               pipeline cells, and the simulator runs and plots those cells show
+    harness                   the grader's side: the masters' checks, the submission's process
+                              (``Session``), the proxies, each question scored
     runner                    the exercises' notebooks, ``otter assign`` (student notebooks,
-                              autograder zips), one submission graded in a confined child process
+                              autograder zips), one submission graded (``grade_submission``)
     delegation                answers that call the library's own implementation score zero (read
                               from the submission's code in the grader's process)
     written                   the written questions (otter's manual ones): each question's answers
                               collected into one file for marking, the marks checked and merged
     batch                     a folder of submissions into a gradebook, ``python -m lesson_lib grade``
-                              (``cli``) and this package's command line (``main``, ``__main__``)
+                              (``cli``), the grading benchmark and this package's command line
+                              (``main``, ``__main__``)
 
 Every name the exercises, the notebooks and the tests use is re-exported here, so they write
 ``from lesson_lib import grading`` and ``grading.check_fk_numpy(...)``, ``grading.DEMO_THROW``.
@@ -47,9 +64,10 @@ Every name the exercises, the notebooks and the tests use is re-exported here, s
 Commands
 --------
     python -m lesson_lib.grading assign            # regenerate exercises/student/ from the masters
-    python -m lesson_lib.grading autograder DIR    # write the autograder zips into DIR
+    python -m lesson_lib.grading autograder DIR    # write otter's autograder zips into DIR
+    python -m lesson_lib.grading bench [--n 60]    # time the grading of a batch
     python -m lesson_lib grade SUBMISSIONS [--exercise NAME] [--csv grades.csv] [--timeout 300]
-                                   [--written DIR] [--marks marks.csv]
+                                   [--written DIR] [--marks marks.csv] [--seed N] [--pipelines]
 """
 
 from __future__ import annotations
@@ -57,6 +75,8 @@ from __future__ import annotations
 from .batch import cli, csv_text, format_summary, grade_folder, infer_exercise, main, with_skipped_rows, write_csv
 from .ex01_forward_kinematics import (
     DEMO_THROW,
+    ArmParameters,
+    arm_parameters,
     check_arms,
     check_fk_against_simulator,
     check_fk_casadi,
@@ -131,6 +151,8 @@ __all__ = [
     "DEMO_THROW",
     "random_joints",
     "check_arms",
+    "ArmParameters",
+    "arm_parameters",
     "check_fk_numpy",
     "check_fk_casadi",
     "check_fk_against_simulator",

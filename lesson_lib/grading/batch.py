@@ -10,6 +10,8 @@ import io
 import json
 import secrets
 import sys
+import tempfile
+import time
 from collections.abc import Sequence
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
@@ -28,6 +30,7 @@ from .runner import (
     make_autograders,
     make_student_notebooks,
     master_path,
+    student_path,
 )
 from .written import MarksError, collect_written, read_marks, with_marks
 
@@ -202,6 +205,34 @@ def cli(args: argparse.Namespace) -> int:
     return 0 if all(g.status == "graded" for g in grades) and not skipped else 1
 
 
+# ============================================================ benchmark
+def benchmark(n: int = 60, workers: int = 2, pipelines: bool = False, confined: bool = True) -> str:
+    """Grade ``n`` submissions (the solution and the untouched notebook of each exercise, in
+    turn) as ``grade`` does and say how long it took: wall time per submission over the
+    batch, and the median and slowest single submission.  The solutions come from ``otter
+    assign`` of the masters, which is not timed."""
+    with tempfile.TemporaryDirectory(prefix="lesson_lib_bench_") as tmp:
+        built, folder = Path(tmp) / "built", Path(tmp) / "submissions"
+        folder.mkdir()
+        make_autograders(built, EXERCISES, workers=max(1, workers))
+        for i in range(n):
+            name = EXERCISES[(i // 2) % len(EXERCISES)]
+            source = built / name / "autograder" / f"{name}.ipynb" if i % 2 == 0 else student_path(name)
+            (folder / f"{i:03d}_{name}.ipynb").write_bytes(source.read_bytes())
+        start = time.perf_counter()
+        grades, _ = grade_folder(folder, None, 300.0, workers, confined, pipelines, seed=0)
+        wall = time.perf_counter() - start
+    each = np.array(sorted(g.seconds for g in grades))
+    full = sum(g.total == g.total_possible for g in grades)
+    return (
+        f"{len(grades)} submissions graded in {wall:.1f} s with {workers} worker(s)"
+        f"{' (pipelines run)' if pipelines else ''}: {wall / max(1, len(grades)):.2f} s each; "
+        f"one submission: median {np.median(each):.2f} s, slowest {each[-1]:.2f} s; "
+        f"{full} full marks, {sum(g.total == 0 for g in grades)} zero, "
+        f"statuses {sorted({g.status for g in grades})}"
+    )
+
+
 # ============================================================ command line of this module
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m lesson_lib.grading")
@@ -212,7 +243,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     ag = sub.add_parser("autograder", help="write the autograder zips (with the hidden checks) into a folder")
     ag.add_argument("out")
     ag.add_argument("names", nargs="*")
+    b = sub.add_parser("bench", help="time the grading of a batch of submissions (solutions and untouched notebooks)")
+    b.add_argument("--n", type=int, default=60, help="submissions (default 60)")
+    b.add_argument("--workers", type=int, default=2, help="graded at the same time (default 2)")
+    b.add_argument("--pipelines", action="store_true", help="run the pipeline cells too")
     args = parser.parse_args(argv)
+    if args.command == "bench":
+        why = sandbox.unavailable()
+        if why is not None:
+            print(f"bench: cannot confine the submissions: {why}", file=sys.stderr)
+            return 2
+        print(benchmark(max(1, args.n), max(1, args.workers), args.pipelines))
+        return 0
     if args.command == "assign":
         for p in make_student_notebooks(Path(args.out) if args.out else None, args.names or EXERCISES):
             print(f"wrote {p}")

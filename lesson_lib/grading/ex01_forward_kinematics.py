@@ -19,6 +19,17 @@ DEMO_THROW = scenarios.DEMO_THROW  # the write-up's throw (the name the exercise
 
 
 # ============================================================ 01 forward kinematics
+def _fk_of(arm: ArmModel, q: np.ndarray) -> np.ndarray:
+    """The FK of ``q`` from the arm's numbers (as the student computes it)."""
+    q0, q1, q2 = q
+    return np.array(
+        [
+            arm.x_base + q0 + arm.l1 * math.cos(q1) + arm.l2 * math.cos(q1 + q2),
+            arm.z_base + arm.l1 * math.sin(q1) + arm.l2 * math.sin(q1 + q2),
+        ]
+    )
+
+
 def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
     q0, q1, q2 = q
     right = arm.fk(q)
@@ -35,10 +46,40 @@ def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
         ),
         "x is off by x_base: the shoulder sits at x_base + q0 along the rails (add arm.x_base to x).": right
         - [arm.x_base, 0.0],
+        "the angles are already in radians (np.cos and np.sin take radians): no conversion.": _fk_of(
+            arm, np.array([q0, math.radians(q1), math.radians(q2)])
+        ),
         "the link lengths are arm.l1 and arm.l2 (read from the URDF), not 1.0 m.": np.array(
             [arm.x_base + q0 + c(q1) + c(q1 + q2), arm.z_base + s(q1) + s(q1 + q2)]
         ),
     }
+
+
+@dataclasses.dataclass(frozen=True)
+class ArmParameters:
+    """An arm's geometry and nothing else: what the forward-kinematics questions (exercises 01
+    and 11) are called with, so that the answer cannot be ``arm.fk(q)`` or
+    ``arm.jacobian(q)``.  ``l1``, ``l2``: the link lengths (m); ``x_base``, ``z_base``: where
+    the shoulder sits with the slider at 0 (m); ``y_plane``: the arm's plane (m)."""
+
+    l1: float
+    l2: float
+    x_base: float
+    z_base: float
+    y_plane: float = 0.0
+
+    def __getattr__(self, name: str) -> None:
+        if name.startswith("__"):
+            raise AttributeError(name)
+        raise AttributeError(
+            f"arm.{name} is not there: the arm here holds only its numbers (l1, l2, x_base, z_base), "
+            "since computing where the arm is from them is what this question asks"
+        )
+
+
+def arm_parameters(arm: ArmModel) -> ArmParameters:
+    """The numbers of ``arm`` that its forward kinematics needs, without its methods."""
+    return ArmParameters(float(arm.l1), float(arm.l2), float(arm.x_base), float(arm.z_base), float(arm.y_plane))
 
 
 def random_joints(n: int, seed: int, arm: ArmModel | None = None) -> np.ndarray:
@@ -66,7 +107,9 @@ def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 
     for arm in check_arms():
         for q in random_joints(n, seed, arm):
             got = as_array(
-                call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,), "fk_numpy(q, arm)"
+                call_student(fk_numpy, q.copy(), arm_parameters(arm), what=f"fk_numpy(q = {fmt_q(q)}, arm)"),
+                (2,),
+                "fk_numpy(q, arm)",
             )
             _require_fk(got, q, arm, atol, f"forward kinematics of {_arm_words(arm)}", "fk_numpy returned")
 
@@ -89,7 +132,7 @@ def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float 
     for arm, kind in ((a, kind) for a in check_arms() for kind in ("SX", "MX")):
         Q = random_joints(n, seed, arm)
         what = f"fk_casadi(q, arm) with a symbolic {kind} q"
-        shape, values = as_pair(symbolic_values(fk_casadi, "fk_casadi", arm, kind, Q, what=what), what)
+        shape, values = as_pair(symbolic_values(fk_casadi, "fk_casadi", arm_parameters(arm), kind, Q, what=what), what)
         shape = tuple(int(v) for v in as_array(shape, (2,), what + ": the shape of the expression"))
         if shape not in ((2, 1), (1, 2)):
             raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {shape} expression")
@@ -107,9 +150,8 @@ def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, at
         for q in random_joints(n, seed, arm):
             world.reset(q, DEMO_THROW)
             sim = world.ee_position()
-            got = as_array(
-                call_student(fk_numpy, q.copy(), arm, what=f"fk_numpy(q = {fmt_q(q)}, arm)"), (2,), "fk_numpy(q, arm)"
-            )
+            call = f"fk_numpy(q = {fmt_q(q)}, arm)"
+            got = as_array(call_student(fk_numpy, q.copy(), arm_parameters(arm), what=call), (2,), "fk_numpy(q, arm)")
             if not np.allclose(got, sim[[0, 2]], atol=atol, rtol=0):
                 raise AssertionError(
                     f"at joint values q = {fmt_q(q)} PyBullet (getLinkState) puts the end "

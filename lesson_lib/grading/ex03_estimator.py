@@ -49,10 +49,17 @@ def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
         got = np.concatenate([cx, cy, cz])
         expected = np.array([throw.p[0], throw.v[0], throw.p[1], throw.v[1], throw.p[2], throw.v[2], -9.81])
         if not np.allclose(got, expected, atol=1e-6, rtol=0):
+            x0, vx, y0, vy, z0, vz, a = expected
             hints = {
                 "z was fitted as z0 + vz t + a t^2 (the model is z0 + vz t + a t^2 / 2: the column of a is t^2 / 2).": np.concatenate(
                     [expected[:6], [-9.81 / 2]]
-                )
+                ),
+                "the coefficients are in np.polyfit's order, highest power first; the exercise asks for "
+                "(x0, vx), (y0, vy), (z0, vz, a), constant first, and a is twice polyfit's t^2 coefficient.": np.array(
+                    [vx, x0, vy, y0, a / 2, vz, z0]
+                ),
+                "the coefficients are reversed, highest power first (np.polyfit's order); the exercise asks for "
+                "(x0, vx), (y0, vy), (z0, vz, a), constant first.": np.array([vx, x0, vy, y0, a, vz, z0]),
             }
             if t_first > 0.0:
                 from ..ballistics import propagate
@@ -105,9 +112,13 @@ def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] 
         t, point = float(as_array(t, (), call + ": the time")), as_array(point, (3,), call + ": the point")
         ref = predict_crossing(TrajectoryFit(cx, cy, cz, 0.0, 10, 0.0))
         if not math.isclose(t, ref.t_cross, abs_tol=1e-9) or not np.allclose(point, ref.point, atol=1e-9, rtol=0):
+            tc = ref.t_cross
+            no_half = np.array([cx[0] + cx[1] * tc, cy[0] + cy[1] * tc, cz[0] + cz[1] * tc + cz[2] * tc**2])
             hint = (
                 " Probably: the sign of T_cross is wrong: T_cross = (y_plane - y0) / vy."
-                if math.isclose(t, -ref.t_cross)
+                if math.isclose(t, -tc)
+                else " Probably: the 1/2 is missing: z(t) = z0 + vz t + a t^2 / 2."
+                if math.isclose(t, tc, abs_tol=1e-9) and np.allclose(point, no_half, atol=1e-9, rtol=0)
                 else ""
             )
             raise AssertionError(

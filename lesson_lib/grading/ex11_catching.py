@@ -9,7 +9,7 @@ from collections.abc import Callable
 import numpy as np
 
 from ..robot import ArmModel
-from .ex01_forward_kinematics import _arm_words, check_arms, random_joints
+from .ex01_forward_kinematics import _arm_words, arm_parameters, check_arms, random_joints
 from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 
 _PASSAGE_CASES = [  # vy (m/s), opening (m), ball radius (m), lip (m)
@@ -90,7 +90,9 @@ def check_cup_velocity(cup_velocity: Callable, n: int = 3, seed: int = 0, atol: 
         for q in random_joints(n, seed + k, arm):
             qdot = rng.uniform(-arm.qdot_max, arm.qdot_max)
             call = f"cup_velocity(q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, arm)"
-            got = as_array(call_student(cup_velocity, q.copy(), qdot.copy(), arm, what=call), (2,), call)
+            got = as_array(
+                call_student(cup_velocity, q.copy(), qdot.copy(), arm_parameters(arm), what=call), (2,), call
+            )
             expected = arm.jacobian(q) @ qdot
             if not np.allclose(got, expected, atol=atol, rtol=0):
                 raise AssertionError(

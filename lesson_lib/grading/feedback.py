@@ -6,7 +6,6 @@ mistake a wrong answer matches (``_diagnose``)."""
 from __future__ import annotations
 
 import contextlib
-import math
 import signal
 import threading
 from collections.abc import Iterator, Sequence
@@ -69,14 +68,23 @@ def time_limit(seconds: float, what: str) -> Iterator[None]:
         signal.signal(signal.SIGALRM, previous)
 
 
+class RemoteCall:
+    """A function that runs elsewhere (``harness.RemoteFunction``: in the submission's
+    confined process): ``call`` sends the arguments and waits at most ``seconds``."""
+
+    def call(self, args: tuple[Any, ...], kwargs: dict[str, Any], seconds: float | None, what: str) -> Any:
+        raise NotImplementedError
+
+    def symbolic(self, adapter: str, args: tuple[Any, ...], what: str, seconds: float) -> Any:
+        raise NotImplementedError
+
+
 def call_student(fn: Any, *args: Any, what: str, seconds: float = CALL_LIMIT_S, **kwargs: Any) -> Any:
     """Call the student's ``fn``; turn "not defined", exceptions and endless loops into
     AssertionErrors that say which call it was."""
     if not callable(fn):
         raise AssertionError(f"{what}: the function is not defined (run its cell first)")
-    from .harness import RemoteFunction
-
-    if isinstance(fn, RemoteFunction):  # the submission's process runs it; the grader bounds the wait
+    if isinstance(fn, RemoteCall):  # the submission's process runs it; the grader bounds the wait
         try:
             return fn.call(args, kwargs, seconds=seconds, what=what)
         except AssertionError:
@@ -111,10 +119,13 @@ def as_array(value: Any, shape: tuple[int, ...], what: str) -> np.ndarray:
         a = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as exc:
         raise AssertionError(f"{what} must return numbers of shape {shape}; it returned {value!r} ({exc})") from None
-    if a.shape != shape and a.size == math.prod(shape):
-        a = a.reshape(shape)
+    if a.shape != shape and [d for d in a.shape if d != 1] == [d for d in shape if d != 1]:
+        a = a.reshape(shape)  # only a column for a row, or a 1-element array for a number
     if a.shape != shape:
-        raise AssertionError(f"{what} must return shape {shape}; it returned shape {a.shape}: {value!r}")
+        transposed = " (its transpose: rows and columns are swapped)" if a.ndim == 2 and a.shape[::-1] == shape else ""
+        raise AssertionError(
+            f"{what} must return shape {shape}; it returned shape {a.shape}{transposed}: {value!r}"[:1500]
+        )
     return a
 
 

@@ -36,7 +36,7 @@ from typing import Any
 
 from .. import sandbox
 from . import wire
-from .feedback import CALL_LIMIT_S
+from .feedback import CALL_LIMIT_S, RemoteCall
 
 _HIDDEN = re.compile(r"BEGIN TEST CONFIG(.*?)END TEST CONFIG", re.S)
 MAX_RESTARTS = 2
@@ -99,13 +99,10 @@ def _master_questions_cached(path: str, mtime: float) -> tuple[Question, ...]:
     return _parse_master(Path(path))
 
 
-def master_questions(exercise: str) -> tuple[Question, ...]:
+def master_questions(master: Path) -> tuple[Question, ...]:
     """The automatically graded questions of an exercise, each with its test cases, read
-    from its master (which only the grader reads)."""
-    from .runner import master_path
-
-    path = master_path(exercise)
-    return _master_questions_cached(str(path), path.stat().st_mtime)
+    from its master notebook (which only the grader reads)."""
+    return _master_questions_cached(str(master), Path(master).stat().st_mtime)
 
 
 def test_function(case: TestCase) -> Callable[..., None]:
@@ -181,6 +178,7 @@ class Session:
     cell_timeout: float
     confined: bool = True
     pipelines: bool = False
+    hide: tuple[Path, ...] = ()  # folders the process must not read (the masters)
     functions: frozenset[str] = frozenset()
     cell_errors: list[str] = field(default_factory=list)
     restarts: int = 0
@@ -199,14 +197,12 @@ class Session:
         if self.confined:
             where = "/tmp/submission"
             argv = [sys.executable, *serve, f"{where}/submission.ipynb", str(self.cell_timeout)]
-            from .runner import exercises_dir
-
             cmd = sandbox.command(
                 argv + (["--pipelines"] if self.pipelines else []),
                 where,
                 inputs={"submission.ipynb": self.notebook},
                 env=_sandbox_env(),
-                hide=[exercises_dir() / "masters"],
+                hide=list(self.hide),
                 keep=[Path(__file__).resolve().parents[2], Path(sys.prefix), Path(sys.base_prefix)],
             )
             limits = sandbox.Limits(cpu_seconds=int(max(10.0, self.deadline - time.monotonic())) + 30)
@@ -356,7 +352,7 @@ class Session:
         return RemoteFunction(self, name) if name in self.functions else None
 
 
-class RemoteFunction:
+class RemoteFunction(RemoteCall):
     """A function of the submission's process, called from the grader: arguments out and
     results back as plain data."""
 

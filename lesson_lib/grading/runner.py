@@ -1,7 +1,8 @@
 """Building and running the autograders: the exercises and where their notebooks are
 (``EXERCISES``, ``exercises_dir``, ``master_path``, ``student_path``), ``otter assign`` on the
-masters (the student notebooks, the autograder zips), and one submission graded in a confined
-child process (``grade_submission``, which gives its ``SubmissionGrade``)."""
+masters (the student notebooks, the autograder zips), and one submission graded
+(``grade_submission``, which gives its ``SubmissionGrade``): its code in a confined process of
+its own, the checks here (``harness``)."""
 
 from __future__ import annotations
 
@@ -196,12 +197,13 @@ def grade_submission(
     with tempfile.TemporaryDirectory(prefix="lesson_lib_sub_") as tmp:
         copy = Path(tmp) / "submission.ipynb"
         shutil.copy(path, copy)
-        session = Session(copy, time.monotonic() + timeout, max(10.0, timeout / 4), confined, pipelines)
+        deadline, cell_timeout = time.monotonic() + timeout, max(10.0, timeout / 4)
+        session = Session(copy, deadline, cell_timeout, confined, pipelines, hide=(exercises_dir() / "masters",))
         try:
             with session:
                 session.start()
                 grade.errors = list(session.cell_errors)
-                for question in master_questions(exercise):
+                for question in master_questions(master_path(exercise)):
                     result = grade_question(question, session)
                     grade.points[question.name] = min(max(result.points, 0.0), grade.possible[question.name])
                     if result.failure:

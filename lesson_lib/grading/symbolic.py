@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from ..robot import ArmModel
-from .feedback import call_student
+from .feedback import RemoteCall, call_student
 
 
 def fk_casadi_values(
@@ -115,10 +115,8 @@ ADAPTERS: dict[str, Callable[..., Any]] = {
 def symbolic_values(fn: Any, adapter: str, *args: Any, what: str, seconds: float = 10.0) -> Any:
     """``ADAPTERS[adapter](fn, *args)``, run where ``fn`` lives: in the submission's confined
     process for a remote function, here for a local one."""
-    from .harness import RemoteFunction
-
     if not callable(fn):
         raise AssertionError(f"{what}: the function is not defined (run its cell first)")
-    if isinstance(fn, RemoteFunction):
+    if isinstance(fn, RemoteCall):
         return fn.symbolic(adapter, args, what=what, seconds=seconds)
     return ADAPTERS[adapter](fn, *args)
