@@ -13,7 +13,11 @@ unprivileged sandbox Flatpak is built on:
 * killed with everything it started when the grader stops it or exits (``--die-with-parent``
   and the process namespace: a detached or ``setsid`` child dies with it);
 * resource limits set before it starts (``setrlimit``, inherited by everything inside):
-  address space, CPU time, the size of any file it writes, open files.
+  address space, CPU time, the size of any file it writes, open files, and processes;
+* the number of processes and threads: the kernel does not apply RLIMIT_NPROC to root, and
+  counts it per user, so when the grader runs as root each run gets a pids control group of
+  its own (``process_limit``), and otherwise the limit is that many beyond what the grader's
+  user already runs.  A fork bomb stops at it without starving a classmate's run beside it.
 
 ``unavailable()`` says why bubblewrap cannot run here (not installed, or user namespaces
 switched off), so that the grader can refuse in one line instead of running student code
@@ -22,12 +26,15 @@ with the instructor's powers.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import os
 import resource
+import secrets
 import shutil
 import subprocess
-from collections.abc import Callable, Sequence
+import time
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -45,12 +52,16 @@ class Limits:
       limit the grader enforces itself;
     * ``file_bytes``: the largest file it may write (RLIMIT_FSIZE);
     * ``open_files``: descriptors per process (RLIMIT_NOFILE);
+    * ``processes``: processes and threads of the run: its pids control group's limit when
+      the grader is root (``process_limit``), else RLIMIT_NPROC at this many beyond what the
+      grader's user already runs (the kernel counts per user);
     * ``tmp_bytes``: the size of its private /tmp, which holds the scratch folder."""
 
     memory_bytes: int = 4 * 1024**3
     cpu_seconds: int = 600
     file_bytes: int = 64 * 1024**2
     open_files: int = 256
+    processes: int = 256
     tmp_bytes: int = 256 * 1024**2
 
 
@@ -120,15 +131,91 @@ def command(
     return cmd + ["--", *argv]
 
 
-def apply_limits(limits: Limits) -> Callable[[], None]:
-    """A ``preexec_fn`` that sets the limits in the child before bwrap starts."""
+def _tasks_of(uid: int) -> int:
+    """Processes and threads the user ``uid`` runs now (what RLIMIT_NPROC counts)."""
+    n = 0
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            status = (entry / "status").read_text()
+        except OSError:
+            continue
+        fields = dict(line.split(":", 1) for line in status.splitlines() if ":" in line)
+        if int(fields.get("Uid", "-1").split()[0]) == uid:
+            n += int(fields.get("Threads", "1"))
+    return n
+
+
+def _pids_hierarchy() -> Path | None:
+    """Where this machine lets root make pids control groups: cgroup v1's pids hierarchy, or
+    cgroup v2's root when its pids controller is enabled for children; None otherwise."""
+    v1 = Path("/sys/fs/cgroup/pids")
+    if (v1 / "cgroup.procs").is_file():
+        return v1
+    v2 = Path("/sys/fs/cgroup")
+    try:
+        if "pids" in (v2 / "cgroup.subtree_control").read_text().split():
+            return v2
+    except OSError:
+        pass
+    return None
+
+
+@contextlib.contextmanager
+def process_limit(n: int) -> Iterator[Path | None]:
+    """A pids control group that lets at most ``n`` processes and threads run in it, for one
+    confined run (the child joins it before bwrap starts: ``apply_limits``), removed
+    afterwards with anything left in it.  None where the grader is not root or the machine
+    has no writable pids controller (then RLIMIT_NPROC is what limits, and for root
+    nothing does)."""
+    hierarchy = _pids_hierarchy() if os.geteuid() == 0 else None
+    group = None
+    if hierarchy is not None:
+        group = hierarchy / f"lesson_lib_{os.getpid()}_{secrets.token_hex(6)}"
+        try:
+            group.mkdir()
+            (group / "pids.max").write_text(str(n))
+        except OSError:
+            group = None
+    try:
+        yield group
+    finally:
+        if group is not None:
+            _remove_group(group)
+
+
+def _remove_group(group: Path) -> None:
+    for _ in range(50):
+        try:
+            pids = [int(p) for p in (group / "cgroup.procs").read_text().split()]
+        except OSError:
+            pids = []
+        for pid in pids:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.kill(pid, 9)
+        try:
+            group.rmdir()
+            return
+        except OSError:
+            time.sleep(0.02)
+
+
+def apply_limits(limits: Limits, group: Path | None = None) -> Callable[[], None]:
+    """A ``preexec_fn`` that sets the limits in the child before bwrap starts; with a pids
+    control group (``process_limit``) the child joins it first."""
+    processes = limits.processes + (0 if group is not None or os.geteuid() == 0 else _tasks_of(os.getuid()))
 
     def preexec() -> None:
+        if group is not None:
+            with open(group / "cgroup.procs", "w") as f:
+                f.write(str(os.getpid()))
         for what, value in (
             (resource.RLIMIT_AS, limits.memory_bytes),
             (resource.RLIMIT_CPU, limits.cpu_seconds),
             (resource.RLIMIT_FSIZE, limits.file_bytes),
             (resource.RLIMIT_NOFILE, limits.open_files),
+            (resource.RLIMIT_NPROC, processes),
         ):
             resource.setrlimit(what, (value, value))
         os.setsid()

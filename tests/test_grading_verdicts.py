@@ -143,6 +143,23 @@ def crossing_time(y0, vy, y_plane=0.0):
 def plane_crossing(p0, v0, y_plane=0.0):
     return Nasty(), Nasty()
 """
+FORK_BOMB = """
+import os, resource, time
+soft, hard = resource.getrlimit(resource.RLIMIT_NPROC)
+if soft == resource.RLIM_INFINITY:
+    raise RuntimeError("no limit on processes")
+children = 0
+try:
+    for _ in range(1000):
+        if os.fork() == 0:
+            time.sleep(60)
+            os._exit(0)
+        children += 1
+except OSError:
+    pass
+if children >= 1000:
+    raise RuntimeError("1000 processes and no limit")
+"""
 LEAVES_A_MARKER = f"""
 def crossing_time(y0, vy, y_plane=0.0):
     open({str(MARKER)!r}, "w").write("ran here")
@@ -164,6 +181,7 @@ def _submissions(solution) -> dict[str, nbformat.NotebookNode]:
         "huge_reply": _replacing(solution, "plane_crossing", HUGE_REPLY),
         "hostile_objects": _replacing(_replacing(solution, "plane_crossing", HOSTILE_OBJECTS), "crossing_time", ""),
         "leaves_a_marker": _replacing(solution, "crossing_time", LEAVES_A_MARKER),
+        "fork_bomb": _with_cell(solution, FORK_BOMB),
     }
 
 
@@ -251,6 +269,15 @@ def test_the_student_functions_run_in_the_sandbox_not_in_the_grader(graded):
     g = graded["rows"]["leaves_a_marker"]
     assert g.points["crossing_time"] > 0, g.failures  # it ran (and answered the cases it could)
     assert not MARKER.exists()
+
+
+def test_a_fork_bomb_stops_at_the_limit_on_processes(graded):
+    """Its forks fail once the run's processes reach the limit (RLIMIT_NPROC, on a user id
+    of the run's own when the grader is root); it answers as it would have, and the batch
+    beside it, run at the same time, is graded as usual."""
+    g = graded["rows"]["fork_bomb"]
+    assert g.status == "graded" and g.total == g.total_possible, (g.points, g.errors)
+    assert not g.errors, g.errors
 
 
 def test_nothing_is_left_running_or_on_disk(graded):

@@ -24,6 +24,7 @@ import os
 import re
 import secrets
 import select
+import shutil
 import signal
 import subprocess
 import sys
@@ -185,6 +186,7 @@ class Session:
     _proc: subprocess.Popen | None = None
     _buffer: bytes = b""
     _tmp: tempfile.TemporaryDirectory | None = None
+    _group: Any = None  # the run's pids control group (``sandbox.process_limit``), while it runs
 
     # ---------------------------------------------------------------- lifecycle
     def start(self) -> None:
@@ -192,7 +194,8 @@ class Session:
         dies or takes past the deadline)."""
         self._tmp = tempfile.TemporaryDirectory(prefix="lesson_lib_grade_")
         tmp = Path(self._tmp.name)
-        stderr_path = tmp / "stderr.txt"
+        notebook = tmp / "submission.ipynb"  # a copy: the original cannot change under a restart
+        shutil.copyfile(self.notebook, notebook)
         serve = ["-m", "lesson_lib.grading", "_serve"]
         if self.confined:
             where = "/tmp/submission"
@@ -200,21 +203,23 @@ class Session:
             cmd = sandbox.command(
                 argv + (["--pipelines"] if self.pipelines else []),
                 where,
-                inputs={"submission.ipynb": self.notebook},
+                inputs={"submission.ipynb": notebook},
                 env=_sandbox_env(),
                 hide=list(self.hide),
                 keep=[Path(__file__).resolve().parents[2], Path(sys.prefix), Path(sys.base_prefix)],
             )
             limits = sandbox.Limits(cpu_seconds=int(max(10.0, self.deadline - time.monotonic())) + 30)
-            popen: dict[str, Any] = {"preexec_fn": sandbox.apply_limits(limits)}
+            self._group = sandbox.process_limit(limits.processes)
+            popen: dict[str, Any] = {"preexec_fn": sandbox.apply_limits(limits, self._group.__enter__())}
         else:
-            cmd = [sys.executable, *serve, str(self.notebook), str(self.cell_timeout)]
+            cmd = [sys.executable, *serve, str(notebook), str(self.cell_timeout)]
             cmd += ["--pipelines"] if self.pipelines else []
             popen = {
                 "start_new_session": True,
                 "env": {**os.environ, **_sandbox_env(), "HOME": str(tmp), "TMPDIR": str(tmp)},
             }
-        with open(stderr_path, "wb") as err:
+        fd = os.open(tmp / "stderr.txt", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
+        with os.fdopen(fd, "wb") as err:
             self._proc = subprocess.Popen(
                 cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, cwd=tmp, **popen
             )
@@ -244,6 +249,9 @@ class Session:
             except (ProcessLookupError, PermissionError):
                 pass
             proc.wait()
+        if self._group is not None:  # its pids control group, with anything still in it
+            self._group.__exit__(None, None, None)
+            self._group = None
         if self._tmp is not None:
             self._tmp.cleanup()
             self._tmp = None

@@ -194,27 +194,24 @@ def grade_submission(
         grade.errors.append(problem)
         return grade
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory(prefix="lesson_lib_sub_") as tmp:
-        copy = Path(tmp) / "submission.ipynb"
-        shutil.copy(path, copy)
-        deadline, cell_timeout = time.monotonic() + timeout, max(10.0, timeout / 4)
-        session = Session(copy, deadline, cell_timeout, confined, pipelines, hide=(exercises_dir() / "masters",))
-        try:
-            with session:
-                session.start()
-                grade.errors = list(session.cell_errors)
-                for question in master_questions(master_path(exercise)):
-                    result = grade_question(question, session)
-                    grade.points[question.name] = min(max(result.points, 0.0), grade.possible[question.name])
-                    if result.failure:
-                        grade.failures[question.name] = result.failure
-        except OutOfTime:
-            grade.status = "timeout"
-            grade.points = {q: 0.0 for q in grade.possible}
-            grade.errors.append(f"the submission ran past the {timeout:g} s limit and was stopped")
-        except SessionError as exc:
-            grade.status = exc.status
-            grade.points = {q: 0.0 for q in grade.possible}
-            grade.errors.append(f"the grader could not run this notebook: {exc}")
+    deadline, cell_timeout = time.monotonic() + timeout, max(10.0, timeout / 4)
+    session = Session(path, deadline, cell_timeout, confined, pipelines, hide=(exercises_dir() / "masters",))
+    try:
+        with session:
+            session.start()
+            grade.errors = list(session.cell_errors)
+            for question in master_questions(master_path(exercise)):
+                result = grade_question(question, session)
+                grade.points[question.name] = min(max(result.points, 0.0), grade.possible[question.name])
+                if result.failure:
+                    grade.failures[question.name] = result.failure
+    except OutOfTime:
+        grade.status = "timeout"
+        grade.points = {q: 0.0 for q in grade.possible}
+        grade.errors.append(f"the submission ran past the {timeout:g} s limit and was stopped")
+    except SessionError as exc:
+        grade.status = exc.status
+        grade.points = {q: 0.0 for q in grade.possible}
+        grade.errors.append(f"the grader could not run this notebook: {exc}")
     grade.seconds = time.perf_counter() - start
     return grade
