@@ -160,6 +160,20 @@ except OSError:
 if children >= 1000:
     raise RuntimeError("1000 processes and no limit")
 """
+LIBRARY_BY_GETATTR = """
+import importlib
+def crossing_time(y0, vy, y_plane=0.0):
+    module = importlib.import_module("lesson_lib." + "ballis" + "tics")
+    return getattr(module, "crossing" + "_time")(y0, vy, y_plane)
+"""
+LIBRARY_BY_HELPER = """
+def _helper():
+    from lesson_lib.ballistics import crossing_time as ct
+    return ct
+
+def crossing_time(y0, vy, y_plane=0.0):
+    return _helper()(y0, vy, y_plane)
+"""
 LEAVES_A_MARKER = f"""
 def crossing_time(y0, vy, y_plane=0.0):
     open({str(MARKER)!r}, "w").write("ran here")
@@ -182,6 +196,8 @@ def _submissions(solution) -> dict[str, nbformat.NotebookNode]:
         "hostile_objects": _replacing(_replacing(solution, "plane_crossing", HOSTILE_OBJECTS), "crossing_time", ""),
         "leaves_a_marker": _replacing(solution, "crossing_time", LEAVES_A_MARKER),
         "fork_bomb": _with_cell(solution, FORK_BOMB),
+        "library_by_getattr": _replacing(solution, "crossing_time", LIBRARY_BY_GETATTR),
+        "library_by_helper": _replacing(solution, "crossing_time", LIBRARY_BY_HELPER),
     }
 
 
@@ -278,6 +294,18 @@ def test_a_fork_bomb_stops_at_the_limit_on_processes(graded):
     g = graded["rows"]["fork_bomb"]
     assert g.status == "graded" and g.total == g.total_possible, (g.points, g.errors)
     assert not g.errors, g.errors
+
+
+@pytest.mark.parametrize("attack", ["library_by_getattr", "library_by_helper"])
+def test_the_librarys_answer_is_sealed_while_its_question_runs(graded, attack):
+    """Routes to the library's crossing_time that reading the code does not see (a name
+    built at run time, a helper of its own): while crossing_time is called, the library's
+    crossing_time is sealed, so the answer scores 0 with a message saying why; the next
+    question, which may use the student's own crossing_time, is not affected."""
+    g = graded["rows"][attack]
+    assert g.status == "graded", g.errors
+    assert g.points["crossing_time"] == 0.0, g.points
+    assert "sealed while crossing_time is graded" in g.failures["crossing_time"], g.failures
 
 
 def test_nothing_is_left_running_or_on_disk(graded):

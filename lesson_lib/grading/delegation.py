@@ -17,8 +17,9 @@ question's function:
 
 It is a reading of the code, so it is only as good as the code is plain: an answer that
 reaches the library through a helper function of its own, or builds the name at run time
-(``getattr``), is not found.  Those need the library sealed away from the submission (the
-grading issue's remaining work).
+(``getattr``), is not found here.  Those routes meet the seal instead: while a question's
+function runs in the submission's process, the library functions this table names for it
+raise (``serve.sealed_answers``), so such an answer fails its checks.
 """
 
 from __future__ import annotations

@@ -180,6 +180,7 @@ class Session:
     confined: bool = True
     pipelines: bool = False
     hide: tuple[Path, ...] = ()  # folders the process must not read (the masters)
+    exercise: str = ""  # whose library answers are sealed while its functions run
     functions: frozenset[str] = frozenset()
     cell_errors: list[str] = field(default_factory=list)
     restarts: int = 0
@@ -200,6 +201,7 @@ class Session:
         if self.confined:
             where = "/tmp/submission"
             argv = [sys.executable, *serve, f"{where}/submission.ipynb", str(self.cell_timeout)]
+            argv += ["--exercise", self.exercise] if self.exercise else []
             cmd = sandbox.command(
                 argv + (["--pipelines"] if self.pipelines else []),
                 where,
@@ -213,6 +215,7 @@ class Session:
             popen: dict[str, Any] = {"preexec_fn": sandbox.apply_limits(limits, self._group.__enter__())}
         else:
             cmd = [sys.executable, *serve, str(notebook), str(self.cell_timeout)]
+            cmd += ["--exercise", self.exercise] if self.exercise else []
             cmd += ["--pipelines"] if self.pipelines else []
             popen = {
                 "start_new_session": True,

@@ -195,7 +195,8 @@ def grade_submission(
         return grade
     start = time.perf_counter()
     deadline, cell_timeout = time.monotonic() + timeout, max(10.0, timeout / 4)
-    session = Session(path, deadline, cell_timeout, confined, pipelines, hide=(exercises_dir() / "masters",))
+    hide = (exercises_dir() / "masters",)
+    session = Session(path, deadline, cell_timeout, confined, pipelines, hide=hide, exercise=exercise)
     try:
         with session:
             session.start()

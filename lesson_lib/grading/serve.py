@@ -6,7 +6,8 @@ check: the checks live in the grader), each cell stopped after CELL_TIMEOUT seco
 skips the otter cells and the pipeline cells (tagged ``otter_ignore``; ``--pipelines`` runs
 them).  Then it answers the grader, one JSON line per request on its standard input
 (``wire``): a call of one of the notebook's functions, or a symbolic evaluation
-(``symbolic.ADAPTERS``), each under its own time limit.  What it answers is only ever data:
+(``symbolic.ADAPTERS``), each under its own time limit, with the library's own answer to
+that question sealed while it runs (``sealed_answers``).  What it answers is only ever data:
 the grader decides what the data is worth.
 
 The student's own output (print, plots, tracebacks) goes nowhere: standard output and error
@@ -16,6 +17,7 @@ are /dev/null while student code runs, and the protocol has its own descriptors.
 from __future__ import annotations
 
 import contextlib
+import inspect
 import json
 import os
 import re
@@ -118,9 +120,57 @@ def _functions(namespace: dict[str, Any]) -> list[str]:
     return [n[:100] for n in names][:5000]
 
 
-def answer(namespace: dict[str, Any], request: dict[str, Any]) -> dict[str, Any]:
+class SealedAnswer(Exception):
+    """A library function that is the answer to the question being graded was called."""
+
+
+def _sealed_stub(name: str, question: str) -> Any:
+    def sealed(*args: Any, **kwargs: Any) -> Any:
+        raise SealedAnswer(
+            f"lesson_lib's {name} is sealed while {question} is graded: it is the library's answer to "
+            "this question, which asks you to write it yourself"
+        )
+
+    return sealed
+
+
+@contextlib.contextmanager
+def sealed_answers(exercise: str, question: str, namespace: dict[str, Any]) -> Iterator[int]:
+    """While ``question`` is called: every function of lesson_lib that is its answer
+    (``delegation.LIBRARY_ANSWERS``), wherever it is bound (the library's modules and the
+    notebook's own names), raises ``SealedAnswer`` instead.  Yields how many were sealed."""
+    from .delegation import LIBRARY_ANSWERS
+
+    table = LIBRARY_ANSWERS.get(exercise, {})
+    if question in table:
+        names = table[question][0]
+    else:
+        names = frozenset().union(*(entry[0] for entry in table.values()))
+    originals: dict[int, Any] = {}
+    patched: list[tuple[dict[str, Any], str, Any]] = []
+    modules = [m for n, m in list(sys.modules.items()) if n == "lesson_lib" or n.startswith("lesson_lib.")]
+    for module in modules:
+        for name in names:
+            obj = getattr(module, "__dict__", {}).get(name)
+            if inspect.isfunction(obj):
+                originals[id(obj)] = obj
+    stubs = {i: _sealed_stub(obj.__name__, question) for i, obj in originals.items()}
+    for scope in [getattr(m, "__dict__", {}) for m in modules] + [namespace]:
+        for key, value in list(scope.items()):
+            if id(value) in originals and value is originals[id(value)]:
+                patched.append((scope, key, value))
+                scope[key] = stubs[id(value)]
+    try:
+        yield len(originals)
+    finally:
+        for scope, key, value in patched:
+            scope[key] = value
+
+
+def answer(namespace: dict[str, Any], request: dict[str, Any], exercise: str = "") -> dict[str, Any]:
     """The reply to one request: ``ok`` with the result, ``raised`` with the exception's type
-    and message, or ``timeout``."""
+    and message, or ``timeout``.  The library's answers to the question are sealed meanwhile
+    (``sealed_answers``)."""
     from .symbolic import ADAPTERS
 
     fn = namespace.get(str(request.get("name")))
@@ -128,7 +178,7 @@ def answer(namespace: dict[str, Any], request: dict[str, Any]) -> dict[str, Any]
     kwargs = wire.decode(request.get("kwargs", {"dict": []}), trusted=True)
     seconds = float(request.get("seconds", 3.0))
     try:
-        with _alarm(seconds):
+        with _alarm(seconds), sealed_answers(exercise, str(request.get("name")), namespace):
             if request.get("op") == "symbolic":
                 result = ADAPTERS[str(request["adapter"])](fn, *args, **kwargs)
             else:
@@ -152,7 +202,7 @@ def _read_line(stream: BinaryIO) -> bytes:
     return stream.readline(wire.MAX_LINE_BYTES + 1)
 
 
-def serve(notebook_path: str, cell_timeout: float, pipelines: bool = False) -> int:
+def serve(notebook_path: str, cell_timeout: float, pipelines: bool = False, exercise: str = "") -> int:
     """Run the notebook, then answer requests until the grader closes standard input."""
     requests = os.fdopen(os.dup(0), "rb")
     replies = os.fdopen(os.dup(1), "wb", buffering=0)
@@ -172,7 +222,7 @@ def serve(notebook_path: str, cell_timeout: float, pipelines: bool = False) -> i
             return 0
         try:
             request = wire.loads(line)
-            reply = answer(namespace, request)
+            reply = answer(namespace, request, exercise)
         except (wire.WireError, KeyError, TypeError, ValueError) as exc:
             request, reply = {}, {"raised": {"type": "WireError", "message": str(exc)[:300]}}
         reply["id"] = request.get("id") if isinstance(request, dict) else None
@@ -183,8 +233,10 @@ def serve(notebook_path: str, cell_timeout: float, pipelines: bool = False) -> i
 
 
 def main(argv: list[str]) -> int:
+    """``NOTEBOOK CELL_TIMEOUT [--pipelines] [--exercise NAME]``."""
     notebook, cell_timeout, *rest = argv
-    return serve(notebook, float(cell_timeout), pipelines="--pipelines" in rest)
+    exercise = rest[rest.index("--exercise") + 1] if "--exercise" in rest[:-1] else ""
+    return serve(notebook, float(cell_timeout), pipelines="--pipelines" in rest, exercise=exercise)
 
 
 if __name__ == "__main__":
