@@ -271,7 +271,7 @@ def batch(built, tmp_path_factory):
         nbformat.write(_with_replaced(_solution_nb(built, name), repl), folder / f"{label}_{name}.ipynb")
         kinds[f"{label}_{name}.ipynb"] = (label, name)
     start = time.perf_counter()
-    grades, skipped = grading.grade_folder(folder, timeout=BATCH_TIMEOUT_S, workers=2)
+    grades, skipped = grading.grade_folder(folder, timeout=BATCH_TIMEOUT_S, workers=2, seed=0)
     seconds = time.perf_counter() - start
     by_file = {Path(g.submission).name: g for g in grades}
     return {"grades": by_file, "kinds": kinds, "skipped": skipped, "seconds": seconds, "folder": folder}
@@ -345,6 +345,20 @@ def test_solution_scores_full_marks(batch, name):
     assert g.status == "graded", g.errors
     assert g.total == g.total_possible > 0, f"{name}: the solution scored {g.points} of {g.possible}: {g.failures}"
     assert not g.errors, f"{name}: the solution notebook raised: {g.errors}"
+
+
+def test_every_solution_scores_full_marks_whatever_the_run_seed(built, tmp_path):
+    """The checks draw their random cases from the run's seed: the masters' solutions must
+    score full marks on whatever a run draws (five seeds here, every exercise)."""
+    folder = tmp_path / "solutions"
+    folder.mkdir()
+    for name in EXERCISES:
+        nbformat.write(_solution_nb(built, name), folder / f"solution_{name}.ipynb")
+    for seed in (1, 2, 3, 4, 5):
+        grades, _ = grading.grade_folder(folder, timeout=BATCH_TIMEOUT_S, workers=2, seed=seed)
+        for g in grades:
+            assert g.seed == seed
+            assert g.total == g.total_possible, f"seed {seed}, {g.exercise}: {g.points} {g.failures}"
 
 
 @pytest.mark.parametrize("name", EXERCISES)

@@ -161,3 +161,20 @@ def test_the_usual_slips_of_the_issue_are_named():
 
     with pytest.raises(AssertionError, match="its transpose"):
         grading.check_node_bounds(transposed)
+
+
+def test_a_lookup_table_of_the_hidden_cases_fails_on_the_runs_own_draws():
+    """A submission can read the hidden cases written in the library and tabulate their
+    answers beforehand; the cases drawn from the run's seed are not among them."""
+    from lesson_lib.ballistics import crossing_time
+    from lesson_lib.grading.ex02_plane_crossing import _crossing_time_cases
+    from lesson_lib.grading.feedback import run_seed
+
+    table = {case: crossing_time(*case) for case in _crossing_time_cases(True) + _crossing_time_cases(False)}
+
+    def looked_up(y0, vy, y_plane=0.0):
+        return table.get((y0, vy, y_plane), 0.0)
+
+    grading.check_crossing_time(looked_up, hidden=True)  # outside a run: the table has every case
+    with run_seed(77), pytest.raises(AssertionError, match="T_cross"):
+        grading.check_crossing_time(looked_up, hidden=True)

@@ -11,14 +11,22 @@ import numpy as np
 from .. import scenarios
 from ..ballistics import BallState, NoCrossing
 from .ex01_forward_kinematics import DEMO_THROW
-from .feedback import CALL_LIMIT_S, _diagnose, as_array, as_pair, call_student, case_seed, fmt, time_limit
+from .feedback import CALL_LIMIT_S, _diagnose, as_array, as_pair, call_student, case_seed, drawn_cases, fmt, time_limit
 
 
 # ============================================================ 02 plane crossing
 def _crossing_time_cases(hidden: bool) -> list[tuple[float, float, float]]:
     if not hidden:
         return [(3.0, -3.0, 0.0), (2.5, -4.0, 0.0)]
-    return [(3.7, -2.2, 0.0), (-2.0, 2.5, 0.0), (3.0, -3.0, 0.5), (1.0, -1.0, 1.0)]
+    return [(3.7, -2.2, 0.0), (-2.0, 2.5, 0.0), (3.0, -3.0, 0.5), (1.0, -1.0, 1.0)] + drawn_cases(
+        202, 3, _draw_approach
+    )
+
+
+def _draw_approach(rng: np.random.Generator) -> tuple[float, float, float]:
+    """A ball 1-5 m from a plane at -0.5 to 0.5 m, on either side, moving towards it at 1-5 m/s."""
+    side, y_plane = float(rng.choice([-1.0, 1.0])), round(float(rng.uniform(-0.5, 0.5)), 3)
+    return round(y_plane + side * float(rng.uniform(1, 5)), 3), round(-side * float(rng.uniform(1, 5)), 3), y_plane
 
 
 def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:

@@ -12,15 +12,23 @@ import numpy as np
 from .. import scenarios
 from ..robot import load_arm
 from .ex02_plane_crossing import _throws
-from .feedback import _diagnose, as_array, as_pair, call_student, fmt, fmt_q
+from .feedback import _diagnose, as_array, as_pair, call_student, drawn_cases, fmt, fmt_q
 
 
 # ============================================================ 05 fixed horizon and feasibility
+def _draw_horizon(rng: np.random.Generator) -> tuple[float, float, int]:
+    t_now = round(float(rng.uniform(0.0, 1.0)), 3)
+    return round(t_now + float(rng.uniform(0.1, 1.5)), 3), t_now, int(rng.choice([5, 10, 20, 40]))
+
+
 def check_fixed_horizon(
-    fixed_horizon: Callable, cases: Sequence[tuple[float, float, int]] = ((1.0, 0.15, 20), (0.95, 0.45, 10))
+    fixed_horizon: Callable,
+    cases: Sequence[tuple[float, float, int]] = ((1.0, 0.15, 20), (0.95, 0.45, 10)),
+    drawn: int = 0,
 ) -> None:
-    """fixed_horizon(t_cross, t_now, N) = (T, dt): T = t_cross - t_now, the time left; dt = T / N."""
-    for t_cross, t_now, N in cases:
+    """fixed_horizon(t_cross, t_now, N) = (T, dt): T = t_cross - t_now, the time left; dt = T / N.
+    ``drawn`` more cases come from the run's seed (``drawn_cases``)."""
+    for t_cross, t_now, N in list(cases) + drawn_cases(505, drawn, _draw_horizon):
         call = f"fixed_horizon(t_cross = {t_cross}, t_now = {t_now}, N = {N})"
         T, dt = as_pair(call_student(fixed_horizon, t_cross, t_now, N, what=call), call)
         T, dt = float(as_array(T, (), call + ": T")), float(as_array(dt, (), call + ": dt"))
@@ -69,12 +77,23 @@ def _interval_mistakes(case: tuple) -> dict[str, np.ndarray]:
     }
 
 
-def check_reachable_interval(reachable_interval: Callable, cases: Sequence[tuple] = tuple(_INTERVAL_CASES[:3])) -> None:
+def _draw_interval(rng: np.random.Generator) -> tuple:
+    lower, upper = round(-float(rng.uniform(0.5, 3)), 3), round(float(rng.uniform(0.5, 3)), 3)
+    v_max, a_max = round(float(rng.uniform(1, 5)), 3), round(float(rng.uniform(2, 10)), 3)
+    q = round(float(rng.uniform(lower + 0.05, upper - 0.05)), 3)
+    qdot = round(float(rng.uniform(-0.9, 0.9)) * v_max, 3)
+    return q, qdot, lower, upper, v_max, a_max, round(float(rng.uniform(0.1, 1.5)), 3), int(rng.choice([10, 20]))
+
+
+def check_reachable_interval(
+    reachable_interval: Callable, cases: Sequence[tuple] = tuple(_INTERVAL_CASES[:3]), drawn: int = 0
+) -> None:
     """reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N) = [q_min, q_max] after N
-    steps of T / N, accelerating as hard as the limits allow as early as possible."""
+    steps of T / N, accelerating as hard as the limits allow as early as possible.  ``drawn``
+    more cases come from the run's seed (``drawn_cases``)."""
     from ..feasibility import reachable_interval as reference
 
-    for case in cases:
+    for case in list(cases) + drawn_cases(506, drawn, _draw_interval):
         call = "reachable_interval(q = {}, qdot = {}, lower = {}, upper = {}, v_max = {}, a_max = {}, T = {}, N = {})".format(
             *case
         )

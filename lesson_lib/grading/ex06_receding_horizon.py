@@ -10,7 +10,7 @@ from typing import Any
 import numpy as np
 
 from ..robot import load_arm
-from .feedback import as_array, as_pair, call_student, case_seed, fmt
+from .feedback import as_array, as_pair, call_student, case_seed, drawn_cases, fmt
 
 
 # ============================================================ 06 receding horizon
@@ -68,15 +68,24 @@ def check_plan_state_at(plan_state_at: Callable, plan: Any = None, n: int = 25, 
 
 
 def check_shifted_warm_start(
-    shifted_warm_start: Callable, plan: Any = None, cases: Sequence[tuple[float, float]] = ((0.05, 0.8),)
+    shifted_warm_start: Callable,
+    plan: Any = None,
+    cases: Sequence[tuple[float, float]] = ((0.05, 0.8),),
+    drawn: int = 0,
 ) -> None:
     """shifted_warm_start(X, U, T_prev, elapsed, x0, T) = (X_guess, U_guess): the previous plan
     re-sampled at the new nodes elapsed + k T / N (controls at the middle of each new interval),
-    with the first node replaced by the measured state x0."""
+    with the first node replaced by the measured state x0.  ``drawn`` more (elapsed, T) come
+    from the run's seed: 0.02-0.3 s into the plan, the time left give or take 50 ms."""
     from ..mpc import shifted_guess, unpack
 
     plan = plan if plan is not None else reference_plan()
-    for elapsed, T in cases:
+
+    def draw(rng: np.random.Generator) -> tuple[float, float]:
+        elapsed = round(float(rng.uniform(0.02, 0.3)), 4)
+        return elapsed, round(max(0.2, plan.T - elapsed + float(rng.uniform(-0.05, 0.05))), 4)
+
+    for elapsed, T in list(cases) + drawn_cases(606, drawn, draw):
         x0 = plan.state_at(elapsed) + np.array([0.01, -0.01, 0.01, 0.02, 0.0, -0.02])
         call = f"shifted_warm_start(X, U, T_prev = {plan.T:.3f}, elapsed = {elapsed}, x0, T = {T})"
         out = call_student(shifted_warm_start, plan.X.copy(), plan.U.copy(), plan.T, elapsed, x0.copy(), T, what=call)

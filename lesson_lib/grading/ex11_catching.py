@@ -10,7 +10,7 @@ import numpy as np
 
 from ..robot import ArmModel
 from .ex01_forward_kinematics import _arm_words, arm_parameters, check_arms, random_joints
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, drawn_cases, fmt
 
 _PASSAGE_CASES = [  # vy (m/s), opening (m), ball radius (m), lip (m)
     (-3.0, 0.20, 0.03, 0.01),
@@ -47,9 +47,17 @@ def _passage_mistakes(vy: float, opening: float, r: float, lip: float) -> dict[s
     }
 
 
+def _draw_passage(rng: np.random.Generator) -> tuple[float, float, float, float]:
+    """A ball of 2-5 cm radius at 1-6 m/s either way, into an opening with 2-8 cm to spare and a 0.5-2 cm lip."""
+    r = round(float(rng.uniform(0.02, 0.05)), 3)
+    opening = round(2 * r + float(rng.uniform(0.04, 0.16)), 3)
+    vy = round(float(rng.choice([-1.0, 1.0]) * rng.uniform(1, 6)), 3)
+    return vy, opening, r, round(float(rng.uniform(0.005, 0.02)), 4)
+
+
 def check_passage(passage: Callable, hidden: bool = False) -> None:
     """passage(vy, opening, ball_radius, lip) = (tau, v_max) of ``reference_passage``."""
-    for vy, opening, r, lip in _PASSAGE_HIDDEN if hidden else _PASSAGE_CASES:
+    for vy, opening, r, lip in _PASSAGE_HIDDEN + drawn_cases(1111, 3, _draw_passage) if hidden else _PASSAGE_CASES:
         call = f"passage(vy = {vy}, opening = {opening}, ball_radius = {r}, lip = {lip})"
         tau, v_max = as_pair(call_student(passage, vy, opening, r, lip, what=call), call)
         got = np.array([float(as_array(tau, (), call + "[0]")), float(as_array(v_max, (), call + "[1]"))])

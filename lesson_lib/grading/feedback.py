@@ -8,7 +8,7 @@ from __future__ import annotations
 import contextlib
 import signal
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -32,6 +32,13 @@ def run_seed(seed: int | None) -> Iterator[None]:
         yield
     finally:
         _RUN_SEED[0] = previous
+
+
+def drawn_cases(seed: int, n: int, draw: Callable[[np.random.Generator], tuple]) -> list[tuple]:
+    """``n`` cases drawn by ``draw`` from ``case_seed(seed)``: beside a check's fixed cases,
+    the ones a submission cannot look up (when grading they change with the run's seed)."""
+    rng = np.random.default_rng(case_seed(seed))
+    return [draw(rng) for _ in range(n)]
 
 
 def case_seed(seed: int) -> int:
