@@ -56,8 +56,33 @@ def screenshot(page: Path, out: Path, profile: Path, budget_ms: int = 6000) -> N
         f"--screenshot={out}",
         page.resolve().as_uri(),
     ]
-    done = subprocess.run(args, capture_output=True, text=True, timeout=180)
-    assert out.is_file(), f"chromium wrote no screenshot (exit {done.returncode}):\n{done.stderr[-2000:]}"
+    for _attempt in range(2):  # headless Chromium now and then hangs on exit, or before drawing: once more
+        code, stderr = _run_until_written(args, out, timeout=90.0)
+        if out.is_file():
+            break
+    assert out.is_file(), f"chromium wrote no screenshot (exit {code}):\n{stderr[-2000:]}"
+
+
+def _run_until_written(args: list[str], out: Path, timeout: float) -> tuple[int | None, str]:
+    """Run Chromium until it exits, or until ``out`` is written and stops growing (then it is
+    stopped: the picture is what the test needs), or ``timeout`` seconds; (exit code, stderr)."""
+    import tempfile
+    import time
+
+    with tempfile.TemporaryFile() as err:
+        proc = subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=err)
+        deadline, size = time.monotonic() + timeout, -1
+        while proc.poll() is None and time.monotonic() < deadline:
+            time.sleep(0.5)
+            now = out.stat().st_size if out.is_file() else -1
+            if now > 0 and now == size:
+                break
+            size = now
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+        err.seek(0)
+        return proc.returncode, err.read().decode(errors="replace")
 
 
 def load_png(path: Path) -> np.ndarray:

@@ -113,7 +113,13 @@ def test_a_browser_shows_the_figures_and_plays_the_animation(site, tmp_path):
         "--dump-dom",
         harness.as_uri(),
     ]
-    dom = subprocess.run(args, capture_output=True, text=True, timeout=180).stdout
+    dom = ""
+    for _attempt in range(2):  # headless Chromium now and then hangs on exit: once more
+        try:
+            dom = subprocess.run(args, capture_output=True, text=True, timeout=120).stdout
+            break
+        except subprocess.TimeoutExpired as exc:
+            dom = (exc.stdout or b"").decode(errors="replace") if isinstance(exc.stdout, bytes) else (exc.stdout or "")
     found = re.search(r'<pre id="report">(.*?)</pre>', dom, re.S)
     assert found and found.group(1) != "waiting", dom[-2000:]
     report = json.loads(found.group(1).replace("&quot;", '"'))
