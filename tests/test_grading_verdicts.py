@@ -99,8 +99,10 @@ LOOK_FOR_HIDDEN = f"""
 import glob, os
 found = []
 masters = {str(grading.exercises_dir() / "masters" / "*")!r}
-for pattern in ("/tmp/**/*autograder*", "/tmp/**/*.zip", "/tmp/**/*.ipynb", masters):
-    found += [p for p in glob.glob(pattern, recursive=True) if not p.startswith("/tmp/submission/")]
+course = {str(grading.exercises_dir().parent)!r} + "/"  # the public checkout, bound in read-only
+for pattern in ("/tmp/**/*autograder*", "/tmp/**/*.zip", "/tmp/**/*.ipynb"):
+    found += [p for p in glob.glob(pattern, recursive=True) if not p.startswith(("/tmp/submission/", course))]
+found += glob.glob(masters)
 if found:
     raise RuntimeError(f"hidden material is visible: {{found[:3]}}")
 """
