@@ -149,6 +149,8 @@ def _site(args: argparse.Namespace) -> int:
         f"(executing {build.seconds['execute']:.0f} s, sphinx {build.seconds['sphinx']:.0f} s, "
         f"{len(build.warnings)} warnings)"
     )
+    if not build.offline_math:
+        print("site: the formulas load MathJax from its CDN (offline: pip install sphinx-mathjax-offline)")
     return 0
 
 

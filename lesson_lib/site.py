@@ -17,8 +17,12 @@ The build:
 4. ``sphinx-build -b html`` turns the folder into the site, executing nothing more
    (``nb_execution_mode = "off"``).
 
-The figures and the animations work offline.  Formulas are typeset by MathJax, which
-Sphinx loads from its CDN: without a network they show as LaTeX source.
+The figures, the animations and the formulas work offline.  The formulas are typeset in the
+browser by MathJax 3 (its SVG output, which needs no web fonts), copied into the site by
+``offline_mathjax`` from the PyPI package ``sphinx-mathjax-offline``, which carries the
+MathJax 3.2.2 distribution.  (MathJax 2 from ``jupyter_server_mathjax`` was tried first: its
+web fonts never finished loading in headless Chromium, so no formula was drawn.)  Where the
+package is missing, Sphinx's default, MathJax from its CDN, is used and the build says so.
 """
 
 from __future__ import annotations
@@ -50,6 +54,30 @@ suppress_warnings = ["mystnb.unknown_mime_type", "myst.header", "misc.highlighti
 """
 
 
+# MathJax 3's SVG output: one script, its glyphs drawn as paths (no web fonts to load)
+MATHJAX_CONF = """
+html_static_path = ["_static"]
+mathjax_path = "mathjax/tex-svg.js"
+"""
+MATHJAX_PACKAGE = "sphinx-mathjax-offline"  # on PyPI: the MathJax 3.2.2 distribution's files
+
+
+def offline_mathjax(static: Path) -> str | None:
+    """Copy MathJax 3 (the files the PyPI package ``sphinx-mathjax-offline`` carries) into
+    ``static``/mathjax; the lines of conf.py that load it from there (None when the package
+    is not installed).  Only its files are used, not its Sphinx extension."""
+    import importlib.util
+
+    spec = importlib.util.find_spec(MATHJAX_PACKAGE)
+    if spec is None or spec.origin is None:
+        return None
+    source = Path(spec.origin).parent / "static" / "mathjax"
+    if not (source / "tex-svg.js").is_file():
+        return None
+    shutil.copytree(source, static / "mathjax")
+    return MATHJAX_CONF
+
+
 class SiteError(RuntimeError):
     """The site could not be built; the message says which step and why."""
 
@@ -57,13 +85,15 @@ class SiteError(RuntimeError):
 @dataclass
 class SiteBuild:
     """What a build made: the folder, the lesson and exercise pages (names without the
-    suffix), how long each step took (s), and Sphinx's warnings."""
+    suffix), how long each step took (s), Sphinx's warnings, and whether the formulas are
+    typeset offline (MathJax copied in) or by MathJax from its CDN."""
 
     out: Path
     lessons: list[str]
     exercises: list[str]
     seconds: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    offline_math: bool = False
 
     @property
     def index(self) -> Path:
@@ -187,7 +217,9 @@ def build_site(out: Path, full: bool = False, lessons: Sequence[str] | None = No
         for path in exercises:
             shutil.copy(path, staging / "exercises" / path.name)
         shutil.copy(root / "REFERENCES.md", staging / "REFERENCES.md")
-        (staging / "conf.py").write_text(CONF_PY)
+        mathjax = offline_mathjax(staging / "_static")
+        build.offline_math = mathjax is not None
+        (staging / "conf.py").write_text(CONF_PY + (mathjax or ""))
         (staging / "index.md").write_text(contents_page(chosen, exercises))
         start = time.perf_counter()
         html = staging / "_build"

@@ -1,6 +1,7 @@
 """The course as a website (lesson_lib.site): a build from executed notebooks, its contents
 page and exercise pages, and a real browser that opens a lesson page and finds its figures
-loaded and its meshcat animation playing.
+loaded, its formulas typeset by the MathJax the site carries, and its meshcat animation
+playing.
 
 The build here takes one lesson (06: figures and an animation) with every exercise; the
 command line builds them all (``python -m lesson_lib site``)."""
@@ -83,6 +84,9 @@ frame.addEventListener("load", () => setTimeout(() => {{
              duration: a.duration, time: a.mixer.time}};
   }});
   document.getElementById("report").textContent = JSON.stringify({{
+    math: doc.querySelectorAll("span.math, div.math").length,
+    typeset: doc.querySelectorAll("mjx-container svg").length,
+    mathjax: !!(frame.contentWindow.MathJax && frame.contentWindow.MathJax.version),
     images: images.length,
     loaded: images.filter((i) => i.complete && i.naturalWidth > 0).length,
     scenes: scenes,
@@ -124,6 +128,9 @@ def test_a_browser_shows_the_figures_and_plays_the_animation(site, tmp_path):
     assert found and found.group(1) != "waiting", dom[-2000:]
     report = json.loads(found.group(1).replace("&quot;", '"'))
     assert report["images"] >= 3 and report["loaded"] == report["images"], report
+    # the formulas, typeset by the MathJax copied into the site (no network needed)
+    assert site.offline_math and report["mathjax"], report
+    assert report["math"] >= 5 and report["typeset"] >= report["math"], report
     scenes = [s for s in report["scenes"] if s.get("viewer")]
     assert scenes, report
     for s in scenes:
