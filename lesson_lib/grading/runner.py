@@ -132,18 +132,9 @@ class SubmissionGrade:
 def question_points(name: str) -> dict[str, float]:
     """The automatically graded questions of an exercise and their points, read from its
     master (its written questions, ``manual: true``, are marked by hand: ``written``)."""
-    import nbformat
-    import yaml
+    from .harness import master_questions
 
-    nb = nbformat.read(master_path(name), as_version=4)
-    out = {}
-    for cell in nb.cells:
-        src = cell.source.lstrip()
-        if cell.cell_type == "raw" and src.upper().startswith("# BEGIN QUESTION"):
-            cfg = yaml.safe_load("\n".join(src.splitlines()[1:])) or {}
-            if not cfg.get("manual"):
-                out[str(cfg["name"])] = float(cfg.get("points", 1))
-    return out
+    return {q.name: q.points for q in master_questions(master_path(name))}
 
 
 def notebook_problem(path: Path) -> str | None:
