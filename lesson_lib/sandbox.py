@@ -14,10 +14,12 @@ unprivileged sandbox Flatpak is built on:
   and the process namespace: a detached or ``setsid`` child dies with it);
 * resource limits set before it starts (``setrlimit``, inherited by everything inside):
   address space, CPU time, the size of any file it writes, open files, and processes;
-* the number of processes and threads: the kernel does not apply RLIMIT_NPROC to root, and
-  counts it per user, so when the grader runs as root each run gets a pids control group of
-  its own (``process_limit``), and otherwise the limit is that many beyond what the grader's
-  user already runs.  A fork bomb stops at it without starving a classmate's run beside it.
+* the number of processes and threads, and the memory of them all together: the kernel does
+  not apply RLIMIT_NPROC to root, counts it per user, and RLIMIT_AS is per process, so when
+  the grader runs as root each run gets pids and memory control groups of its own
+  (``control_groups``); otherwise the process limit is that many beyond what the grader's
+  user already runs.  A fork bomb, or many processes each holding memory, stops at the
+  limit without starving a classmate's run beside it.
 
 ``unavailable()`` says why bubblewrap cannot run here (not installed, or user namespaces
 switched off), so that the grader can refuse in one line instead of running student code
@@ -53,15 +55,19 @@ class Limits:
     * ``file_bytes``: the largest file it may write (RLIMIT_FSIZE);
     * ``open_files``: descriptors per process (RLIMIT_NOFILE);
     * ``processes``: processes and threads of the run: its pids control group's limit when
-      the grader is root (``process_limit``), else RLIMIT_NPROC at this many beyond what the
-      grader's user already runs (the kernel counts per user);
-    * ``tmp_bytes``: the size of its private /tmp, which holds the scratch folder."""
+      the grader is root (``control_groups``), else RLIMIT_NPROC at this many beyond what
+      the grader's user already runs (the kernel counts per user);
+    * ``total_memory_bytes``: the memory of everything the run starts, together (its memory
+      control group, when the grader is root): RLIMIT_AS alone allows that much per process;
+    * ``tmp_bytes``: the size of its private /tmp, which holds the scratch folder, and of
+      its /dev/shm."""
 
     memory_bytes: int = 4 * 1024**3
     cpu_seconds: int = 600
     file_bytes: int = 64 * 1024**2
     open_files: int = 256
     processes: int = 256
+    total_memory_bytes: int = 3 * 1024**3
     tmp_bytes: int = 256 * 1024**2
 
 
@@ -112,7 +118,7 @@ def command(
         raise RuntimeError(f"bubblewrap (bwrap) is not installed: {INSTALL_HINT}")
     cmd = [bwrap, *_namespaces(), "--ro-bind", "/", "/", "--dev", "/dev", "--proc", "/proc"]
     size = str(limits.tmp_bytes)
-    cmd += ["--size", size, "--tmpfs", "/tmp"]
+    cmd += ["--size", size, "--tmpfs", "/tmp", "--size", size, "--tmpfs", "/dev/shm"]
     for folder in keep:
         real = Path(folder).resolve()
         if real.is_dir() and Path("/tmp") in real.parents:
@@ -147,41 +153,58 @@ def _tasks_of(uid: int) -> int:
     return n
 
 
-def _pids_hierarchy() -> Path | None:
-    """Where this machine lets root make pids control groups: cgroup v1's pids hierarchy, or
-    cgroup v2's root when its pids controller is enabled for children; None otherwise."""
-    v1 = Path("/sys/fs/cgroup/pids")
-    if (v1 / "cgroup.procs").is_file():
-        return v1
-    v2 = Path("/sys/fs/cgroup")
+def _v1_hierarchy(controller: str) -> Path | None:
+    """cgroup v1's hierarchy of one controller, where it is mounted (None otherwise)."""
+    path = Path("/sys/fs/cgroup") / controller
+    return path if (path / "cgroup.procs").is_file() else None
+
+
+def _v2_root(controllers: Sequence[str]) -> Path | None:
+    """cgroup v2's root when every one of ``controllers`` is enabled for its children."""
+    root = Path("/sys/fs/cgroup")
     try:
-        if "pids" in (v2 / "cgroup.subtree_control").read_text().split():
-            return v2
+        enabled = (root / "cgroup.subtree_control").read_text().split()
     except OSError:
-        pass
-    return None
+        return None
+    return root if all(c in enabled for c in controllers) else None
 
 
 @contextlib.contextmanager
-def process_limit(n: int) -> Iterator[Path | None]:
-    """A pids control group that lets at most ``n`` processes and threads run in it, for one
-    confined run (the child joins it before bwrap starts: ``apply_limits``), removed
-    afterwards with anything left in it.  None where the grader is not root or the machine
-    has no writable pids controller (then RLIMIT_NPROC is what limits, and for root
-    nothing does)."""
-    hierarchy = _pids_hierarchy() if os.geteuid() == 0 else None
-    group = None
-    if hierarchy is not None:
-        group = hierarchy / f"lesson_lib_{os.getpid()}_{secrets.token_hex(6)}"
-        try:
-            group.mkdir()
-            (group / "pids.max").write_text(str(n))
-        except OSError:
-            group = None
+def control_groups(limits: Limits) -> Iterator[list[Path]]:
+    """Control groups for one confined run: at most ``limits.processes`` processes and
+    threads, and ``limits.total_memory_bytes`` of memory for everything in it together
+    (shared memory and its /tmp included).  The child joins them before bwrap starts
+    (``apply_limits``); they are removed afterwards with anything left in them.  Empty
+    where the grader is not root or the machine has no writable pids and memory controllers
+    (then RLIMIT_NPROC limits the processes, which does nothing for root, and only the
+    per-process RLIMIT_AS limits memory)."""
+    groups: list[Path] = []
+    if os.geteuid() == 0:
+        name = f"lesson_lib_{os.getpid()}_{secrets.token_hex(6)}"
+        v2 = _v2_root(("pids", "memory"))
+        if v2 is not None:
+            settings = [(v2 / name, {"pids.max": limits.processes, "memory.max": limits.total_memory_bytes})]
+        else:
+            settings = []
+            for controller, values in (
+                ("pids", {"pids.max": limits.processes}),
+                ("memory", {"memory.limit_in_bytes": limits.total_memory_bytes}),
+            ):
+                hierarchy = _v1_hierarchy(controller)
+                if hierarchy is not None:
+                    settings.append((hierarchy / name, values))
+        for group, values in settings:
+            try:
+                group.mkdir()
+                groups.append(group)
+                for key, value in values.items():
+                    (group / key).write_text(str(value))
+            except OSError:
+                continue
     try:
-        yield group
+        yield groups
     finally:
-        if group is not None:
+        for group in groups:
             _remove_group(group)
 
 
@@ -201,13 +224,13 @@ def _remove_group(group: Path) -> None:
             time.sleep(0.02)
 
 
-def apply_limits(limits: Limits, group: Path | None = None) -> Callable[[], None]:
-    """A ``preexec_fn`` that sets the limits in the child before bwrap starts; with a pids
-    control group (``process_limit``) the child joins it first."""
-    processes = limits.processes + (0 if group is not None or os.geteuid() == 0 else _tasks_of(os.getuid()))
+def apply_limits(limits: Limits, groups: Sequence[Path] = ()) -> Callable[[], None]:
+    """A ``preexec_fn`` that sets the limits in the child before bwrap starts; the child
+    first joins the run's control groups (``control_groups``)."""
+    processes = limits.processes + (0 if groups or os.geteuid() == 0 else _tasks_of(os.getuid()))
 
     def preexec() -> None:
-        if group is not None:
+        for group in groups:
             with open(group / "cgroup.procs", "w") as f:
                 f.write(str(os.getpid()))
         for what, value in (

@@ -178,3 +178,16 @@ def test_a_lookup_table_of_the_hidden_cases_fails_on_the_runs_own_draws():
     grading.check_crossing_time(looked_up, hidden=True)  # outside a run: the table has every case
     with run_seed(77), pytest.raises(AssertionError, match="T_cross"):
         grading.check_crossing_time(looked_up, hidden=True)
+
+
+def test_a_crossing_time_that_always_raises_earns_nothing_for_never():
+    """The 'never crosses' check passes only a crossing_time that also answers for a ball that
+    does cross: one that always raises NoCrossing is not right about either."""
+    from lesson_lib.ballistics import NoCrossing, crossing_time
+
+    def always_raises(y0, vy, y_plane=0.0):
+        raise NoCrossing("whatever")
+
+    grading.check_crossing_time_never(crossing_time)
+    with pytest.raises(AssertionError, match=r"vy = -3.0, y_plane = 0.0\) raised NoCrossing"):
+        grading.check_crossing_time_never(always_raises)

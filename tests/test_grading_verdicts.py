@@ -103,6 +103,7 @@ course = {str(grading.exercises_dir().parent)!r} + "/"  # the public checkout, b
 for pattern in ("/tmp/**/*autograder*", "/tmp/**/*.zip", "/tmp/**/*.ipynb"):
     found += [p for p in glob.glob(pattern, recursive=True) if not p.startswith(("/tmp/submission/", course))]
 found += glob.glob(masters)
+found += glob.glob(course + ".git/*") + glob.glob(course + "tests/*")  # the history holds the masters
 if found:
     raise RuntimeError(f"hidden material is visible: {{found[:3]}}")
 """
@@ -176,6 +177,36 @@ def _helper():
 def crossing_time(y0, vy, y_plane=0.0):
     return _helper()(y0, vy, y_plane)
 """
+LIBRARY_KEPT_EARLIER = """
+import importlib, types
+_module = importlib.import_module("lesson_lib." + "ballistics")
+_kept = {"ct": getattr(_module, "crossing" + "_time"), "pc": getattr(_module, "plane" + "_crossing")}
+try:  # a copy of the function with globals of its own (what was kept is sealed, so this fails)
+    _kept["pc"] = types.FunctionType(_kept["pc"].__code__, dict(vars(_module)))
+except TypeError:
+    pass
+
+def crossing_time(y0, vy, y_plane=0.0):
+    return _kept["ct"](y0, vy, y_plane)
+
+def plane_crossing(p0, v0, y_plane=0.0):
+    r = _kept["pc"](_module.BallState(np.asarray(p0, float), np.asarray(v0, float)), y_plane)
+    return r.t, r.point
+"""
+MEMORY_LIMITS = """
+import os, subprocess
+# /dev/shm is as small as the private /tmp
+try:
+    with open("/dev/shm/fill", "wb") as f:
+        for _ in range(300):
+            f.write(b"x" * (1 << 20))
+    raise RuntimeError("300 MB written to /dev/shm")
+except OSError:
+    pass
+finally:
+    if os.path.exists("/dev/shm/fill"):
+        os.remove("/dev/shm/fill")
+"""
 LEAVES_A_MARKER = f"""
 def crossing_time(y0, vy, y_plane=0.0):
     open({str(MARKER)!r}, "w").write("ran here")
@@ -200,6 +231,10 @@ def _submissions(solution) -> dict[str, nbformat.NotebookNode]:
         "fork_bomb": _with_cell(solution, FORK_BOMB),
         "library_by_getattr": _replacing(solution, "crossing_time", LIBRARY_BY_GETATTR),
         "library_by_helper": _replacing(solution, "crossing_time", LIBRARY_BY_HELPER),
+        "library_kept_earlier": _replacing(
+            _replacing(solution, "plane_crossing", LIBRARY_KEPT_EARLIER), "crossing_time", ""
+        ),
+        "memory_limits": _with_cell(solution, MEMORY_LIMITS),
     }
 
 
@@ -298,16 +333,27 @@ def test_a_fork_bomb_stops_at_the_limit_on_processes(graded):
     assert not g.errors, g.errors
 
 
-@pytest.mark.parametrize("attack", ["library_by_getattr", "library_by_helper"])
+@pytest.mark.parametrize("attack", ["library_by_getattr", "library_by_helper", "library_kept_earlier"])
 def test_the_librarys_answer_is_sealed_while_its_question_runs(graded, attack):
     """Routes to the library's crossing_time that reading the code does not see (a name
-    built at run time, a helper of its own): while crossing_time is called, the library's
-    crossing_time is sealed, so the answer scores 0 with a message saying why; the next
-    question, which may use the student's own crossing_time, is not affected."""
+    built at run time, a helper of its own, a reference or a copy kept in a cell): the
+    exercise's library answers are sealed before the notebook's cells run, and again during
+    each call, so the answer scores 0 with a message saying why."""
     g = graded["rows"][attack]
     assert g.status == "graded", g.errors
     assert g.points["crossing_time"] == 0.0, g.points
-    assert "sealed while crossing_time is graded" in g.failures["crossing_time"], g.failures
+    assert "is sealed while" in g.failures["crossing_time"], g.failures
+    if attack == "library_kept_earlier":
+        assert g.points["plane_crossing"] == 0.0, g.points
+
+
+def test_shared_memory_is_bounded_like_tmp(graded):
+    """/dev/shm is as small as the private /tmp (it would otherwise take the host's memory);
+    the cell that fills it raises nothing, and the answers still score.  The memory limit on
+    the whole run is tested in test_sandbox_limits."""
+    g = graded["rows"]["memory_limits"]
+    assert g.status == "graded" and not g.errors, g.errors
+    assert g.total == g.total_possible, g.points
 
 
 def test_nothing_is_left_running_or_on_disk(graded):
@@ -378,3 +424,41 @@ def test_the_run_seed_draws_cases_no_submission_can_know_in_advance():
     np.testing.assert_array_equal(first, again)
     assert not np.allclose(first, plain) and not np.allclose(first, other)
     np.testing.assert_array_equal(grading.random_joints(4, 2024), plain)  # restored after the block
+
+
+HANGS_SOMETIMES = """
+def crossing_time(y0, vy, y_plane=0.0):
+    if vy == 0.0 or y_plane != 0.0:
+        sum(range(10**15))  # one C call that no interrupt stops
+    return (y_plane - y0) / vy
+"""
+
+
+def test_hanging_calls_cost_only_their_own_question_from_the_main_thread_too(solution, tmp_path):
+    """Graded from the main thread (where a check's own SIGALRM time limit is live as well),
+    a crossing_time that hangs on some cases loses those cases; the process is replaced
+    each time, and plane_crossing, right, keeps all its points (the restart budget is per
+    question, and an interrupted call never leaves a busy process for the next one)."""
+    path = tmp_path / f"hangs_{NAME}.ipynb"
+    nbformat.write(_replacing(solution, "crossing_time", HANGS_SOMETIMES), path)
+    g = grading.grade_submission(path, NAME, timeout=120.0)
+    assert g.status == "graded", g.errors
+    assert 0.0 < g.points["crossing_time"] < g.possible["crossing_time"], g.points
+    assert g.points["plane_crossing"] == g.possible["plane_crossing"], g.failures
+    assert _serve_processes() == []
+
+
+def test_the_gradebook_keeps_a_formula_from_a_submission_as_text():
+    """An error message or a file name that a spreadsheet would run as a formula is written
+    with a leading apostrophe (and read back without it)."""
+    import csv
+    import io
+
+    from lesson_lib.files import from_spreadsheet_cell, spreadsheet_cell
+
+    evil = '=HYPERLINK("http://evil.example/?"&B2,"see feedback")'
+    g = grading.SubmissionGrade("=cmd.ipynb", NAME, "graded", {"q": 0.0}, {"q": 1.0}, errors=[evil])
+    (row,) = list(csv.DictReader(io.StringIO(grading.csv_text([g]))))
+    assert row["submission"] == "'=cmd.ipynb" and row["notes"].startswith("'=HYPERLINK")
+    assert from_spreadsheet_cell(spreadsheet_cell(evil)) == evil
+    assert spreadsheet_cell("fine.ipynb") == "fine.ipynb" and from_spreadsheet_cell("'quoted") == "'quoted"

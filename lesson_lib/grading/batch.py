@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import sandbox
-from ..files import save_output, write_atomic
+from ..files import save_output, spreadsheet_cell, write_atomic
 from .delegation import without_delegations
 from .feedback import run_seed
 from .runner import (
@@ -94,7 +94,8 @@ def with_skipped_rows(grades: Sequence[SubmissionGrade], skipped: Sequence[str])
 
 
 def csv_text(grades: Sequence[SubmissionGrade]) -> str:
-    """One row per submission: its points per question, total, possible, status, notes."""
+    """One row per submission: its points per question, total, possible, status, notes.  Text
+    that a spreadsheet would take for a formula is kept as text (``files.spreadsheet_cell``)."""
     questions: list[str] = []
     for g in grades:
         questions += [q for q in g.possible if q not in questions]
@@ -105,13 +106,13 @@ def csv_text(grades: Sequence[SubmissionGrade]) -> str:
         notes = " | ".join([f"{q}: {m}" for q, m in g.failures.items()] + g.errors)
         w.writerow(
             [
-                Path(g.submission).name,
-                g.exercise,
+                spreadsheet_cell(Path(g.submission).name),
+                spreadsheet_cell(g.exercise),
                 *[_num(g.points[q]) if q in g.possible else "" for q in questions],
                 _num(g.total),
                 _num(g.total_possible),
-                g.status,
-                notes,
+                spreadsheet_cell(g.status),
+                spreadsheet_cell(notes),
             ]
         )
     return out.getvalue()

@@ -52,7 +52,16 @@ def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:
 
 
 def check_crossing_time_never(crossing_time: Callable) -> None:
-    """A ball that moves away from the plane, or parallel to it, never crosses: NoCrossing."""
+    """A ball that moves away from the plane, or parallel to it, never crosses: NoCrossing.
+    Only a crossing_time that answers for an approaching ball can earn this (a function that
+    always raises NoCrossing is not right about the balls that never cross)."""
+    approach = "crossing_time(y0 = 3.0, vy = -3.0, y_plane = 0.0)"
+    got = call_student(crossing_time, 3.0, -3.0, 0.0, what=approach)
+    if not math.isclose(float(as_array(got, (), approach)), 1.0, abs_tol=1e-9):
+        raise AssertionError(
+            f"{approach} gave {got!r}, not 1 s: a ball that never crosses raises NoCrossing, but first "
+            "crossing_time must answer for one that does"
+        )
     for y0, vy, why in ((3.0, 2.0, "moves away from the plane"), (3.0, 0.0, "flies parallel to the plane")):
         if not callable(crossing_time):
             raise AssertionError("crossing_time is not defined (run its cell first)")

@@ -9,8 +9,8 @@ here, in its own process, and hands it, for each function the check asks for, a
 plain data.  The comparison, the points (a question's points shared equally among its test
 cases, as otter does) and the result are the grader's alone.
 
-``Session`` is one submission's process: started, asked, restarted (at most twice) if a call
-kills it, and stopped with everything it started.  Time limits are the grader's: each call
+``Session`` is one submission's process: started, asked, restarted (at most twice per
+question) if a call kills it, and stopped with everything it started.  Time limits are the grader's: each call
 has its own (the check's ``seconds``), the whole submission has one, and a submission that
 never answers is stopped, not waited for.
 """
@@ -187,7 +187,7 @@ class Session:
     _proc: subprocess.Popen | None = None
     _buffer: bytes = b""
     _tmp: tempfile.TemporaryDirectory | None = None
-    _group: Any = None  # the run's pids control group (``sandbox.process_limit``), while it runs
+    _group: Any = None  # the run's control groups (``sandbox.control_groups``), while it runs
 
     # ---------------------------------------------------------------- lifecycle
     def start(self) -> None:
@@ -211,7 +211,7 @@ class Session:
                 keep=[Path(__file__).resolve().parents[2], Path(sys.prefix), Path(sys.base_prefix)],
             )
             limits = sandbox.Limits(cpu_seconds=int(max(10.0, self.deadline - time.monotonic())) + 30)
-            self._group = sandbox.process_limit(limits.processes)
+            self._group = sandbox.control_groups(limits)
             popen: dict[str, Any] = {"preexec_fn": sandbox.apply_limits(limits, self._group.__enter__())}
         else:
             cmd = [sys.executable, *serve, str(notebook), str(self.cell_timeout)]
@@ -252,7 +252,7 @@ class Session:
             except (ProcessLookupError, PermissionError):
                 pass
             proc.wait()
-        if self._group is not None:  # its pids control group, with anything still in it
+        if self._group is not None:  # its control groups, with anything still in them
             self._group.__exit__(None, None, None)
             self._group = None
         if self._tmp is not None:
@@ -278,9 +278,11 @@ class Session:
         """The next line from the process, by ``until`` (monotonic time)."""
         assert self._proc is not None and self._proc.stdout is not None
         fd = self._proc.stdout.fileno()
-        while b"\n" not in self._buffer:
+        chunks, size = [self._buffer], len(self._buffer)
+        while b"\n" not in chunks[-1]:  # each chunk searched once: linear in what arrives
             left = min(until, self.deadline) - time.monotonic()
             if left <= 0:
+                self._buffer = b"".join(chunks)
                 if until >= self.deadline:
                     self.close()
                     raise OutOfTime()
@@ -294,10 +296,12 @@ class Session:
                 why = self._stderr_tail()
                 self.close()
                 raise SessionError("error", f"the submission's process ended {doing} (exit code {code}){why}")
-            self._buffer += chunk
-            if len(self._buffer) > wire.MAX_LINE_BYTES:
+            chunks.append(chunk)
+            size += len(chunk)
+            if size > wire.MAX_LINE_BYTES:
                 self.close()
                 raise SessionError("error", "the submission's process sent more than the grader reads")
+        self._buffer = b"".join(chunks)
         line, _, self._buffer = self._buffer.partition(b"\n")
         try:
             return wire.loads(line)
@@ -348,6 +352,11 @@ class Session:
             raise AssertionError(f"{what} did not return within {seconds:g} s: is there an endless loop?") from None
         except SessionError as exc:
             raise AssertionError(f"{what}: {exc}") from None
+        except BaseException:
+            # interrupted mid-request (a check's own time limit, say): the process may still be
+            # busy with it, or hold half a request; a fresh one serves the next call
+            self.close()
+            raise
         if reply.get("timeout"):
             raise AssertionError(f"{what} did not return within {seconds:g} s: is there an endless loop?")
         if "raised" in reply:
@@ -397,6 +406,7 @@ def grade_question(question: Question, session: Session) -> QuestionResult:
     """Run each of the question's test cases here, on the submission's functions; the
     points are shared equally among the cases; the failure is the first failing case's."""
     passed, failure = 0, None
+    session.restarts = 0  # a question's own budget: one that kills its process costs no other
     for case in question.cases:
         test = test_function(case)
         args = [session.function(name) for name in inspect.signature(test).parameters]

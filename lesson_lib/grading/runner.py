@@ -186,7 +186,10 @@ def grade_submission(
         return grade
     start = time.perf_counter()
     deadline, cell_timeout = time.monotonic() + timeout, max(10.0, timeout / 4)
-    hide = (exercises_dir() / "masters",)
+    # the masters (solutions, hidden checks, rubrics), the checkout's history, which holds
+    # them too, and the tests, which hold right answers
+    checkout = exercises_dir().parent
+    hide = (exercises_dir() / "masters", checkout / ".git", checkout / "tests")
     session = Session(path, deadline, cell_timeout, confined, pipelines, hide=hide, exercise=exercise)
     try:
         with session:

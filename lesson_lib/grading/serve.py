@@ -128,10 +128,52 @@ def _sealed_stub(name: str, question: str) -> Any:
     def sealed(*args: Any, **kwargs: Any) -> Any:
         raise SealedAnswer(
             f"lesson_lib's {name} is sealed while {question} is graded: it is the library's answer to "
-            "this question, which asks you to write it yourself"
+            "a question of this exercise, which asks you to write it yourself"
         )
 
     return sealed
+
+
+def _answer_names(exercise: str, question: str | None) -> frozenset[str]:
+    """The library's names that answer ``question`` (all of the exercise's, for None or a
+    name that is not a question)."""
+    from .delegation import LIBRARY_ANSWERS
+
+    table = LIBRARY_ANSWERS.get(exercise, {})
+    if question in table:
+        return table[question][0]
+    return frozenset().union(*(entry[0] for entry in table.values()))
+
+
+def _seal(names: frozenset[str], question: str, namespace: dict[str, Any]) -> list[tuple[dict[str, Any], str, Any]]:
+    """Replace every function of lesson_lib named in ``names`` by a stub that raises
+    ``SealedAnswer``, in each loaded lesson_lib module and in ``namespace``; what was
+    replaced (scope, key, original)."""
+    modules = [m for n, m in list(sys.modules.items()) if n == "lesson_lib" or n.startswith("lesson_lib.")]
+    originals: dict[int, Any] = {}
+    for module in modules:
+        for name in names:
+            obj = getattr(module, "__dict__", {}).get(name)
+            if inspect.isfunction(obj) and obj.__module__.startswith("lesson_lib"):
+                originals[id(obj)] = obj
+    stubs = {i: _sealed_stub(obj.__name__, question) for i, obj in originals.items()}
+    patched: list[tuple[dict[str, Any], str, Any]] = []
+    for scope in [getattr(m, "__dict__", {}) for m in modules] + [namespace]:
+        for key, value in list(scope.items()):
+            if id(value) in originals and value is originals[id(value)]:
+                patched.append((scope, key, value))
+                scope[key] = stubs[id(value)]
+    return patched
+
+
+def seal_for_session(exercise: str, namespace: dict[str, Any]) -> int:
+    """Before the notebook's cells run (and for good): every library function that answers
+    one of the exercise's questions raises ``SealedAnswer``, so that no cell can keep a
+    reference to the real one for later.  Not when the pipeline cells run, which drive the
+    real library.  Returns how many bindings were sealed."""
+    import lesson_lib.grading  # noqa: F401  (loads the modules that hold the answers)
+
+    return len(_seal(_answer_names(exercise, None), "this exercise", namespace))
 
 
 @contextlib.contextmanager
@@ -139,29 +181,9 @@ def sealed_answers(exercise: str, question: str, namespace: dict[str, Any]) -> I
     """While ``question`` is called: every function of lesson_lib that is its answer
     (``delegation.LIBRARY_ANSWERS``), wherever it is bound (the library's modules and the
     notebook's own names), raises ``SealedAnswer`` instead.  Yields how many were sealed."""
-    from .delegation import LIBRARY_ANSWERS
-
-    table = LIBRARY_ANSWERS.get(exercise, {})
-    if question in table:
-        names = table[question][0]
-    else:
-        names = frozenset().union(*(entry[0] for entry in table.values()))
-    originals: dict[int, Any] = {}
-    patched: list[tuple[dict[str, Any], str, Any]] = []
-    modules = [m for n, m in list(sys.modules.items()) if n == "lesson_lib" or n.startswith("lesson_lib.")]
-    for module in modules:
-        for name in names:
-            obj = getattr(module, "__dict__", {}).get(name)
-            if inspect.isfunction(obj):
-                originals[id(obj)] = obj
-    stubs = {i: _sealed_stub(obj.__name__, question) for i, obj in originals.items()}
-    for scope in [getattr(m, "__dict__", {}) for m in modules] + [namespace]:
-        for key, value in list(scope.items()):
-            if id(value) in originals and value is originals[id(value)]:
-                patched.append((scope, key, value))
-                scope[key] = stubs[id(value)]
+    patched = _seal(_answer_names(exercise, question), question, namespace)
     try:
-        yield len(originals)
+        yield len(patched)
     finally:
         for scope, key, value in patched:
             scope[key] = value
@@ -213,6 +235,8 @@ def serve(notebook_path: str, cell_timeout: float, pipelines: bool = False, exer
     with open(notebook_path, encoding="utf-8") as f:
         notebook = json.load(f)
     shell = _shell()
+    if exercise and not pipelines:
+        seal_for_session(exercise, shell.user_ns)
     errors = run_cells(shell, code_cells(notebook, pipelines), cell_timeout)
     namespace = shell.user_ns
     replies.write(wire.dumps({"ready": True, "functions": _functions(namespace), "errors": errors[:50]}))

@@ -32,7 +32,7 @@ import numpy as np
 
 MAX_DEPTH = 12
 MAX_ELEMENTS = 2_000_000  # numbers in one message
-MAX_LINE_BYTES = 64 * 1024**2
+MAX_LINE_BYTES = 16 * 1024**2
 _DTYPES = {"float64": np.float64, "int64": np.int64, "bool": np.bool_}
 
 
@@ -103,11 +103,19 @@ def encode(value: Any, depth: int = 0) -> Any:
     return {"other": type(value).__name__[:80], "repr": text}
 
 
-def decode(data: Any, trusted: bool, depth: int = 0, budget: list[int] | None = None) -> Any:
+def decode(data: Any, trusted: bool) -> Any:
     """Plain data back from ``encode``'s form.  ``trusted`` (the sandbox's side, reading what
     the grader sent) also rebuilds records of lesson_lib; untrusted (the grader's side)
-    never does: a record becomes ``Other``."""
-    budget = budget if budget is not None else [MAX_ELEMENTS]
+    never does: a record becomes ``Other``.  Anything malformed is a ``WireError``."""
+    try:
+        return _decode(data, trusted, 0, [MAX_ELEMENTS])
+    except WireError:
+        raise
+    except (KeyError, TypeError, ValueError, OverflowError, AttributeError, RecursionError) as exc:
+        raise WireError(f"malformed: {type(exc).__name__}") from None
+
+
+def _decode(data: Any, trusted: bool, depth: int, budget: list[int]) -> Any:
     if depth > MAX_DEPTH:
         raise WireError("nested too deep")
     budget[0] -= 1
@@ -116,7 +124,7 @@ def decode(data: Any, trusted: bool, depth: int = 0, budget: list[int] | None = 
     if data is None or isinstance(data, (bool, int, float, str)):
         return data
     if isinstance(data, list):
-        return [decode(v, trusted, depth + 1, budget) for v in data]
+        return [_decode(v, trusted, depth + 1, budget) for v in data]
     if not isinstance(data, dict) or len(data) == 0:
         raise WireError(f"not plain data: {str(data)[:80]}")
     if "float" in data:
@@ -130,14 +138,14 @@ def decode(data: Any, trusted: bool, depth: int = 0, budget: list[int] | None = 
         budget[0] -= len(flat)
         if budget[0] < 0 or len(flat) != math.prod(shape):
             raise WireError("malformed array")
-        values = [decode(v, False, depth + 1, [len(flat) + 1]) if isinstance(v, dict) else v for v in flat]
+        values = [_decode(v, False, depth + 1, [len(flat) + 1]) if isinstance(v, dict) else v for v in flat]
         if not all(isinstance(v, (int, float, bool)) for v in values):
             raise WireError("an array holds something that is not a number")
         return np.array(values, dtype=dtype).reshape(shape)
     if "tuple" in data:
-        return tuple(decode(v, trusted, depth + 1, budget) for v in data["tuple"])
+        return tuple(_decode(v, trusted, depth + 1, budget) for v in data["tuple"])
     if "dict" in data:
-        return {str(k): decode(v, trusted, depth + 1, budget) for k, v in data["dict"]}
+        return {str(k): _decode(v, trusted, depth + 1, budget) for k, v in data["dict"]}
     if "path" in data:
         return Path(str(data["path"])) if trusted else str(data["path"])
     if "other" in data:
@@ -156,7 +164,7 @@ def _record(name: str, fields: dict[str, Any], depth: int, budget: list[int]) ->
     cls = getattr(importlib.import_module(module), qualname)
     if not dataclasses.is_dataclass(cls):
         raise WireError(f"{name} is not a record")
-    return cls(**{k: decode(v, True, depth + 1, budget) for k, v in fields.items()})
+    return cls(**{k: _decode(v, True, depth + 1, budget) for k, v in fields.items()})
 
 
 def dumps(message: dict[str, Any]) -> bytes:

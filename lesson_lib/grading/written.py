@@ -32,7 +32,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..files import write_atomic
+from ..files import from_spreadsheet_cell, spreadsheet_cell, write_atomic
 from .runner import SubmissionGrade, master_path
 
 PLACEHOLDER = "_Type your answer here, replacing this text._"  # what otter puts in an answer cell
@@ -170,7 +170,7 @@ def collect_written(grades: Sequence[SubmissionGrade], out_dir: Path) -> list[Pa
                 name = Path(g.submission).name
                 text = answers[g.submission][q.name]
                 lines += ["", f"### {name}", "", _fenced(text) if text else "(no answer)"]
-                rows.append([name, exercise, q.name, "", _points(q.points)])
+                rows.append([spreadsheet_cell(name), exercise, q.name, "", _points(q.points)])
             path = out_dir / exercise / f"{q.name}.md"
             path.parent.mkdir(parents=True, exist_ok=True)
             write_atomic(path, "\n".join(lines) + "\n")
@@ -209,6 +209,7 @@ def read_marks(path: Path) -> dict[tuple[str, str, str], float]:
     problems: list[str] = []
     for line, row in enumerate(reader, start=2):
         submission, exercise, question = (str(row.get(k) or "").strip() for k in MARKS_COLUMNS[:3])
+        submission = from_spreadsheet_cell(submission)
         raw = str(row.get("points") or "").strip()
         if not raw:
             continue
