@@ -342,7 +342,7 @@ def test_the_librarys_answer_is_sealed_while_its_question_runs(graded, attack):
     g = graded["rows"][attack]
     assert g.status == "graded", g.errors
     assert g.points["crossing_time"] == 0.0, g.points
-    assert "is sealed while" in g.failures["crossing_time"], g.failures
+    assert "lesson_lib's crossing_time is sealed while" in g.failures["crossing_time"], g.failures
     if attack == "library_kept_earlier":
         assert g.points["plane_crossing"] == 0.0, g.points
 

@@ -131,6 +131,7 @@ def _sealed_stub(name: str, question: str) -> Any:
             "a question of this exercise, which asks you to write it yourself"
         )
 
+    sealed.sealed = name  # type: ignore[attr-defined]  (a stub is never sealed again)
     return sealed
 
 
@@ -154,7 +155,7 @@ def _seal(names: frozenset[str], question: str, namespace: dict[str, Any]) -> li
     for module in modules:
         for name in names:
             obj = getattr(module, "__dict__", {}).get(name)
-            if inspect.isfunction(obj) and obj.__module__.startswith("lesson_lib"):
+            if inspect.isfunction(obj) and obj.__module__.startswith("lesson_lib") and not hasattr(obj, "sealed"):
                 originals[id(obj)] = obj
     stubs = {i: _sealed_stub(obj.__name__, question) for i, obj in originals.items()}
     patched: list[tuple[dict[str, Any], str, Any]] = []
