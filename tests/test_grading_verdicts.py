@@ -462,3 +462,14 @@ def test_the_gradebook_keeps_a_formula_from_a_submission_as_text():
     assert row["submission"] == "'=cmd.ipynb" and row["notes"].startswith("'=HYPERLINK")
     assert from_spreadsheet_cell(spreadsheet_cell(evil)) == evil
     assert spreadsheet_cell("fine.ipynb") == "fine.ipynb" and from_spreadsheet_cell("'quoted") == "'quoted"
+
+
+def test_a_process_that_cannot_start_is_a_row_not_a_crash(monkeypatch):
+    """If the sandbox's command cannot even be started (the interpreter or bwrap gone
+    between two submissions), the submission gets an 'error' row saying why; nothing raises."""
+    monkeypatch.setattr(sandbox, "command", lambda *args, **kwargs: ["/nonexistent/bwrap"])
+    before = _grading_temp()
+    g = grading.grade_submission(grading.student_path(NAME), NAME, 30.0)
+    assert g.status == "error" and g.total == 0.0
+    assert "could not be started" in g.errors[-1], g.errors
+    assert _grading_temp() <= before  # its temporary folder went with it

@@ -222,10 +222,14 @@ class Session:
                 "env": {**os.environ, **_sandbox_env(), "HOME": str(tmp), "TMPDIR": str(tmp)},
             }
         fd = os.open(tmp / "stderr.txt", os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-        with os.fdopen(fd, "wb") as err:
-            self._proc = subprocess.Popen(
-                cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, cwd=tmp, **popen
-            )
+        try:
+            with os.fdopen(fd, "wb") as err:
+                self._proc = subprocess.Popen(
+                    cmd, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=err, cwd=tmp, **popen
+                )
+        except (OSError, subprocess.SubprocessError) as exc:  # the grader's side: no sandbox, no interpreter
+            self.close()
+            raise SessionError("error", f"the submission's process could not be started: {exc}") from None
         self._buffer = b""
         ready: dict[str, Any] = {}
         while ready.get("ready") is not True:  # lines the student's code wrote itself are skipped
