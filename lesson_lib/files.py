@@ -89,10 +89,14 @@ def rescue_copy(text: str, what: str, suffix: str = ".json") -> Path | None:
     lost.  Returns where it went, or None if that failed too."""
     try:
         fd, name = tempfile.mkstemp(prefix=f"lesson_lib-{what}-", suffix=suffix)
+    except OSError:
+        return None
+    try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
         return Path(name)
-    except OSError:
+    except OSError:  # a truncated copy is no rescue: leave nothing behind
+        Path(name).unlink(missing_ok=True)
         return None
 
 

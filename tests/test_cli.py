@@ -6,10 +6,12 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import resource
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -136,6 +138,14 @@ def test_a_failed_write_keeps_the_previous_file_and_rescues_the_records(tmp_path
     assert line.startswith("campaign: could not write") and "File too large" in line, proc.stderr
     assert "Traceback" not in proc.stderr
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".c.json.")], "a temporary file was left behind"
+    # the rescue copy is whole or absent: under the same size limit it could not be written,
+    # and no truncated copy is left in the temporary folder
+    rescued = re.search(r"saved to (\S+)", proc.stderr)
+    if rescued:
+        assert json.loads(Path(rescued.group(1).rstrip(".,;")).read_text())["records"]
+    else:
+        stale = [p for p in Path(tempfile.gettempdir()).glob("lesson_lib-campaign-*.json") if p.stat().st_size == 4000]
+        assert not [p for p in stale if p.stat().st_mtime > time.time() - 60], stale
 
 
 def test_outputs_are_written_whole(tmp_path):
