@@ -9,7 +9,7 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics import rollout
+from ..dynamics import double_integrator_step, rollout
 from ..robot import JOINT_NAMES, ArmModel, load_arm
 from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 from .symbolic import symbolic_values
@@ -28,16 +28,20 @@ def _step_mistakes(q: np.ndarray, qdot: np.ndarray, u: np.ndarray, dt: float) ->
     }
 
 
+def _draw_step(rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray, float]:
+    """A step to check: q in [-1, 1], qdot in [-2, 2], u in [-8, 8] per joint, dt in [0.02, 0.1] s."""
+    return rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-8, 8, 3), float(rng.uniform(0.02, 0.1))
+
+
 def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
     """step(q, qdot, u, dt) = (q + qdot dt + u dt^2/2, qdot + u dt), on NumPy arrays and on CasADi symbols."""
     rng = np.random.default_rng(case_seed(seed))
     for _ in range(n):
-        q, qdot, u = rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-8, 8, 3)
-        dt = float(rng.uniform(0.02, 0.1))
+        q, qdot, u, dt = _draw_step(rng)
         call = f"dynamics_step(q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, u = {fmt(u, 3)}, dt = {dt:.3f})"
         qn, qdn = as_pair(call_student(step, q.copy(), qdot.copy(), u.copy(), dt, what=call), call)
         got = np.concatenate([as_array(qn, (3,), call + ": q+"), as_array(qdn, (3,), call + ": qdot+")])
-        expected = np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot + u * dt])
+        expected = np.concatenate(double_integrator_step(q, qdot, u, dt))
         if not np.allclose(got, expected, atol=1e-12, rtol=1e-12):
             raise AssertionError(
                 f"one step of the double integrator from q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)} "
@@ -46,11 +50,9 @@ def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
                 f"qdot+ = {fmt(got[3:])}." + _diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12)
             )
     what = "dynamics_step on CasADi symbols (as the OCP calls it)"
-    rng = np.random.default_rng(case_seed(seed + 1))
-    points = [(rng.uniform(-1, 1, 3), rng.uniform(-2, 2, 3), rng.uniform(-8, 8, 3), float(rng.uniform(0.02, 0.1)))]
-    got = as_array(symbolic_values(step, "dynamics_step", points, what=what), (1, 6), what)[0]
-    q, qdot, u, dt = points[0]
-    expected = np.concatenate([q + qdot * dt + 0.5 * u * dt**2, qdot + u * dt])
+    q, qdot, u, dt = _draw_step(np.random.default_rng(case_seed(seed + 1)))
+    got = as_array(symbolic_values(step, "dynamics_step", [(q, qdot, u, dt)], what=what), (1, 6), what)[0]
+    expected = np.concatenate(double_integrator_step(q, qdot, u, dt))
     if not np.allclose(got, expected, atol=1e-12, rtol=1e-12):
         raise AssertionError(
             f"{what}, evaluated at q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)}, u = {fmt(u, 3)}, dt = {dt:.3f}, "
