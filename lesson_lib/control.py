@@ -43,7 +43,7 @@ from .estimation import (
     IndistinctVelocity,
     PredictedCrossing,
 )
-from .feasibility import Feasibility, Reason, check_interception, feasible_many
+from .feasibility import COARSE_SLIDER_GRIDS, Feasibility, Reason, check_interception, feasible_many
 from .motors import Reference
 from .mpc.plans import MPCResult, straight_line_guess
 from .robot import ArmModel
@@ -51,7 +51,6 @@ from .robot import ArmModel
 Check = Callable[..., Feasibility]
 WarmStart = Callable[[MPCResult, float, np.ndarray, float], np.ndarray]
 COMMAND_MARGIN = 1.1  # commands may exceed the velocity limits by 10 %, to correct drift
-COARSE_SLIDER_GRID = 101  # slider positions tried when checking the plausible crossings
 # the "no"s the early rule gives up on, once no sampled crossing says yes either
 SURE_REASONS = (Reason.BELOW_GROUND, Reason.TOO_SOON, Reason.OUT_OF_REACH, Reason.NOT_IN_TIME, Reason.BEYOND_HORIZON)
 
@@ -379,7 +378,7 @@ class Interceptor:
                 cfg.mpc,
                 cfg.failsafe_time_s,
                 cfg.hit_radius,
-                COARSE_SLIDER_GRID,
+                COARSE_SLIDER_GRIDS,
             )
         return ok
 
@@ -474,10 +473,10 @@ class Interceptor:
         coarse: bool = False,
     ) -> Feasibility:
         """The feasibility check on a crossing, from (q, qdot) at t_now.  ``coarse``: for the
-        plausible crossings around the estimate, the course's own check on a 101-point slider
-        grid (a doubt needs no millimetre)."""
+        plausible crossings around the estimate, the course's own check on coarse slider
+        grids (``COARSE_SLIDER_GRIDS``: a doubt needs no millimetre)."""
         cfg = self.config
-        check, extra = (check_interception, {"n_slider": COARSE_SLIDER_GRID}) if coarse else (self.check, {})
+        check, extra = (check_interception, {"grids": COARSE_SLIDER_GRIDS}) if coarse else (self.check, {})
         return check(
             self.arm,
             q,

@@ -33,6 +33,7 @@ FAILSAFE_TIME = FAILSAFE_TIME_S  # the name lessons 05 and the exercises use
 
 __all__ = [
     "Feasibility",
+    "SliderGrids",
     "Reason",
     "check_interception",
     "feasible_many",
@@ -41,6 +42,32 @@ __all__ = [
     "BALL_RADIUS",
     "FAILSAFE_TIME",
 ]
+
+
+@dataclass(frozen=True)
+class SliderGrids:
+    """How many slider positions the check tries, one number per step that searches the
+    slider (each position is then solved exactly by two-link IK):
+
+    * ``reach``, step 3: positions evenly over the rails (plus the current one), for
+      "is the crossing within reach at all";
+    * ``in_time``, step 4: positions evenly across the slider's reachable interval
+      [q_0^min(T), q_0^max(T)], for "is it within reach in time".
+
+    A crossing reachable only through a window of slider positions narrower than a grid's
+    step is missed, so a coarser grid can only turn "feasible" into "no", never the reverse."""
+
+    reach: int = 1000
+    in_time: int = 2001
+
+    def __post_init__(self) -> None:
+        if self.reach < 2 or self.in_time < 2:
+            raise ValueError(
+                f"a slider grid needs at least 2 positions, got reach={self.reach}, in_time={self.in_time}"
+            )
+
+
+COARSE_SLIDER_GRIDS = SliderGrids(reach=50, in_time=101)  # for a doubt that needs no millimetre
 
 
 @dataclass(frozen=True)
@@ -66,12 +93,13 @@ def check_interception(
     config: MPCConfig = MPCConfig(),
     failsafe_time: float = FAILSAFE_TIME,
     ball_radius: float = BALL_RADIUS,
-    n_slider: int = 2001,
+    grids: SliderGrids = SliderGrids(),
     check_ground: bool = True,
 ) -> Feasibility:
     """Decide whether the arm, at state (q, qdot), can put its end effector on target_xz
     in exactly T seconds under its position, velocity and acceleration limits.
 
+    ``grids`` says how finely steps 3 and 4 search the slider (``SliderGrids``).
     ``check_ground=False`` leaves out step 1: the loop judges the ground once, when it
     decides to try, and afterwards asks only about time and reach."""
     x, z = (float(v) for v in np.asarray(target_xz, dtype=float).reshape(2))
@@ -87,11 +115,11 @@ def check_interception(
             Reason.TOO_SOON,
             f"only {T:.3f} s left before the crossing, under the {failsafe_time} s needed to plan and move",
         )
-    reach = arm.ik_nearest(target_xz, float(q[0]), n_slider // 2)
+    reach = arm.ik_nearest(target_xz, float(q[0]), grids.reach)
     if not reach.reachable:
         return Feasibility(Reason.OUT_OF_REACH, f"the crossing ({x:.3f}, {z:.3f}) m is out of reach: {reach.reason}")
     box = reachable_box(arm, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), T, config.N)
-    q0s = np.linspace(box[0, 0], box[0, 1], n_slider)
+    q0s = np.linspace(box[0, 0], box[0, 1], grids.in_time)
     ik, ok = arm.ik_batch(target_xz, q0s)
     with np.errstate(invalid="ignore"):
         in_time = ok & np.all((ik >= box[:, 0] - 1e-9) & (ik <= box[:, 1] + 1e-9), axis=1)
@@ -111,7 +139,7 @@ def feasible_many(
     config: MPCConfig = MPCConfig(),
     failsafe_time: float = FAILSAFE_TIME,
     ball_radius: float = BALL_RADIUS,
-    n_slider: int = 2001,
+    grids: SliderGrids = SliderGrids(),
 ) -> np.ndarray:
     """``check_interception(arm, q, qdot, targets_xz[m], T[m], ...).feasible`` for M
     crossings at once (targets (M, 2), T (M,)), as a boolean array: the same four steps on
@@ -125,14 +153,14 @@ def feasible_many(
     idx = np.flatnonzero(ok)
     if idx.size == 0:
         return ok
-    candidates = slider_candidates(arm, float(q[0]), n_slider // 2)  # step 3, as ik_nearest
+    candidates = slider_candidates(arm, float(q[0]), grids.reach)  # step 3, as ik_nearest
     _, reach = arm.ik_grid(targets[idx], np.broadcast_to(candidates, (idx.size, candidates.size)))
     idx = idx[reach.any(axis=1)]
     ok[:] = False
     if idx.size == 0:
         return ok
     boxes = reachable_boxes(arm, np.asarray(q, dtype=float), np.asarray(qdot, dtype=float), T[idx], config.N)
-    q0s = np.linspace(boxes[:, 0, 0], boxes[:, 0, 1], n_slider, axis=1)  # step 4, per crossing
+    q0s = np.linspace(boxes[:, 0, 0], boxes[:, 0, 1], grids.in_time, axis=1)  # step 4, per crossing
     ik, fits = arm.ik_grid(targets[idx], q0s)
     with np.errstate(invalid="ignore"):
         in_time = fits & np.all((ik >= boxes[:, None, :, 0] - 1e-9) & (ik <= boxes[:, None, :, 1] + 1e-9), axis=2)

@@ -103,7 +103,7 @@ def test_the_vectorised_feasibility_is_the_check_itself(arm):
     for every one of 4800 random crossings and arm states; reachable_boxes gives
     reachable_interval's numbers exactly."""
     from lesson_lib.dynamics import reachable_boxes, reachable_interval
-    from lesson_lib.feasibility import check_interception, feasible_many
+    from lesson_lib.feasibility import SliderGrids, check_interception, feasible_many
 
     rng = np.random.default_rng(1)
     disagreements, feasible = 0, 0
@@ -111,8 +111,9 @@ def test_the_vectorised_feasibility_is_the_check_itself(arm):
         q, qdot = rng.uniform(arm.q_lower, arm.q_upper), rng.uniform(-0.5, 0.5, 3)
         targets = np.column_stack([rng.uniform(-3, 3, 16), rng.uniform(-0.5, 2.8, 16)])
         T = rng.uniform(0.0, 1.5, 16)
-        ref = np.array([check_interception(arm, q, qdot, targets[i], T[i], n_slider=101).feasible for i in range(16)])
-        disagreements += int((feasible_many(arm, q, qdot, targets, T, n_slider=101) != ref).sum())
+        grids = SliderGrids(reach=50, in_time=101)
+        ref = np.array([check_interception(arm, q, qdot, targets[i], T[i], grids=grids).feasible for i in range(16)])
+        disagreements += int((feasible_many(arm, q, qdot, targets, T, grids=grids) != ref).sum())
         feasible += int(ref.sum())
         boxes = reachable_boxes(arm, q, qdot, T, 20)
         for i in range(0, 16, 5):

@@ -311,7 +311,7 @@ def student_dynamics_in_mpc(dynamics_step: Callable) -> Callable:
 # ============================================================ 05 fixed horizon and feasibility
 def student_feasibility(check_throw: Callable) -> Callable:
     """The student's verdict with feasibility.check_interception's signature, for the loop."""
-    from ..feasibility import Feasibility, Reason, check_interception
+    from ..feasibility import Feasibility, Reason, SliderGrids, check_interception
 
     def check(
         arm: ArmModel,
@@ -322,7 +322,7 @@ def student_feasibility(check_throw: Callable) -> Callable:
         config: Any = None,
         failsafe_time: float = scenarios.FAILSAFE_TIME_S,
         ball_radius: float = scenarios.BALL_RADIUS,
-        n_slider: int = 2001,
+        grids: SliderGrids = SliderGrids(),
         check_ground: bool = True,
     ) -> Feasibility:
         answer = check_throw(arm, q, qdot, np.asarray(target_xz, dtype=float), T, config.N)
@@ -339,7 +339,7 @@ def student_feasibility(check_throw: Callable) -> Callable:
         if reason is not Reason.FEASIBLE:
             return Feasibility(reason, f"your check_throw said {verdict}")
         ours = check_interception(
-            arm, q, qdot, target_xz, T, config, failsafe_time, ball_radius, n_slider, check_ground=False
+            arm, q, qdot, target_xz, T, config, failsafe_time, ball_radius, grids, check_ground=False
         )
         q_goal = ours.q_goal if ours.feasible else arm.ik_nearest(target_xz, float(q[0])).q
         if q_goal is None or not np.all(np.isfinite(q_goal)):
