@@ -447,11 +447,28 @@ def approaching(fit: TrajectoryFit, t_now: float, y_plane: float) -> bool:
     return gap == 0.0 or gap * float(fit.cy[1]) > 0.0
 
 
+def flies_in_plane(fit: TrajectoryFit, y_plane: float = 0.0, k: float = VY_SIGNIFICANCE) -> bool:
+    """Whether the fit cannot tell the ball's flight from the plane y = y_plane: its vy and
+    its y at t_last are both within k standard deviations of the plane's,
+
+        |vy_hat| < k sigma_vy   and   |y_hat(t_last) - y_plane| < k sigma_y.
+
+    Then "when does it cross" has no answer (``IndistinctVelocity``), and the free-time
+    MPC's plane equality would pin T to the ratio of two noises: it is left out
+    (``FreeTimeMPC.solve(..., in_plane=True)``).  Needs the fit's covariances."""
+    if fit.cov_xy is None:
+        raise EstimationError("flies_in_plane needs the fit's covariances (fit_trajectory computes them)")
+    y_std, vy_std = np.sqrt(np.diag(fit.cov_xy))
+    y_gap = float(fit.position(fit.t_last)[1]) - y_plane
+    return abs(float(fit.cy[1])) < k * vy_std and abs(y_gap) < k * y_std
+
+
 __all__ = [
     "EstimationError",
     "AlreadyCrossed",
     "NoCrossing",
     "IndistinctVelocity",
+    "flies_in_plane",
     "crossing_covariance",
     "crossing_of",
     "VY_SIGNIFICANCE",

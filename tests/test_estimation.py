@@ -217,3 +217,23 @@ def test_a_speed_that_cannot_be_told_from_zero_is_not_a_crossing(rng):
             est.update(k * PHYSICS_DT, propagate_discrete(throw, k) + rng.normal(0, 0.005, 3))
         with pytest.raises(IndistinctVelocity, match="cannot be told from zero"):
             est.predict(35 * PHYSICS_DT)
+
+
+def test_the_plane_test_tells_a_flight_in_the_plane_from_one_that_crosses_or_runs_beside_it():
+    """flies_in_plane: true for most fits of a ball in the plane (the 3-sigma rule misreads
+    about 0.5 %), false for every fit of a ball crossing it at 3 m/s and of one flying
+    parallel to it 5 cm away; it needs the fit's covariances."""
+    from lesson_lib.estimation import flies_in_plane
+
+    def fits(y0, vy, n=200):
+        throw = BallState(np.array([3.0, y0, 1.0]), np.array([-3.0, vy, 4.0]))
+        rngs = (np.random.default_rng(s) for s in range(n))
+        return [fit_trajectory(*_observe(36, r, throw=throw), gravity_prior_std=0.05) for r in rngs]
+
+    in_plane = [flies_in_plane(f) for f in fits(0.0, 0.0)]
+    assert 0.97 * len(in_plane) <= sum(in_plane) < len(in_plane) + 1
+    assert not any(flies_in_plane(f) for f in fits(2.0, -3.0))
+    assert not any(flies_in_plane(f) for f in fits(0.05, 0.0))
+    no_covariance = dataclasses.replace(fits(0.0, 0.0, n=1)[0], cov_xy=None)
+    with pytest.raises(EstimationError, match="covariances"):
+        flies_in_plane(no_covariance)

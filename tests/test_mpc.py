@@ -128,6 +128,24 @@ def test_free_time_mpc_handles_an_in_plane_throw(arm):
     np.testing.assert_allclose(arm.fk(out.result.X[-1, :3]), ball_xz, atol=1e-5)
 
 
+def test_free_time_mpc_in_plane_leaves_the_plane_equality_out(arm):
+    """A ball in the plane whose fitted y is noise: y = 4 mm + 0.03 t never reaches 0 ahead,
+    so with the plane equality the solve fails; with in_plane=True it meets the ball in x
+    and z, at the T the exact in-plane ball (y = 0) gives."""
+    noisy = [3.0, -3.0, 0.004, 0.03, 1.0, 3.0, -9.81]
+    exact = [3.0, -3.0, 0.0, 0.0, 1.0, 3.0, -9.81]
+    free = FreeTimeMPC(arm)
+    q_goal = arm.ik_nearest(np.array([1.2, 1.04])).q
+    pinned = free.solve(X0, noisy, T_guess=0.6, q_goal=q_goal)
+    assert not pinned.result.success
+    met = free.solve(X0, noisy, T_guess=0.6, q_goal=q_goal, in_plane=True)
+    assert met.result.success, met.result.status
+    T = met.T
+    np.testing.assert_allclose(arm.fk(met.result.X[-1, :3]), [3.0 - 3.0 * T, 1.0 + 3.0 * T - 4.905 * T**2], atol=1e-6)
+    assert T == pytest.approx(free.solve(X0, exact, T_guess=0.6, q_goal=q_goal).T, abs=1e-6)
+    assert free._nlps[False].n_g - free._nlps[True].n_g == 1
+
+
 def test_free_time_mpc_warm_starts_and_checks_its_terminal_error(arm):
     """A warm start from its own solution converges sooner, to the same T; a solve stopped
     before it reaches the ball records how far from it the end effector ends."""
