@@ -50,18 +50,25 @@ def checked_cells(nb: nbformat.NotebookNode) -> list[nbformat.NotebookNode]:
     return [c for c in nb.cells if c.cell_type == "code" and c.source.lstrip().startswith(MARKER)]
 
 
-def meshcat_servers() -> set[int]:
-    """PIDs of running meshcat servers (``meshcat-server`` or ``meshcat.servers.zmqserver``)."""
+def meshcat_servers(started_with: str | None = None) -> set[int]:
+    """PIDs of running meshcat servers (``meshcat-server`` or ``meshcat.servers.zmqserver``).
+
+    ``started_with``: only the servers whose environment holds this text (a server inherits
+    the environment of whatever started it), so that a server another job on the machine
+    runs is not taken for one the code under test left behind."""
     found = set()
     for entry in Path("/proc").iterdir():
         if not entry.name.isdigit():
             continue
         try:
             cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            if not ("meshcat-server" in cmdline or "meshcat.servers.zmqserver" in cmdline):
+                continue
+            if started_with is not None and started_with.encode() not in (entry / "environ").read_bytes():
+                continue
         except OSError:
             continue
-        if "meshcat-server" in cmdline or "meshcat.servers.zmqserver" in cmdline:
-            found.add(int(entry.name))
+        found.add(int(entry.name))
     return found
 
 
@@ -207,9 +214,10 @@ def prepared_copies(folder: Path) -> list[Path]:
 
 @pytest.mark.timeout(900)
 def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
-    before = meshcat_servers()
+    kernel_env = watching_kernel(tmp_path / "jupyter")  # the lessons' servers inherit it
+    before = meshcat_servers(started_with=kernel_env["JUPYTER_PATH"])
     copies = prepared_copies(tmp_path)
-    env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg", **watching_kernel(tmp_path / "jupyter"))
+    env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg", **kernel_env)
     start = time.perf_counter()
     done = subprocess.run(
         [
@@ -242,7 +250,7 @@ def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
     assert done.returncode == 0, done.stdout[-20000:] + done.stderr[-5000:]
     print(f"all notebooks under nbval: {elapsed:.0f} s")
     assert elapsed < BUDGET_S, f"the notebooks took {elapsed:.0f} s, over the {BUDGET_S} s budget"
-    left = meshcat_servers() - before
+    left = meshcat_servers(started_with=kernel_env["JUPYTER_PATH"]) - before
     assert not left, f"meshcat server processes left running after the notebooks: {sorted(left)}"
 
 

@@ -4,6 +4,7 @@ self-contained, and without any server process."""
 from __future__ import annotations
 
 import base64
+import os
 import re
 from pathlib import Path
 
@@ -77,13 +78,14 @@ def test_scene_has_the_urdf_visuals(arm) -> None:
 def test_no_server_and_any_float_type(arm) -> None:
     """Building and rendering a scene starts no meshcat server; float32 and integer inputs are
     converted (meshcat's msgpack packing fails on them)."""
-    before = meshcat_servers()
+    this_test = os.environ["PYTEST_CURRENT_TEST"].split(" ")[0]  # what a server started here inherits
+    before = meshcat_servers(started_with=this_test)
     scene = ArmScene(arm)
     scene.set_arm(np.array([0, 1, -1], dtype=np.int64))
     scene.set_arm(np.array([0.1, 1.2, -1.8], dtype=np.float32))
     scene.set_ball(np.array([1, 2, 3], dtype=np.float32))
     page = scene.html()
-    assert meshcat_servers() == before
+    assert meshcat_servers(started_with=this_test) == before
     assert page.startswith("<!DOCTYPE html>") and "MeshCat.Viewer" in page
     assert "127.0.0.1" not in page and "localhost" not in page
     # meshcat's bundle can open a websocket (Viewer.connect); the page's own script never asks it to
