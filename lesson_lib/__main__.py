@@ -140,7 +140,7 @@ def _site(args: argparse.Namespace) -> int:
     from .site import SiteError, build_site
 
     try:
-        build = build_site(args.out, args.full, args.lessons)
+        build = build_site(args.out, args.full, args.lessons, workers=args.workers)
     except SiteError as exc:
         print(f"site: {exc}", file=sys.stderr)
         return 1
@@ -376,6 +376,9 @@ def build_parser() -> argparse.ArgumentParser:
     site.add_argument("--out", type=Path, default=Path("site"), help="output folder (default site/)")
     site.add_argument("--full", action="store_true", help="run the lessons' full sweeps (minutes per lesson)")
     site.add_argument("--lessons", nargs="+", metavar="NN", help="only these lessons (numbers or names)")
+    site.add_argument(
+        "--workers", type=workers, default=1, metavar="K", help="execute K lessons at once, each in its own kernel"
+    )
     site.set_defaults(func=_site, parser=site)
 
     bench = sub.add_parser("bench", help="measure the MPC back-ends, the loop and campaign throughput")

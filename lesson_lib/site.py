@@ -1,5 +1,6 @@
 """The course as a website: the lessons executed, then built into static HTML by Sphinx with
-myst-nb.  ``python -m lesson_lib site [--out DIR] [--full] [--lessons NN ...]`` (``__main__``).
+myst-nb.  ``python -m lesson_lib site [--out DIR] [--full] [--lessons NN ...] [--workers K]``
+(``__main__``).
 
 Why Sphinx and myst-nb (not Jupyter Book): Jupyter Book 1 is itself Sphinx with myst-nb and a
 configuration layer on top, and Jupyter Book 2 has moved to a Node.js toolchain (mystmd); the
@@ -8,8 +9,9 @@ two packages used here are the engine either way, are on PyPI, and need nothing 
 The build:
 
 1. every lesson notebook is executed (``nbclient``, in test mode unless ``full``: the same
-   shortened sweeps CI runs), in a staging folder, so that its figures, tables and the
-   meshcat animations (self-contained pages in iframes, three.js inlined) are in the outputs;
+   shortened sweeps CI runs), each in a process of its own with a student's environment,
+   ``workers`` at a time, in a staging folder, so that its figures, tables and the meshcat
+   animations (self-contained pages in iframes, three.js inlined) are in the outputs;
 2. the exercises' student notebooks are copied as they are (they are questions to answer,
    not results to show), and REFERENCES.md beside them;
 3. a contents page lists the lessons (each one's title and first learning objective) and the
@@ -29,6 +31,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -37,9 +40,11 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]  # the checkout: notebooks/, exercises/, REFERENCES.md
-CELL_TIMEOUT_S = 900
+CELL_TIMEOUT_S = {"full": 900, "test": 120}  # a cell of the full sweeps takes minutes; in test mode, seconds
+ATTEMPTS = 2  # a notebook whose cell times out is run once more, in a fresh kernel (see execute_notebook)
 
 CONF_PY = """\
 project = "Intercepting a thrown ball with a planar arm and MPC"
@@ -110,26 +115,85 @@ def exercise_notebooks(root: Path = ROOT) -> list[Path]:
 
 def execute_notebook(src: Path, dst: Path, full: bool) -> None:
     """Run ``src`` top to bottom in a fresh kernel (in its own folder, as a student would)
-    and write it with its outputs to ``dst``; a cell that raises stops the build."""
+    and write it with its outputs to ``dst``; a cell that raises stops the build.  The
+    kernel gets test mode (or not) in its own environment.
+
+    A cell that outlives its time limit is a hang, not a result: the notebook is run once
+    more in a fresh kernel, and a second hang stops the build.  (Executing lesson 01 has
+    now and then stopped with its kernel idle and the client still waiting, a message
+    lost between the two; a fresh kernel has always finished it.)"""
     import nbformat
     from nbclient import NotebookClient
-    from nbclient.exceptions import CellExecutionError
+    from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
 
-    nb = nbformat.read(src, as_version=4)
-    before = os.environ.get("LESSON_LIB_TEST_MODE")
-    os.environ["LESSON_LIB_TEST_MODE"] = "0" if full else "1"
-    try:
-        NotebookClient(
-            nb, timeout=CELL_TIMEOUT_S, kernel_name="python3", resources={"metadata": {"path": str(src.parent)}}
-        ).execute()
-    except CellExecutionError as exc:
-        raise SiteError(f"{src.name} failed while executing: {str(exc).strip().splitlines()[-1]}") from None
-    finally:
-        if before is None:
-            os.environ.pop("LESSON_LIB_TEST_MODE", None)
-        else:
-            os.environ["LESSON_LIB_TEST_MODE"] = before
+    env = dict(os.environ, LESSON_LIB_TEST_MODE="0" if full else "1")
+    # a student's kernel: one that inherits pytest's marker stops forwarding C-level output
+    # (ipykernel), and lesson 01 then never finished when the site was built from the tests
+    env.pop("PYTEST_CURRENT_TEST", None)
+    limit = CELL_TIMEOUT_S["full" if full else "test"]
+    for attempt in range(1, ATTEMPTS + 1):
+        nb = nbformat.read(src, as_version=4)
+        client = NotebookClient(
+            nb, timeout=limit, kernel_name="python3", resources={"metadata": {"path": str(src.parent)}}
+        )
+        try:
+            client.execute(env=env)
+            break
+        except CellExecutionError as exc:
+            last = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip().splitlines()[-1]  # without the terminal's colours
+            raise SiteError(f"{src.name} failed while executing: {last}") from None
+        except (CellTimeoutError, DeadKernelError) as exc:
+            if attempt == ATTEMPTS:
+                raise SiteError(
+                    f"{src.name}: a cell did not finish in {limit} s, twice ({type(exc).__name__})"
+                ) from None
+            print(
+                f"site: {src.name}: a cell did not finish in {limit} s; running it again", file=sys.stderr, flush=True
+            )
     nbformat.write(nb, dst)
+
+
+def execute_all(paths: Sequence[Path], folder: Path, full: bool, workers: int) -> None:
+    """``execute_notebook`` for each of ``paths`` into ``folder``, ``workers`` at a time, each
+    in a Python process of its own (``python -m lesson_lib.site NOTEBOOK OUT``) with a
+    student's environment: nothing of the process that builds (a test runner, say) reaches
+    the kernels.  What each prints goes to a file, so that none can block on a full pipe.
+    The first failure, in the order given, stops the build."""
+    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    pending = list(paths)
+    running: list[tuple[Path, subprocess.Popen, Any]] = []
+    failures: dict[Path, str] = {}
+    try:
+        while pending or running:
+            while pending and len(running) < max(1, workers):
+                path = pending.pop(0)
+                cmd = [sys.executable, "-m", "lesson_lib.site", str(path), str(folder / path.name)]
+                log = tempfile.TemporaryFile("w+")
+                proc = subprocess.Popen(
+                    cmd + (["--full"] if full else []), env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log
+                )
+                running.append((path, proc, log))
+            path, proc, log = running.pop(0)
+            with log:
+                proc.wait()
+                log.seek(0)
+                last = [ln for ln in log.read().splitlines() if ln.startswith("site: ")]
+            if proc.returncode != 0:
+                failures[path] = (
+                    last[-1].removeprefix("site: ") if last else f"{path.name}: exit code {proc.returncode}"
+                )
+                pending.clear()
+            else:
+                for line in last:  # what went wrong on the way (a hang, run again)
+                    print(line, file=sys.stderr)
+    finally:
+        for _, proc, log in running:
+            proc.kill()
+            proc.wait()
+            log.close()
+    for path in paths:
+        if path in failures:
+            raise SiteError(failures[path])
 
 
 def _first_heading_and_objective(path: Path) -> tuple[str, str]:
@@ -187,10 +251,13 @@ def contents_page(lessons: Sequence[Path], exercises: Sequence[Path]) -> str:
     return "\n".join(lines)
 
 
-def build_site(out: Path, full: bool = False, lessons: Sequence[str] | None = None, root: Path = ROOT) -> SiteBuild:
+def build_site(
+    out: Path, full: bool = False, lessons: Sequence[str] | None = None, root: Path = ROOT, workers: int = 1
+) -> SiteBuild:
     """Build the site into ``out`` (replaced if it exists).  ``lessons``: the lesson numbers or
     names to include (default all); ``full``: execute them without test mode (the long
-    sweeps, minutes per lesson).  Raises SiteError naming the step that failed."""
+    sweeps, minutes per lesson); ``workers``: how many lessons execute at once.  Raises
+    SiteError naming the step that failed."""
     try:
         import myst_nb  # noqa: F401
         import sphinx  # noqa: F401
@@ -211,8 +278,7 @@ def build_site(out: Path, full: bool = False, lessons: Sequence[str] | None = No
         (staging / "lessons").mkdir()
         (staging / "exercises").mkdir()
         start = time.perf_counter()
-        for path in chosen:
-            execute_notebook(path, staging / "lessons" / path.name, full)
+        execute_all(chosen, staging / "lessons", full, workers)
         build.seconds["execute"] = time.perf_counter() - start
         for path in exercises:
             shutil.copy(path, staging / "exercises" / path.name)
@@ -251,3 +317,19 @@ def _replaceable(out: Path) -> None:
         raise SiteError(f"{out} is a file, not a folder for the site")
     if any(out.iterdir()) and not (out / MARKER).is_file():
         raise SiteError(f"refusing to replace {out}: it is not empty and not a site this command built")
+
+
+def _execute_one(argv: Sequence[str]) -> int:
+    """``python -m lesson_lib.site NOTEBOOK OUT [--full]``: one notebook executed, for
+    ``execute_all``; a failure is printed as its last line."""
+    (*paths,) = [a for a in argv if a != "--full"]
+    try:
+        execute_notebook(Path(paths[0]), Path(paths[1]), "--full" in argv)
+    except SiteError as exc:
+        print(f"site: {exc}", flush=True)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_execute_one(sys.argv[1:]))

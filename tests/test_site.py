@@ -1,10 +1,10 @@
 """The course as a website (lesson_lib.site): a build from executed notebooks, its contents
-page and exercise pages, and a real browser that opens a lesson page and finds its figures
-loaded, its formulas typeset by the MathJax the site carries, and its meshcat animation
-playing.
+page and exercise pages, and a real browser that opens every lesson page and finds its
+figures loaded, its formulas typeset by the MathJax the site carries, and its meshcat
+animations playing.
 
-The build here takes one lesson (06: figures and an animation) with every exercise; the
-command line builds them all (``python -m lesson_lib site``)."""
+The build here is the whole course, every lesson (in test mode, two at a time) with every
+exercise, as ``python -m lesson_lib site --workers 2`` builds it."""
 
 from __future__ import annotations
 
@@ -17,31 +17,44 @@ from test_browser import chromium
 
 from lesson_lib.site import SiteError, build_site, exercise_notebooks, lesson_notebooks
 
-LESSON = "06_receding_horizon"
+LESSON = "06_receding_horizon"  # figures, formulas and an animation: the page checked most closely
+LESSONS = [p.stem for p in lesson_notebooks()]
 
 
 @pytest.fixture(scope="module")
 def site(tmp_path_factory):
     out = tmp_path_factory.mktemp("site") / "html"
-    return build_site(out, lessons=["06"])
+    return build_site(out, workers=2)
 
 
 def test_the_contents_page_links_the_lessons_the_exercises_and_the_references(site):
     index = site.index.read_text()
-    assert f'href="lessons/{LESSON}.html"' in index and (site.out / "lessons" / f"{LESSON}.html").is_file()
+    for lesson in LESSONS:
+        assert f'href="lessons/{lesson}.html"' in index and (site.out / "lessons" / f"{lesson}.html").is_file()
     for nb in exercise_notebooks():
         assert f'href="exercises/{nb.stem}.html"' in index
         assert (site.out / "exercises" / f"{nb.stem}.html").is_file()
     assert (site.out / "REFERENCES.html").is_file()
-    assert site.lessons == [LESSON] and not site.warnings, site.warnings
+    assert site.lessons == LESSONS and not site.warnings, site.warnings
 
 
-def test_a_lesson_page_carries_its_executed_figures_and_animation(site):
-    page = (site.out / "lessons" / f"{LESSON}.html").read_text()
-    images = re.findall(r'<img[^>]*src="\.\./(_images/[^"]+\.png)"', page)
-    assert len(images) >= 3
+def page_images(page: str) -> list[str]:
+    return re.findall(r'<img[^>]*src="\.\./(_images/[^"]+\.png)"', page)
+
+
+@pytest.mark.parametrize("lesson", LESSONS)
+def test_every_lesson_page_carries_its_executed_figures(site, lesson):
+    page = (site.out / "lessons" / f"{lesson}.html").read_text()
+    images = page_images(page)
+    assert images, f"{lesson}: no figure on its page"
     for rel in images:
         assert (site.out / rel).stat().st_size > 5000  # a real figure, not a placeholder
+    assert "Traceback (most recent call last)" not in page
+
+
+def test_a_lesson_page_carries_its_animation_inlined(site):
+    page = (site.out / "lessons" / f"{LESSON}.html").read_text()
+    assert len(page_images(page)) >= 3
     assert page.count("<iframe") >= 1 and "MeshCat.Viewer" in page  # the animation, inlined (offline)
 
 
@@ -69,11 +82,22 @@ def test_every_lesson_is_a_candidate_page():
 
 
 HARNESS = """<!doctype html><html><body>
-<iframe id="lesson" src="{src}" style="width:1200px;height:900px"></iframe>
+<iframe id="lesson" style="width:1200px;height:900px"></iframe>
 <pre id="report">waiting</pre>
 <script>
+const pages = {pages};
+const reports = {{}};
 const frame = document.getElementById("lesson");
-frame.addEventListener("load", () => setTimeout(() => {{
+let current = -1;
+function next() {{
+  current += 1;
+  if (current >= pages.length) {{
+    document.getElementById("report").textContent = JSON.stringify(reports);
+    return;
+  }}
+  frame.src = pages[current][1];
+}}
+function read() {{
   const doc = frame.contentDocument;
   const images = Array.from(doc.images);
   const scenes = Array.from(doc.querySelectorAll("iframe")).map((f) => {{
@@ -83,25 +107,51 @@ frame.addEventListener("load", () => setTimeout(() => {{
     return {{viewer: true, canvas: v.renderer.domElement.width, actions: a.actions.length,
              duration: a.duration, time: a.mixer.time}};
   }});
-  document.getElementById("report").textContent = JSON.stringify({{
+  return {{
     math: doc.querySelectorAll("span.math, div.math").length,
     typeset: doc.querySelectorAll("mjx-container svg").length,
     mathjax: !!(frame.contentWindow.MathJax && frame.contentWindow.MathJax.version),
     images: images.length,
     loaded: images.filter((i) => i.complete && i.naturalWidth > 0).length,
     scenes: scenes,
-  }});
-}}, 4000));
+  }};
+}}
+function settled(r) {{  // every figure decoded, every formula drawn, every animation started
+  return r.loaded === r.images && r.typeset >= r.math &&
+         r.scenes.every((s) => s.viewer && (s.actions === 0 || s.time > 0));
+}}
+frame.addEventListener("load", () => {{
+  const opened = Date.now();  // the browser's virtual clock
+  const poll = () => {{
+    // Chromium does not draw frames out of view: show the first animation not yet started
+    const waiting = Array.from(frame.contentDocument.querySelectorAll("iframe")).find((f) => {{
+      const v = f.contentWindow && f.contentWindow.viewer;
+      return v && v.animator.actions.length > 0 && v.animator.mixer.time === 0;
+    }});
+    if (waiting) waiting.scrollIntoView();
+    const r = read();
+    const waited = Date.now() - opened;
+    if ((waited >= {least_ms} && settled(r)) || waited >= {most_ms}) {{
+      reports[pages[current][0]] = r;
+      next();
+    }} else {{
+      setTimeout(poll, 250);
+    }}
+  }};
+  setTimeout(poll, 250);
+}});
+next();
 </script></body></html>"""
+LEAST_MS, MOST_MS = 1000, 15000  # of the browser's virtual time a page is watched: until all is drawn
 
 
-@pytest.mark.skipif(chromium() is None, reason="no Chromium found: apt-get install -y chromium")
-def test_a_browser_shows_the_figures_and_plays_the_animation(site, tmp_path):
-    """Headless Chromium opens the lesson page (inside a harness page that reads it once it
-    has loaded): every figure has decoded, and the meshcat scene has built its viewer, drawn
-    into a canvas and advanced its animation's clock."""
+def browse(site, lessons: list[str], tmp_path) -> dict:
+    """What headless Chromium finds on each lesson page, opened one after the other inside a
+    harness page that reads each once everything on it is drawn and its animations have
+    started, or after 15 s of the browser's (virtual) time, whichever comes first."""
+    pages = [[name, (site.out / "lessons" / f"{name}.html").as_uri()] for name in lessons]
     harness = tmp_path / "harness.html"
-    harness.write_text(HARNESS.format(src=(site.out / "lessons" / f"{LESSON}.html").as_uri()))
+    harness.write_text(HARNESS.format(pages=json.dumps(pages), least_ms=LEAST_MS, most_ms=MOST_MS))
     args = [
         chromium(),
         "--headless",
@@ -113,26 +163,84 @@ def test_a_browser_shows_the_figures_and_plays_the_animation(site, tmp_path):
         "--no-first-run",
         "--disable-background-networking",
         f"--user-data-dir={tmp_path / 'profile'}",
-        "--virtual-time-budget=12000",
+        f"--virtual-time-budget={(MOST_MS + 3000) * len(pages)}",
         "--dump-dom",
         harness.as_uri(),
     ]
     dom = ""
     for _attempt in range(2):  # headless Chromium now and then hangs on exit: once more
         try:
-            dom = subprocess.run(args, capture_output=True, text=True, timeout=120).stdout
+            dom = subprocess.run(args, capture_output=True, text=True, timeout=60 + 20 * len(pages)).stdout
             break
         except subprocess.TimeoutExpired as exc:
             dom = (exc.stdout or b"").decode(errors="replace") if isinstance(exc.stdout, bytes) else (exc.stdout or "")
     found = re.search(r'<pre id="report">(.*?)</pre>', dom, re.S)
     assert found and found.group(1) != "waiting", dom[-2000:]
-    report = json.loads(found.group(1).replace("&quot;", '"'))
-    assert report["images"] >= 3 and report["loaded"] == report["images"], report
-    # the formulas, typeset by the MathJax copied into the site (no network needed)
-    assert site.offline_math and report["mathjax"], report
-    assert report["math"] >= 5 and report["typeset"] >= report["math"], report
-    scenes = [s for s in report["scenes"] if s.get("viewer")]
-    assert scenes, report
-    for s in scenes:
-        assert s["canvas"] > 0 and s["actions"] > 0 and s["duration"] > 0, s
-        assert s["time"] > 0, f"the animation did not play: {s}"
+    return json.loads(found.group(1).replace("&quot;", '"'))
+
+
+@pytest.mark.skipif(chromium() is None, reason="no Chromium found: apt-get install -y chromium")
+def test_a_browser_shows_every_lesson_s_figures_formulas_and_animations(site, tmp_path):
+    """Headless Chromium opens every lesson page: every figure has decoded, every formula is
+    typeset by the MathJax copied into the site (no network needed), and every meshcat scene
+    has built its viewer and drawn into a canvas; a scene with an animation has advanced its
+    clock.  Lesson 06 must have at least three figures, formulas and a playing animation."""
+    reports = browse(site, LESSONS, tmp_path)
+    assert sorted(reports) == sorted(LESSONS), reports.keys()
+    assert site.offline_math
+    for lesson, report in reports.items():
+        assert report["images"] >= 1 and report["loaded"] == report["images"], (lesson, report)
+        if report["math"]:
+            assert report["mathjax"] and report["typeset"] >= report["math"], (lesson, report)
+        for scene in report["scenes"]:
+            assert scene.get("viewer") and scene["canvas"] > 0, (lesson, scene)
+            if scene["actions"]:
+                assert scene["duration"] > 0 and scene["time"] > 0, f"{lesson}: the animation did not play: {scene}"
+    closest = reports[LESSON]
+    assert closest["images"] >= 3 and closest["math"] >= 5, closest
+    assert any(s["actions"] > 0 and s["time"] > 0 for s in closest["scenes"]), closest
+
+
+def test_a_lesson_that_raises_stops_the_build_and_is_named(tmp_path):
+    import nbformat
+
+    root = tmp_path / "course"
+    (root / "notebooks").mkdir(parents=True)
+    (root / "exercises" / "student").mkdir(parents=True)
+    (root / "REFERENCES.md").write_text("# References\n")
+    good = nbformat.v4.new_notebook(
+        cells=[nbformat.v4.new_markdown_cell("# 00 · fine"), nbformat.v4.new_code_cell("1")]
+    )
+    bad = nbformat.v4.new_notebook(
+        cells=[nbformat.v4.new_markdown_cell("# 01 · broken"), nbformat.v4.new_code_cell("1 / 0")]
+    )
+    nbformat.write(good, root / "notebooks" / "00_fine.ipynb")
+    nbformat.write(bad, root / "notebooks" / "01_broken.ipynb")
+    with pytest.raises(SiteError, match=r"01_broken.ipynb failed while executing: ZeroDivisionError"):
+        build_site(tmp_path / "out", root=root, workers=2)
+    assert not (tmp_path / "out").exists()
+
+
+def test_a_hung_cell_is_run_again_in_a_fresh_kernel_and_a_second_hang_stops_the_build(tmp_path, monkeypatch):
+    """A cell that outlives its limit (2 s here) gets the notebook a second run in a new
+    kernel: a hang that does not come back is survived, one that does is a clear error."""
+    import nbformat
+
+    import lesson_lib.site as site
+
+    monkeypatch.setitem(site.CELL_TIMEOUT_S, "test", 2)
+    marker = tmp_path / "hung once"
+    once = f"import pathlib, time\nm = pathlib.Path({str(marker)!r})\nif not m.exists():\n    m.touch(); time.sleep(30)"
+    nbformat.write(
+        nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(once), nbformat.v4.new_code_cell("6 * 7")]),
+        tmp_path / "once.ipynb",
+    )
+    site.execute_notebook(tmp_path / "once.ipynb", tmp_path / "once_out.ipynb", full=False)
+    assert marker.exists()
+    assert nbformat.read(tmp_path / "once_out.ipynb", as_version=4).cells[1].outputs[0]["data"]["text/plain"] == "42"
+    nbformat.write(
+        nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("import time; time.sleep(30)")]),
+        tmp_path / "always.ipynb",
+    )
+    with pytest.raises(SiteError, match=r"always.ipynb: a cell did not finish in 2 s, twice"):
+        site.execute_notebook(tmp_path / "always.ipynb", tmp_path / "always_out.ipynb", full=False)
