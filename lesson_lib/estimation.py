@@ -459,8 +459,10 @@ def flies_in_plane(fit: TrajectoryFit, y_plane: float = 0.0, k: float = VY_SIGNI
     if fit.cov_xy is None:
         raise EstimationError("flies_in_plane needs the fit's covariances (fit_trajectory computes them)")
     y_std, vy_std = np.sqrt(np.diag(fit.cov_xy))
-    y_gap = float(fit.position(fit.t_last)[1]) - y_plane
-    return abs(float(fit.cy[1])) < k * vy_std and abs(y_gap) < k * y_std
+    y_gap, vy = float(fit.position(fit.t_last)[1]) - y_plane, float(fit.cy[1])
+    if not all(math.isfinite(v) for v in (y_gap, vy, y_std, vy_std)):
+        raise EstimationError(f"the fit is not finite (y - y_plane = {y_gap}, vy = {vy}): no plane test on it")
+    return abs(vy) <= k * vy_std and abs(y_gap) <= k * y_std  # <=: a perfect sensor's ball in the plane is in it
 
 
 __all__ = [

@@ -55,7 +55,10 @@ class SliderGrids:
       [q_0^min(T), q_0^max(T)], for "is it within reach in time".
 
     A crossing reachable only through a window of slider positions narrower than a grid's
-    step is missed, so a coarser grid can only turn "feasible" into "no", never the reverse."""
+    step can be missed, so a grid can call a feasible throw out of reach or not in time,
+    never an infeasible one feasible (the joint vector it finds is checked exactly).  Grids
+    of different sizes are not nested: on such a narrow window either one may be the one
+    that finds it."""
 
     reach: int = 1000
     in_time: int = 2001

@@ -231,9 +231,15 @@ def test_the_plane_test_tells_a_flight_in_the_plane_from_one_that_crosses_or_run
         return [fit_trajectory(*_observe(36, r, throw=throw), gravity_prior_std=0.05) for r in rngs]
 
     in_plane = [flies_in_plane(f) for f in fits(0.0, 0.0)]
-    assert 0.97 * len(in_plane) <= sum(in_plane) < len(in_plane) + 1
+    assert sum(in_plane) >= 0.97 * len(in_plane)
     assert not any(flies_in_plane(f) for f in fits(2.0, -3.0))
     assert not any(flies_in_plane(f) for f in fits(0.05, 0.0))
     no_covariance = dataclasses.replace(fits(0.0, 0.0, n=1)[0], cov_xy=None)
     with pytest.raises(EstimationError, match="covariances"):
         flies_in_plane(no_covariance)
+    not_a_number = dataclasses.replace(fits(0.0, 0.0, n=1)[0], cy=np.array([np.nan, 0.0]))
+    with pytest.raises(EstimationError, match="not finite"):
+        flies_in_plane(not_a_number)
+    t = np.arange(36) * PHYSICS_DT  # a perfect sensor (sigma 0) on a ball in the plane
+    exact = propagate_discrete(BallState(np.array([3.0, 0.0, 1.0]), np.array([-3.0, 0.0, 4.0])), np.arange(36))
+    assert flies_in_plane(fit_trajectory(t, exact, sigma=0.0))

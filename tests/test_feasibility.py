@@ -1,5 +1,5 @@
-"""The feasibility check's two slider searches (lesson 05): each grid does one job, and a
-coarser grid can only turn "feasible" into "no", never the reverse."""
+"""The feasibility check's two slider searches (lesson 05): each grid does one job, and
+whatever the grids a "feasible" verdict is never wrong."""
 
 from __future__ import annotations
 
@@ -29,18 +29,33 @@ def test_the_in_time_grid_decides_not_in_time(arm):
     assert coarse_time.reason is Reason.NOT_IN_TIME, coarse_time.message
 
 
-def test_a_coarse_grid_never_finds_what_the_fine_one_does_not(arm):
+def test_a_feasible_verdict_on_any_grid_comes_with_a_joint_vector_that_is(arm):
+    """Whatever the grids, "feasible" is never wrong: the joint vector found puts the end
+    effector on the crossing, inside the joint limits and inside the box reachable in T."""
+    from lesson_lib.dynamics import reachable_box
+
     rng = np.random.default_rng(7)
-    verdicts = {"fine": 0, "coarse": 0}
-    for _ in range(400):
+    found = {"default": 0, "coarse": 0}
+    for _ in range(300):
         q, qdot = rng.uniform(arm.q_lower, arm.q_upper), rng.uniform(-0.5, 0.5, 3)
         target, T = np.array([rng.uniform(-3, 3), rng.uniform(0.1, 2.5)]), rng.uniform(0.2, 1.5)
-        fine = check_interception(arm, q, qdot, target, T).feasible
-        coarse = check_interception(arm, q, qdot, target, T, grids=COARSE_SLIDER_GRIDS).feasible
-        assert fine or not coarse, (q, qdot, target, T)
-        verdicts["fine"] += fine
-        verdicts["coarse"] += coarse
-    assert verdicts["coarse"] > 50  # the cases exercised both verdicts
+        box = reachable_box(arm, q, qdot, T, 20)
+        for name, grids in (("default", SliderGrids()), ("coarse", COARSE_SLIDER_GRIDS)):
+            verdict = check_interception(arm, q, qdot, target, T, grids=grids)
+            if verdict.feasible:
+                found[name] += 1
+                np.testing.assert_allclose(arm.fk(verdict.q_goal), target, atol=1e-9)
+                assert np.all(verdict.q_goal >= box[:, 0] - 1e-9) and np.all(verdict.q_goal <= box[:, 1] + 1e-9)
+    assert min(found.values()) > 40, found  # the cases exercised the verdict on both grids
+
+
+def test_grids_of_different_sizes_are_not_nested(arm):
+    """The 50-point reach grid is not a subset of the 1000-point one: on a window of slider
+    positions narrower than both steps, the coarse grid can be the one that finds it."""
+    q = np.array([0.945, np.pi / 2 + 0.025, -0.05])
+    target, T = np.array([1.2653061, 2.0593747]), 0.4
+    assert check_interception(arm, q, STILL, target, T).reason is Reason.OUT_OF_REACH
+    assert check_interception(arm, q, STILL, target, T, grids=COARSE_SLIDER_GRIDS).feasible
 
 
 @pytest.mark.parametrize("grids", [dict(reach=1), dict(in_time=0)])

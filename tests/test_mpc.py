@@ -146,6 +146,17 @@ def test_free_time_mpc_in_plane_leaves_the_plane_equality_out(arm):
     assert free._nlps[False].n_g - free._nlps[True].n_g == 1
 
 
+def test_duals_of_another_problem_are_not_used_as_a_warm_start(arm):
+    """The in-plane free-time NLP has as many constraints as the fixed-time one, but one
+    variable more: a fixed-time plan passed as ``previous`` to a back-end that warm-starts
+    its duals must have them dropped, not copied into buffers of another size."""
+    fixed = FixedTimeMPC(arm, backend="sqp-rti").solve(X0, np.array([1.2, 1.04]), 0.6)
+    free = FreeTimeMPC(arm, backend="sqp-rti")
+    assert fixed.lam_g.shape == (free._build(in_plane=True).n_g,)  # the case the shapes meet
+    out = free.solve(X0, [3.0, -3.0, 0.004, 0.03, 1.0, 3.0, -9.81], 0.6, in_plane=True, previous=fixed)
+    assert out.result.iterations >= 1
+
+
 def test_free_time_mpc_warm_starts_and_checks_its_terminal_error(arm):
     """A warm start from its own solution converges sooner, to the same T; a solve stopped
     before it reaches the ball records how far from it the end effector ends."""

@@ -221,7 +221,9 @@ class ParametricNLP:
         args = self._args
         start = time.perf_counter()
         args["x0"][:], args["p"][:] = w0, p
-        if self.backend.dual_warm_start and lam_g0 is not None and lam_g0.shape == (self.n_g,):
+        same_problem = lam_g0 is not None and lam_g0.shape == (self.n_g,)
+        same_problem = same_problem and lam_x0 is not None and lam_x0.shape == (self.n_w,)
+        if self.backend.dual_warm_start and same_problem:  # duals of another problem are dropped
             args["lam_g0"][:], args["lam_x0"][:] = lam_g0, lam_x0
         else:
             args["lam_g0"][:], args["lam_x0"][:] = 0.0, 0.0
