@@ -138,12 +138,17 @@ def _table(command: str, run_rows: Callable[[], list], header: str, fmt: Callabl
 
 def _site(args: argparse.Namespace) -> int:
     from .site import SiteError, build_site
+    from .workers import Stopped, stop_on_signals
 
     try:
-        build = build_site(args.out, args.full, args.lessons, workers=args.workers)
+        with stop_on_signals():
+            build = build_site(args.out, args.full, args.lessons, workers=args.workers)
     except SiteError as exc:
         print(f"site: {exc}", file=sys.stderr)
         return 1
+    except Stopped as stop:  # the lessons' processes are stopped and the staging folder removed
+        print(f"site: stopped by {stop.signal_name}; {args.out} left as it was", file=sys.stderr)
+        return stop.exit_code
     print(
         f"site: {len(build.lessons)} lessons and {len(build.exercises)} exercises in {build.index} "
         f"(executing {build.seconds['execute']:.0f} s, sphinx {build.seconds['sphinx']:.0f} s, "

@@ -29,10 +29,12 @@ package is missing, Sphinx's default, MathJax from its CDN, is used and the buil
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
@@ -143,13 +145,10 @@ def execute_notebook(src: Path, dst: Path, full: bool) -> None:
             last = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip().splitlines()[-1]  # without the terminal's colours
             raise SiteError(f"{src.name} failed while executing: {last}") from None
         except (CellTimeoutError, DeadKernelError) as exc:
+            what = "its kernel died" if isinstance(exc, DeadKernelError) else f"a cell did not finish in {limit} s"
             if attempt == ATTEMPTS:
-                raise SiteError(
-                    f"{src.name}: a cell did not finish in {limit} s, twice ({type(exc).__name__})"
-                ) from None
-            print(
-                f"site: {src.name}: a cell did not finish in {limit} s; running it again", file=sys.stderr, flush=True
-            )
+                raise SiteError(f"{src.name}: {what}, twice") from None
+            print(f"site: {src.name}: {what}; running it again", file=sys.stderr, flush=True)
     nbformat.write(nb, dst)
 
 
@@ -158,42 +157,70 @@ def execute_all(paths: Sequence[Path], folder: Path, full: bool, workers: int) -
     in a Python process of its own (``python -m lesson_lib.site NOTEBOOK OUT``) with a
     student's environment: nothing of the process that builds (a test runner, say) reaches
     the kernels.  What each prints goes to a file, so that none can block on a full pipe.
-    The first failure, in the order given, stops the build."""
+
+    A slot that frees is refilled at once.  The first failure stops the others and is
+    reported, with its error or the end of what its process printed; an exception here (a
+    signal, say) stops them too: no process is left running."""
     env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
     pending = list(paths)
-    running: list[tuple[Path, subprocess.Popen, Any]] = []
+    running: dict[Path, tuple[subprocess.Popen, Any]] = {}
     failures: dict[Path, str] = {}
     try:
-        while pending or running:
-            while pending and len(running) < max(1, workers):
+        while running or (pending and not failures):
+            while pending and not failures and len(running) < max(1, workers):
                 path = pending.pop(0)
                 cmd = [sys.executable, "-m", "lesson_lib.site", str(path), str(folder / path.name)]
                 log = tempfile.TemporaryFile("w+")
                 proc = subprocess.Popen(
-                    cmd + (["--full"] if full else []), env=env, stdin=subprocess.DEVNULL, stdout=log, stderr=log
+                    cmd + (["--full"] if full else []),
+                    env=env,
+                    stdin=subprocess.DEVNULL,
+                    stdout=log,
+                    stderr=log,
+                    start_new_session=True,  # a signal meant for the build reaches it only through _stop
                 )
-                running.append((path, proc, log))
-            path, proc, log = running.pop(0)
-            with log:
-                proc.wait()
-                log.seek(0)
-                last = [ln for ln in log.read().splitlines() if ln.startswith("site: ")]
-            if proc.returncode != 0:
-                failures[path] = (
-                    last[-1].removeprefix("site: ") if last else f"{path.name}: exit code {proc.returncode}"
-                )
-                pending.clear()
-            else:
-                for line in last:  # what went wrong on the way (a hang, run again)
-                    print(line, file=sys.stderr)
+                running[path] = (proc, log)
+            time.sleep(0.1)
+            for path, (proc, log) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                del running[path]
+                with log:
+                    log.seek(0)
+                    printed = log.read()
+                said = [ln.removeprefix("site: ") for ln in printed.splitlines() if ln.startswith("site: ")]
+                if proc.returncode != 0:
+                    tail = "\n".join(printed.strip().splitlines()[-15:])
+                    failures[path] = said[-1] if said else f"{path.name}: exit code {proc.returncode}:\n{tail}"
+                else:
+                    for line in said:  # what went wrong on the way (a hang, run again)
+                        print(f"site: {line}", file=sys.stderr)
+            if failures:  # the others are stopped, not failed: they are not reported
+                for proc, log in running.values():
+                    _stop(proc)
+                    log.close()
+                running.clear()
     finally:
-        for _, proc, log in running:
-            proc.kill()
-            proc.wait()
+        for proc, log in running.values():
+            _stop(proc)
             log.close()
-    for path in paths:
+    for path in paths:  # in the order given, if two ended failing in the same round
         if path in failures:
             raise SiteError(failures[path])
+
+
+def _stop(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
+    """End a notebook's process: SIGINT first (nbclient then shuts its kernel down), and
+    SIGKILL for its whole process group if it is still there after ``grace_s``."""
+    if proc.poll() is not None:
+        return
+    proc.send_signal(signal.SIGINT)
+    try:
+        proc.wait(timeout=grace_s)
+    except subprocess.TimeoutExpired:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
 
 
 def _first_heading_and_objective(path: Path) -> tuple[str, str]:

@@ -92,7 +92,7 @@ let current = -1;
 function next() {{
   current += 1;
   if (current >= pages.length) {{
-    document.getElementById("report").textContent = JSON.stringify(reports);
+    frame.src = "about:blank";  // nothing left playing while the browser finishes
     return;
   }}
   frame.src = pages[current][1];
@@ -105,7 +105,7 @@ function read() {{
     if (!v) return {{viewer: false}};
     const a = v.animator;
     return {{viewer: true, canvas: v.renderer.domElement.width, actions: a.actions.length,
-             duration: a.duration, time: a.mixer.time}};
+             duration: a.duration, time: a.mixer.time, expected: f.contentWindow.animations_in_page}};
   }});
   return {{
     math: doc.querySelectorAll("span.math, div.math").length,
@@ -116,9 +116,9 @@ function read() {{
     scenes: scenes,
   }};
 }}
-function settled(r) {{  // every figure decoded, every formula drawn, every animation started
+function settled(r) {{  // every figure decoded, every formula drawn, every animation loaded and started
   return r.loaded === r.images && r.typeset >= r.math &&
-         r.scenes.every((s) => s.viewer && (s.actions === 0 || s.time > 0));
+         r.scenes.every((s) => s.viewer && (s.expected === 0 || (s.actions > 0 && s.time > 0)));
 }}
 frame.addEventListener("load", () => {{
   const opened = Date.now();  // the browser's virtual clock
@@ -126,13 +126,14 @@ frame.addEventListener("load", () => {{
     // Chromium does not draw frames out of view: show the first animation not yet started
     const waiting = Array.from(frame.contentDocument.querySelectorAll("iframe")).find((f) => {{
       const v = f.contentWindow && f.contentWindow.viewer;
-      return v && v.animator.actions.length > 0 && v.animator.mixer.time === 0;
+      return v && f.contentWindow.animations_in_page > 0 && v.animator.mixer.time === 0;
     }});
     if (waiting) waiting.scrollIntoView();
     const r = read();
     const waited = Date.now() - opened;
     if ((waited >= {least_ms} && settled(r)) || waited >= {most_ms}) {{
       reports[pages[current][0]] = r;
+      document.getElementById("report").textContent = JSON.stringify(reports);  // so far: a stall shows where
       next();
     }} else {{
       setTimeout(poll, 250);
@@ -186,7 +187,7 @@ def test_a_browser_shows_every_lesson_s_figures_formulas_and_animations(site, tm
     has built its viewer and drawn into a canvas; a scene with an animation has advanced its
     clock.  Lesson 06 must have at least three figures, formulas and a playing animation."""
     reports = browse(site, LESSONS, tmp_path)
-    assert sorted(reports) == sorted(LESSONS), reports.keys()
+    assert sorted(reports) == sorted(LESSONS), f"no report for {sorted(set(LESSONS) - set(reports))}"
     assert site.offline_math
     for lesson, report in reports.items():
         assert report["images"] >= 1 and report["loaded"] == report["images"], (lesson, report)
@@ -194,11 +195,14 @@ def test_a_browser_shows_every_lesson_s_figures_formulas_and_animations(site, tm
             assert report["mathjax"] and report["typeset"] >= report["math"], (lesson, report)
         for scene in report["scenes"]:
             assert scene.get("viewer") and scene["canvas"] > 0, (lesson, scene)
-            if scene["actions"]:
-                assert scene["duration"] > 0 and scene["time"] > 0, f"{lesson}: the animation did not play: {scene}"
+            if scene["expected"]:  # the page carries an animation: it loaded and played
+                assert scene["actions"] > 0 and scene["duration"] > 0 and scene["time"] > 0, (
+                    f"{lesson}: the animation did not play: {scene}"
+                )
     closest = reports[LESSON]
     assert closest["images"] >= 3 and closest["math"] >= 5, closest
-    assert any(s["actions"] > 0 and s["time"] > 0 for s in closest["scenes"]), closest
+    assert any(s["expected"] and s["time"] > 0 for s in closest["scenes"]), closest
+    assert sum(s["expected"] > 0 for r in reports.values() for s in r["scenes"]) >= 4  # 00, 06, 08 (two), 11
 
 
 def test_a_lesson_that_raises_stops_the_build_and_is_named(tmp_path):
@@ -244,3 +248,21 @@ def test_a_hung_cell_is_run_again_in_a_fresh_kernel_and_a_second_hang_stops_the_
     )
     with pytest.raises(SiteError, match=r"always.ipynb: a cell did not finish in 2 s, twice"):
         site.execute_notebook(tmp_path / "always.ipynb", tmp_path / "always_out.ipynb", full=False)
+
+
+def test_a_lesson_that_cannot_be_read_is_named_with_the_end_of_what_went_wrong(tmp_path):
+    """A notebook file that is not a notebook kills its process before any "site:" line:
+    the error names it and carries the end of what the process printed."""
+    import nbformat
+
+    root = tmp_path / "course"
+    (root / "notebooks").mkdir(parents=True)
+    (root / "exercises" / "student").mkdir(parents=True)
+    (root / "REFERENCES.md").write_text("# References\n")
+    nbformat.write(
+        nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")]), root / "notebooks" / "00_fine.ipynb"
+    )
+    (root / "notebooks" / "01_garbled.ipynb").write_text("{ not json")
+    with pytest.raises(SiteError, match=r"(?s)01_garbled.ipynb: exit code 1:.*(JSON|json)") as caught:
+        build_site(tmp_path / "out", root=root, workers=2)
+    assert "Traceback" in str(caught.value) or "Error" in str(caught.value)

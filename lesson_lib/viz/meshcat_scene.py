@@ -102,7 +102,8 @@ class StaticWindow:
             blobs = ([node.object] if node.object is not None else []) + list(node.properties)
             blobs += [b for b in (node.transform, node.animation) if b is not None]
             commands += [_command_js(b) for b in blobs]
-        return _PAGE.format(mainminjs=MESHCAT_JS.read_text(), commands="".join(commands))
+        animations = sum(node.animation is not None for node in walk(self.tree))
+        return _PAGE.format(mainminjs=MESHCAT_JS.read_text(), commands="".join(commands), animations=animations)
 
     def close(self) -> None:  # nothing runs: nothing to stop
         pass
@@ -127,6 +128,7 @@ _PAGE = """<!DOCTYPE html>
 </script>
 <script>
 var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+var animations_in_page = {animations};  // how many the commands below load (read by the site's tests)
 {commands}
 </script>
 <style>
