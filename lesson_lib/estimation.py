@@ -451,7 +451,7 @@ def flies_in_plane(fit: TrajectoryFit, y_plane: float = 0.0, k: float = VY_SIGNI
     """Whether the fit cannot tell the ball's flight from the plane y = y_plane: its vy and
     its y at t_last are both within k standard deviations of the plane's,
 
-        |vy_hat| < k sigma_vy   and   |y_hat(t_last) - y_plane| < k sigma_y.
+        |vy_hat| <= k sigma_vy   and   |y_hat(t_last) - y_plane| <= k sigma_y.
 
     Then "when does it cross" has no answer (``IndistinctVelocity``), and the free-time
     MPC's plane equality would pin T to the ratio of two noises: it is left out
@@ -462,7 +462,7 @@ def flies_in_plane(fit: TrajectoryFit, y_plane: float = 0.0, k: float = VY_SIGNI
     y_gap, vy = float(fit.position(fit.t_last)[1]) - y_plane, float(fit.cy[1])
     if not all(math.isfinite(v) for v in (y_gap, vy, y_std, vy_std)):
         raise EstimationError(f"the fit is not finite (y - y_plane = {y_gap}, vy = {vy}): no plane test on it")
-    return abs(vy) <= k * vy_std and abs(y_gap) <= k * y_std  # <=: a perfect sensor's ball in the plane is in it
+    return abs(vy) <= k * vy_std and abs(y_gap) <= k * y_std  # <=: with sigma = 0, y = vy = 0 is in the plane
 
 
 __all__ = [
