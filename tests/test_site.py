@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import re
 import subprocess
+from pathlib import Path
 
 import pytest
 from test_browser import chromium
@@ -205,13 +206,19 @@ def test_a_browser_shows_every_lesson_s_figures_formulas_and_animations(site, tm
     assert sum(s["expected"] > 0 for r in reports.values() for s in r["scenes"]) >= 4  # 00, 06, 08 (two), 11
 
 
-def test_a_lesson_that_raises_stops_the_build_and_is_named(tmp_path):
-    import nbformat
-
+def tiny_course(tmp_path) -> Path:
+    """A course checkout with no lessons yet, no exercises and an empty bibliography."""
     root = tmp_path / "course"
     (root / "notebooks").mkdir(parents=True)
     (root / "exercises" / "student").mkdir(parents=True)
     (root / "REFERENCES.md").write_text("# References\n")
+    return root
+
+
+def test_a_lesson_that_raises_stops_the_build_and_is_named(tmp_path):
+    import nbformat
+
+    root = tiny_course(tmp_path)
     good = nbformat.v4.new_notebook(
         cells=[nbformat.v4.new_markdown_cell("# 00 · fine"), nbformat.v4.new_code_cell("1")]
     )
@@ -255,10 +262,7 @@ def test_a_lesson_that_cannot_be_read_is_named_with_the_end_of_what_went_wrong(t
     the error names it and carries the end of what the process printed."""
     import nbformat
 
-    root = tmp_path / "course"
-    (root / "notebooks").mkdir(parents=True)
-    (root / "exercises" / "student").mkdir(parents=True)
-    (root / "REFERENCES.md").write_text("# References\n")
+    root = tiny_course(tmp_path)
     nbformat.write(
         nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell("1")]), root / "notebooks" / "00_fine.ipynb"
     )
