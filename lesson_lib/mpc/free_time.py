@@ -66,7 +66,6 @@ class FreeTimeMPC:
         self.lbw = np.append(lbw, self.T_bounds[0])
         self.ubw = np.append(ubw, self.T_bounds[1])
         self._nlps = {False: self._build(in_plane=False)}
-        self._nlp = self._nlps[False]
 
     def _build(self, in_plane: bool) -> ParametricNLP:
         """The NLP, with the plane equality ball_y(T) = y_plane unless ``in_plane``."""
