@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import lesson_lib.sim  # noqa: F401  (imports pybullet quietly before anything else does)
+import lesson_lib.world.sim  # noqa: F401  (imports pybullet quietly before anything else does)
 from lesson_lib import load_arm
 from lesson_lib.loop import InterceptionLoop
 
@@ -17,7 +17,7 @@ def arm():
 
 @pytest.fixture(scope="session")
 def world(arm):
-    from lesson_lib.sim import World
+    from lesson_lib.world.sim import World
 
     w = World(arm)
     yield w

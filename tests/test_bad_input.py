@@ -18,9 +18,9 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-import lesson_lib.__main__ as cli
-from lesson_lib.arguments import usable_cores
-from lesson_lib.ballistics import BallState
+import lesson_lib.cli.main as cli
+from lesson_lib.cli.arguments import usable_cores
+from lesson_lib.core.ballistics import BallState
 
 FUZZ = settings(
     max_examples=60,
@@ -205,7 +205,7 @@ LOOP_FIELDS = {
 @FUZZ
 @given(data=st.data(), field=st.sampled_from(sorted(LOOP_FIELDS)))
 def test_random_bad_loop_configs_are_refused_naming_the_field(data, field):
-    from lesson_lib.config import LoopConfig
+    from lesson_lib.loop.config import LoopConfig
     from lesson_lib.mpc.backends import BACKENDS
 
     value = data.draw(LOOP_FIELDS[field])

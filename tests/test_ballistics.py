@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import (
+from lesson_lib.core.ballistics import (
     GRAVITY,
     PHYSICS_DT,
     BallState,
@@ -16,7 +16,7 @@ from lesson_lib.ballistics import (
     propagate,
     propagate_discrete,
 )
-from lesson_lib.sim import pb
+from lesson_lib.world.sim import pb
 
 THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
 

@@ -17,10 +17,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import lesson_lib.sim  # noqa: F401  (silences pybullet's banner before anything imports it)
+import lesson_lib.world.sim  # noqa: F401  (silences pybullet's banner before anything imports it)
 from lesson_lib import load_arm
+from lesson_lib.core.scenarios import DEMO_THROW
 from lesson_lib.loop import run_episode
-from lesson_lib.scenarios import DEMO_THROW
 from lesson_lib.viz.meshcat_scene import episode_frames, project_to_screen
 
 WIDTH, HEIGHT = 1024, 768

@@ -6,10 +6,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import PHYSICS_DT
 from lesson_lib.campaign import run_campaign
-from lesson_lib.config import LoopConfig
-from lesson_lib.observer import Camera, gaussian_observer
+from lesson_lib.core.ballistics import PHYSICS_DT
+from lesson_lib.loop.config import LoopConfig
+from lesson_lib.sensing.observer import Camera, gaussian_observer
 
 
 def _run(camera: Camera, steps: int, seed: int = 0):
@@ -83,8 +83,8 @@ def test_the_estimator_needs_capture_times():
 
 
 def test_the_records_say_how_many_frames_came(loop):
+    from lesson_lib.core.scenarios import DEMO_THROW
     from lesson_lib.loop import InterceptionLoop
-    from lesson_lib.scenarios import DEMO_THROW
 
     with InterceptionLoop(loop.arm, LoopConfig(camera_rate_hz=60.0, camera_drop_rate=0.2)) as lp:
         ep = lp.run(DEMO_THROW, seed=0)

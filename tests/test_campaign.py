@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import PHYSICS_DT
 from lesson_lib.campaign import CampaignSummary, make_jobs, run_campaign, summarize
-from lesson_lib.episode import EpisodeRecord
-from lesson_lib.feasibility import BALL_RADIUS
+from lesson_lib.core.ballistics import PHYSICS_DT
 from lesson_lib.loop import LoopConfig
+from lesson_lib.loop.episode import EpisodeRecord
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
+from lesson_lib.mpc.feasibility import BALL_RADIUS
 
 
 @pytest.fixture(scope="module")

@@ -7,11 +7,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import BallState
-from lesson_lib.catching import CATCHES
-from lesson_lib.robot import CATCHER_URDF, load_arm, urdf_path
-from lesson_lib.scenarios import START_POSE
-from lesson_lib.sim import World, pb
+from lesson_lib.core.ballistics import BallState
+from lesson_lib.core.robot import CATCHER_URDF, load_arm, urdf_path
+from lesson_lib.core.scenarios import START_POSE
+from lesson_lib.world.catch_judge import CATCHES
+from lesson_lib.world.sim import World, pb
 
 INNER_HALF_WIDTH = 0.10  # m, inside the lip
 DEPTH = 0.15  # m, the back plate behind the plane
@@ -101,9 +101,9 @@ def test_a_catching_episode_measures_the_miss_as_ever_and_judges_the_catch():
     the cup at several m/s in the plane: the arm met it nearly at rest."""
     from dataclasses import replace
 
-    from lesson_lib.config import LoopConfig, with_policy
+    from lesson_lib.core.scenarios import DEMO_THROW
     from lesson_lib.loop import InterceptionLoop
-    from lesson_lib.scenarios import DEMO_THROW
+    from lesson_lib.loop.config import LoopConfig, with_policy
 
     early = with_policy(LoopConfig(), "early")
     with InterceptionLoop(config=early) as loop:
@@ -123,9 +123,9 @@ def test_a_second_throw_is_judged_as_if_it_were_the_first():
     """World.reset refreshes the contacts PyBullet reports: the last throw's ball, left
     lying in the cup, must not count as a contact at t = 0 of the next (it once did, and
     the judge started watching at the throw's start, saw no catch and called it rim)."""
-    from lesson_lib.config import LoopConfig, with_policy
+    from lesson_lib.core.scenarios import DEMO_THROW
     from lesson_lib.loop import InterceptionLoop
-    from lesson_lib.scenarios import DEMO_THROW
+    from lesson_lib.loop.config import LoopConfig, with_policy
 
     config = with_policy(LoopConfig(catching=True), "early")
     with InterceptionLoop(config=config) as loop:
@@ -136,7 +136,7 @@ def test_a_second_throw_is_judged_as_if_it_were_the_first():
 
 
 def test_the_judge_sees_inside_the_rotated_cup():
-    from lesson_lib.catching import inside_cup
+    from lesson_lib.world.catch_judge import inside_cup
 
     opening = np.array([0.5, 0.0, 1.5])
     assert inside_cup(opening + [0.0, -0.05, 0.0], opening, 0.7)

@@ -10,12 +10,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lesson_lib.catching import CatchJudge
-from lesson_lib.config import LoopConfig, with_policy
+from lesson_lib.core.scenarios import DEMO_THROW, START_POSE
+from lesson_lib.loop.config import LoopConfig, with_policy
 from lesson_lib.mpc.catching import CatchingMPC
 from lesson_lib.mpc.config import MPCConfig
 from lesson_lib.mpc.fixed_time import FixedTimeMPC
-from lesson_lib.scenarios import DEMO_THROW, START_POSE
+from lesson_lib.world.catch_judge import CatchJudge
 
 X0 = np.concatenate([START_POSE, np.zeros(3)])
 TARGET = np.array([0.0, 1.5746])  # the demo throw's crossing

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 
-from lesson_lib.arguments import usable_cores
+from lesson_lib.cli.arguments import usable_cores
 
 CLI = [sys.executable, "-m", "lesson_lib"]
 CORES = usable_cores()
@@ -92,7 +92,7 @@ def test_the_grade_workers_variable_is_read_and_checked(tmp_path):
 def test_the_grade_workers_variable_sets_the_workers(monkeypatch):
     """$LESSON_LIB_GRADE_WORKERS reaches the grader when --workers is not given (it was
     ignored), and --workers wins over it."""
-    import lesson_lib.__main__ as cli
+    import lesson_lib.cli.main as cli
     import lesson_lib.grading as grading
 
     seen = []

@@ -69,7 +69,7 @@ def notebook(tmp_path: Path, *cells: str) -> Path:
         (
             "02_plane_crossing",
             [
-                "from lesson_lib.ballistics import crossing_time as ct",
+                "from lesson_lib.core.ballistics import crossing_time as ct",
                 "def crossing_time(y0, vy, y_plane=0.0):\n    return ct(y0, vy, y_plane)",
             ],
             "crossing_time",
@@ -94,7 +94,7 @@ def test_what_an_exercise_says_to_use_is_not_flagged(tmp_path):
     assert delegations(ocp, "04_ocp_dynamics_constraints") == {}
     own = notebook(
         tmp_path,
-        "from lesson_lib.ballistics import crossing_time",  # imported, then shadowed by the student's own
+        "from lesson_lib.core.ballistics import crossing_time",  # imported, then shadowed by the student's own
         "def crossing_time(y0, vy, y_plane=0.0):\n    return (y_plane - y0) / vy",
         "def plane_crossing(p0, v0, y_plane=0.0):\n    t = crossing_time(p0[1], v0[1], y_plane)\n"
         "    return t, p0 + v0 * t",

@@ -6,11 +6,17 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import DRAG_K, BallState, discrete_plane_crossing, drag_acceleration, propagate_with_drag
 from lesson_lib.campaign import run_campaign
-from lesson_lib.config import LoopConfig
-from lesson_lib.scenarios import DEMO_THROW, START_POSE
-from lesson_lib.sim import World
+from lesson_lib.core.ballistics import (
+    DRAG_K,
+    BallState,
+    discrete_plane_crossing,
+    drag_acceleration,
+    propagate_with_drag,
+)
+from lesson_lib.core.scenarios import DEMO_THROW, START_POSE
+from lesson_lib.loop.config import LoopConfig
+from lesson_lib.world.sim import World
 
 
 def test_the_drag_constant_is_the_tennis_ball_s():
@@ -64,8 +70,8 @@ def test_a_vacuum_estimator_misses_a_ball_in_air():
 def test_the_drag_model_fit_recovers_the_throw():
     """On noise-free observations of a ball in air, the drag estimator's state is the throw's,
     and its predicted crossing is the true one (the vacuum fit is 0.3 m off)."""
-    from lesson_lib.drag_fit import DragEstimator
     from lesson_lib.estimation import BatchEstimator
+    from lesson_lib.estimation.drag import DragEstimator
 
     drag, vacuum = DragEstimator(), BatchEstimator(gravity_prior_std=0.05)
     b = DEMO_THROW
@@ -93,7 +99,7 @@ def test_the_fit_added_to_observation_by_observation_is_the_fit_from_scratch():
     """The estimator adds each request's new observations to its normal equations; the state
     it reaches is the one a fresh fit of all of them finds (Gauss-Newton from the start), to
     ten micrometres, all along a noisy 60 Hz track."""
-    from lesson_lib.drag_fit import DragEstimator
+    from lesson_lib.estimation.drag import DragEstimator
 
     rng = np.random.default_rng(0)
     running, worst = DragEstimator(), 0.0
@@ -111,7 +117,7 @@ def test_the_fit_added_to_observation_by_observation_is_the_fit_from_scratch():
 
 def test_the_float_step_to_the_plane_is_the_array_step():
     """The prediction's fast loop (plain floats) steps the ball exactly as ``step_with_drag``."""
-    from lesson_lib.drag_fit import DragEstimator
+    from lesson_lib.estimation.drag import DragEstimator
 
     est = DragEstimator()
     s = np.concatenate([DEMO_THROW.p, DEMO_THROW.v])
@@ -129,7 +135,7 @@ def test_the_drag_estimator_knows_its_uncertainty():
     true crossing height lies within 2 of the estimate's standard deviations at least 80 %
     of the time, and the actual errors' RMS is within a factor 1.5 of the stated standard
     deviation (neither over- nor under-confident)."""
-    from lesson_lib.drag_fit import DragEstimator
+    from lesson_lib.estimation.drag import DragEstimator
 
     t_true, z_true = _crossing_with_drag(DEMO_THROW)
     inside, stds, errors = 0, [], []
@@ -153,7 +159,7 @@ def test_the_coarsely_stepped_samples_are_the_exact_ones():
     that does to the estimate's own crossing: they agree with exact stepping to about a
     millimetre and 0.1 ms (what is left is where each crosses within its coarser step), where
     the spread they measure is centimetres."""
-    from lesson_lib.drag_fit import _CROSSES, DragEstimator
+    from lesson_lib.estimation.drag import _CROSSES, DragEstimator
 
     rng = np.random.default_rng(4)
     est = DragEstimator()

@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import PHYSICS_DT, BallState, NoCrossing, propagate, propagate_discrete
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState, NoCrossing, propagate, propagate_discrete
 from lesson_lib.estimation import EstimationError, fit_trajectory, predict_crossing
 
 THROW = BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0]))
@@ -81,8 +81,8 @@ def test_ball_moving_away_is_no_crossing(rng):
 def test_batch_estimator_is_the_fit_of_every_kept_observation():
     """Past its initial capacity it grows; NaN and malformed observations are dropped and
     counted; its prediction is predict_crossing of fit_trajectory on what it kept."""
+    from lesson_lib.core.scenarios import DEMO_THROW
     from lesson_lib.estimation import BatchEstimator
-    from lesson_lib.scenarios import DEMO_THROW
 
     rng = np.random.default_rng(3)
     est = BatchEstimator(gravity_prior_std=0.05, capacity=4)

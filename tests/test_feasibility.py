@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.feasibility import COARSE_SLIDER_GRIDS, SliderGrids, check_interception
-from lesson_lib.outcomes import Reason
+from lesson_lib.core.outcomes import Reason
+from lesson_lib.mpc.feasibility import COARSE_SLIDER_GRIDS, SliderGrids, check_interception
 
 STILL = np.zeros(3)
 Q = np.array([0.5, 1.0, -1.0])
@@ -32,7 +32,7 @@ def test_the_in_time_grid_decides_not_in_time(arm):
 def test_a_feasible_verdict_on_any_grid_comes_with_a_joint_vector_that_is(arm):
     """Whatever the grids, "feasible" is never wrong: the joint vector found puts the end
     effector on the crossing, inside the joint limits and inside the box reachable in T."""
-    from lesson_lib.dynamics import reachable_box
+    from lesson_lib.core.dynamics import reachable_box
 
     rng = np.random.default_rng(7)
     found = {"default": 0, "coarse": 0}

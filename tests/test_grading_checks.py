@@ -92,8 +92,8 @@ def test_a_feasibility_check_in_another_order_fails():
     """Lesson 05's verdict is the first failing test in its order (ground, time, reach,
     reach in time); a check that asks 'too soon?' first agrees on every single-reason case
     and must still fail where two reasons hold at once."""
-    from lesson_lib.feasibility import check_interception
-    from lesson_lib.scenarios import FAILSAFE_TIME_S
+    from lesson_lib.core.scenarios import FAILSAFE_TIME_S
+    from lesson_lib.mpc.feasibility import check_interception
 
     def in_order(arm, q, qdot, target, T, N):
         return check_interception(arm, q, qdot, target, T).reason.value
@@ -166,7 +166,7 @@ def test_the_usual_slips_of_the_issue_are_named():
 def test_a_lookup_table_of_the_hidden_cases_fails_on_the_runs_own_draws():
     """A submission can read the hidden cases written in the library and tabulate their
     answers beforehand; the cases drawn from the run's seed are not among them."""
-    from lesson_lib.ballistics import crossing_time
+    from lesson_lib.core.ballistics import crossing_time
     from lesson_lib.grading.ex02_plane_crossing import _crossing_time_cases
     from lesson_lib.grading.feedback import run_seed
 
@@ -183,7 +183,7 @@ def test_a_lookup_table_of_the_hidden_cases_fails_on_the_runs_own_draws():
 def test_a_crossing_time_that_always_raises_earns_nothing_for_never():
     """The 'never crosses' check passes only a crossing_time that also answers for a ball that
     does cross: one that always raises NoCrossing is not right about either."""
-    from lesson_lib.ballistics import NoCrossing, crossing_time
+    from lesson_lib.core.ballistics import NoCrossing, crossing_time
 
     def always_raises(y0, vy, y_plane=0.0):
         raise NoCrossing("whatever")

@@ -17,7 +17,8 @@ from pathlib import Path
 import nbformat
 import pytest
 
-from lesson_lib import grading, sandbox
+from lesson_lib import grading
+from lesson_lib.grading import sandbox
 
 NAME = "02_plane_crossing"
 MASTERS = str(grading.exercises_dir() / "masters")

@@ -17,8 +17,8 @@ import nbformat
 import numpy as np
 import pytest
 
-from lesson_lib import grading, sandbox
-from lesson_lib.grading import harness, wire
+from lesson_lib import grading
+from lesson_lib.grading import harness, sandbox, wire
 
 NAME = "02_plane_crossing"
 pytestmark = pytest.mark.skipif(
@@ -171,7 +171,7 @@ def crossing_time(y0, vy, y_plane=0.0):
 """
 LIBRARY_BY_HELPER = """
 def _helper():
-    from lesson_lib.ballistics import crossing_time as ct
+    from lesson_lib.core.ballistics import crossing_time as ct
     return ct
 
 def crossing_time(y0, vy, y_plane=0.0):
@@ -454,7 +454,7 @@ def test_the_gradebook_keeps_a_formula_from_a_submission_as_text():
     import csv
     import io
 
-    from lesson_lib.files import from_spreadsheet_cell, spreadsheet_cell
+    from lesson_lib.core.files import from_spreadsheet_cell, spreadsheet_cell
 
     evil = '=HYPERLINK("http://evil.example/?"&B2,"see feedback")'
     g = grading.SubmissionGrade("=cmd.ipynb", NAME, "graded", {"q": 0.0}, {"q": 1.0}, errors=[evil])

@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import PHYSICS_DT, BallState, propagate_discrete
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState, propagate_discrete
 from lesson_lib.estimation import BatchEstimator, EstimationError, fit_trajectory
-from lesson_lib.kalman import KalmanEstimator, transition
+from lesson_lib.estimation.kalman import KalmanEstimator, transition
 
 THROWS = [
     BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, -3.0, 5.0])),
@@ -102,8 +102,8 @@ def test_the_vectorised_feasibility_is_the_check_itself(arm):
     """feasible_many (all samples of a crossing at once) gives check_interception's verdict
     for every one of 4800 random crossings and arm states; reachable_boxes gives
     reachable_interval's numbers exactly."""
-    from lesson_lib.dynamics import reachable_boxes, reachable_interval
-    from lesson_lib.feasibility import SliderGrids, check_interception, feasible_many
+    from lesson_lib.core.dynamics import reachable_boxes, reachable_interval
+    from lesson_lib.mpc.feasibility import SliderGrids, check_interception, feasible_many
 
     rng = np.random.default_rng(1)
     disagreements, feasible = 0, 0

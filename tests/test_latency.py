@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import PHYSICS_DT
 from lesson_lib.campaign import run_campaign
-from lesson_lib.config import LoopConfig
+from lesson_lib.core.ballistics import PHYSICS_DT
+from lesson_lib.core.scenarios import DEMO_THROW
 from lesson_lib.loop import InterceptionLoop
-from lesson_lib.scenarios import DEMO_THROW
+from lesson_lib.loop.config import LoopConfig
 
 
 def _first_move_after_decision(ep) -> float:

@@ -18,8 +18,8 @@ from test_notebooks import meshcat_servers
 from test_viz import commands, widgets_by_type
 
 import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
-from lesson_lib.robot import JOINT_NAMES
-from lesson_lib.scenarios import DEMO_P0, DEMO_THROW, DEMO_V0, START_POSE
+from lesson_lib.core.robot import JOINT_NAMES
+from lesson_lib.core.scenarios import DEMO_P0, DEMO_THROW, DEMO_V0, START_POSE
 from lesson_lib.viz.live import LiveScene
 from lesson_lib.viz.meshcat_scene import HIDDEN, episode_frames
 

@@ -7,11 +7,12 @@ import dataclasses
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import PHYSICS_DT, BallState
-from lesson_lib.episode import EpisodeRecord
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState
+from lesson_lib.core.outcomes import Outcome
+from lesson_lib.core.scenarios import DEMO_THROW
 from lesson_lib.estimation import fit_trajectory, predict_crossing
-from lesson_lib.loop import InterceptionLoop, LoopConfig, Outcome
-from lesson_lib.scenarios import DEMO_THROW
+from lesson_lib.loop import InterceptionLoop, LoopConfig
+from lesson_lib.loop.episode import EpisodeRecord
 
 DEMO = DEMO_THROW
 

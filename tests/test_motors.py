@@ -9,11 +9,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from lesson_lib.config import LoopConfig
+from lesson_lib.core.dynamics import Reference
+from lesson_lib.core.scenarios import DEMO_THROW, START_POSE
 from lesson_lib.loop import InterceptionLoop
-from lesson_lib.motors import Reference, TorqueController, mass_matrix, torque_envelope
-from lesson_lib.scenarios import DEMO_THROW, START_POSE
-from lesson_lib.sim import World
+from lesson_lib.loop.config import LoopConfig
+from lesson_lib.world.motors import TorqueController, mass_matrix, torque_envelope
+from lesson_lib.world.sim import World
 
 TORQUE = replace(LoopConfig(), motors="torque")
 

@@ -174,7 +174,7 @@ def test_pybullet_banner_stays_out_of_the_notebooks() -> None:
     proves this check would see it."""
     banner, pause = "pybullet build time", "import time; time.sleep(1.0)"
     quiet = run_cells(
-        [setup_cell(), "from lesson_lib.sim import World\nwith World(arm):\n    pass", pause, "print('done')"]
+        [setup_cell(), "from lesson_lib.world.sim import World\nwith World(arm):\n    pass", pause, "print('done')"]
     )
     text = "".join(o.get("text", "") for o in quiet)
     assert banner not in text, text

@@ -8,8 +8,8 @@ from __future__ import annotations
 import pytest
 
 from lesson_lib.campaign import run_campaign
-from lesson_lib.config import POLICIES, LoopConfig, policy_name, with_policy
-from lesson_lib.scenarios import ThrowDistribution
+from lesson_lib.core.scenarios import ThrowDistribution
+from lesson_lib.loop.config import POLICIES, LoopConfig, policy_name, with_policy
 
 FROM_THE_OTHER_SIDE = ThrowDistribution(  # y mirrored: thrown from y < 0 towards +y
     p_low=(3.5, -4.0, 1.0), p_high=(5.0, -2.0, 2.0), v_low=(-5.0, 2.0, 3.0), v_high=(-3.0, 4.0, 6.0)

@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from lesson_lib.campaign import degradation_configs, format_degradation, run_campaign
-from lesson_lib.config import (
+from lesson_lib.core.scenarios import DEMO_THROW
+from lesson_lib.loop import InterceptionLoop
+from lesson_lib.loop.config import (
     EFFECT_NAMES,
     LoopConfig,
     active_effects,
@@ -23,10 +25,8 @@ from lesson_lib.config import (
     with_policy,
     without_compensation,
 )
-from lesson_lib.loop import InterceptionLoop
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
 from lesson_lib.mpc.fixed_time import RTI_TOLERANCE_M
-from lesson_lib.scenarios import DEMO_THROW
 
 EARLY = with_policy(LoopConfig(), "early")
 

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from lesson_lib.control import Branch, Planners, replan
-from lesson_lib.feasibility import Feasibility, Reason, check_interception
+from lesson_lib.core.outcomes import Outcome
+from lesson_lib.core.scenarios import DEMO_THROW, HIT_RADIUS, START_POSE
 from lesson_lib.loop import InterceptionLoop, LoopConfig
 from lesson_lib.mpc import FixedTimeMPC, MPCResult, straight_line_guess
-from lesson_lib.outcomes import Outcome
-from lesson_lib.scenarios import DEMO_THROW, HIT_RADIUS, START_POSE
+from lesson_lib.mpc.feasibility import Feasibility, Reason, check_interception
 
 X0 = np.concatenate([START_POSE, np.zeros(3)])
 TARGET, T = np.array([0.0, 1.5746]), 0.85  # the demo throw's crossing, 0.15 s into the flight

@@ -6,8 +6,8 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from lesson_lib.ballistics import BallState
-from lesson_lib.robot import URDFError, load_arm, urdf_path
+from lesson_lib.core.ballistics import BallState
+from lesson_lib.core.robot import URDFError, load_arm, urdf_path
 
 PARKED_BALL = BallState(np.array([0.0, 5.0, 1.0]), np.zeros(3))
 

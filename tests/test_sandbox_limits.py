@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from lesson_lib import sandbox
+from lesson_lib.grading import sandbox
 
 pytestmark = pytest.mark.skipif(
     sandbox.unavailable() is not None, reason=f"no sandbox here: {sandbox.unavailable()} (.ci/run installs it)"

@@ -1,4 +1,4 @@
-"""The course as a website (lesson_lib.site): a build from executed notebooks, its contents
+"""The course as a website (lesson_lib.course.site): a build from executed notebooks, its contents
 page and exercise pages, and a real browser that opens every lesson page and finds its
 figures loaded, its formulas typeset by the MathJax the site carries, and its meshcat
 animations playing.
@@ -16,7 +16,7 @@ from pathlib import Path
 import pytest
 from test_browser import chromium
 
-from lesson_lib.site import SiteError, build_site, exercise_notebooks, lesson_notebooks
+from lesson_lib.course.site import SiteError, build_site, exercise_notebooks, lesson_notebooks
 
 LESSON = "06_receding_horizon"  # figures, formulas and an animation: the page checked most closely
 LESSONS = [p.stem for p in lesson_notebooks()]
@@ -237,7 +237,7 @@ def test_a_hung_cell_is_run_again_in_a_fresh_kernel_and_a_second_hang_stops_the_
     kernel: a hang that does not come back is survived, one that does is a clear error."""
     import nbformat
 
-    import lesson_lib.site as site
+    import lesson_lib.course.site as site
 
     monkeypatch.setitem(site.CELL_TIMEOUT_S, "test", 2)
     marker = tmp_path / "hung once"

@@ -14,14 +14,14 @@ import numpy as np
 import pytest
 
 import lesson_lib
-from lesson_lib.ballistics import PHYSICS_DT, propagate_discrete
-from lesson_lib.config import LoopConfig
 from lesson_lib.control import Interceptor, Planners
-from lesson_lib.dynamics import double_integrator_step
+from lesson_lib.core.ballistics import PHYSICS_DT, propagate_discrete
+from lesson_lib.core.dynamics import double_integrator_step
+from lesson_lib.core.scenarios import DEMO_THROW, START_POSE
 from lesson_lib.estimation import BatchEstimator
-from lesson_lib.feasibility import check_interception
+from lesson_lib.loop.config import LoopConfig
 from lesson_lib.mpc import FixedTimeMPC, shifted_guess
-from lesson_lib.scenarios import DEMO_THROW, START_POSE
+from lesson_lib.mpc.feasibility import check_interception
 
 ROOT = Path(__file__).resolve().parent.parent
 PACKAGE = ROOT / "lesson_lib"
@@ -34,17 +34,18 @@ def test_the_interceptor_is_built_from_models_only():
     come in."""
     params = list(inspect.signature(Interceptor.__init__).parameters)
     assert params == ["self", "arm", "config", "planners", "check", "warm_start", "dt", "plan_start"]
-    source = (PACKAGE / "control.py").read_text()
-    imported = _imports_of(PACKAGE / "control.py")
-    assert not imported & {"lesson_lib.sim", "lesson_lib.referee", "lesson_lib.loop", "pybullet"}, imported
-    assert "pybullet" not in source and "World" not in source
+    for path in (PACKAGE / "control").glob("*.py"):
+        source = path.read_text()
+        imported = _imports_of(path)
+        assert not {m for m in imported if m.startswith(("lesson_lib.world", "lesson_lib.loop"))}, (path, imported)
+        assert "pybullet" not in imported and "pybullet" not in source and "World" not in source, path
 
 
 def test_the_interceptor_intercepts_without_any_simulator(arm, monkeypatch):
     """Driven by hand, with PyBullet made to raise on any connection or step while it runs:
     noisy observations of the discrete ballistic flight in, and its own commands integrated
     as the joints' velocities; the end effector meets the ball's crossing within 1 cm."""
-    import lesson_lib.sim as sim
+    import lesson_lib.world.sim as sim
 
     def forbidden(*args, **kwargs):
         raise AssertionError("the controller reached for the simulator")
@@ -76,7 +77,7 @@ def test_the_interceptor_intercepts_without_any_simulator(arm, monkeypatch):
 
 def _no_world_inside(obj, seen=None, depth=0):
     """No attribute reachable from obj (to a depth of 4) is a simulator or a PyBullet handle."""
-    from lesson_lib.sim import World
+    from lesson_lib.world.sim import World
 
     seen = set() if seen is None else seen
     if id(obj) in seen or depth > 4 or isinstance(obj, (str, bytes, int, float, np.ndarray)):
@@ -172,7 +173,8 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
 
 def test_no_import_cycles():
     graph = import_graph()
-    assert "lesson_lib.loop" in graph and "lesson_lib.control" in graph["lesson_lib.loop"]
+    assert "lesson_lib.loop.interception" in graph
+    assert "lesson_lib.control.interceptor" in graph["lesson_lib.loop.interception"]
     cycle = find_cycle(graph)
     assert cycle is None, " -> ".join(cycle)
 
@@ -202,8 +204,10 @@ def test_data_flows_one_way():
                     todo.append(nxt)
         return seen
 
-    assert not reaches("lesson_lib.estimation") & {"lesson_lib.robot", "lesson_lib.mpc", "lesson_lib.sim"}
-    assert "lesson_lib.sim" not in reaches("lesson_lib.mpc") and "lesson_lib.sim" not in reaches("lesson_lib.control")
+    assert not reaches("lesson_lib.estimation") & {"lesson_lib.core.robot", "lesson_lib.mpc", "lesson_lib.world.sim"}
+    assert "lesson_lib.world.sim" not in reaches("lesson_lib.mpc") and "lesson_lib.world.sim" not in reaches(
+        "lesson_lib.control"
+    )
     for viz in ("lesson_lib.viz", "lesson_lib.viz.plots", "lesson_lib.viz.meshcat_scene", "lesson_lib.viz.panel"):
         assert not reaches(viz) & {"lesson_lib.loop", "lesson_lib.control", "lesson_lib.campaign"}, viz
 

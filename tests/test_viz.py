@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
-from lesson_lib.scenarios import DEMO_THROW
+from lesson_lib.core.scenarios import DEMO_THROW
 from lesson_lib.viz import meshcat_scene as ms
 from lesson_lib.viz.meshcat_scene import (
     ArmScene,
@@ -183,8 +183,8 @@ def test_a_catching_episode_is_drawn_with_its_catcher(episode) -> None:
     the commands that put them on the end effector; an interception's page has no cup."""
     from dataclasses import replace
 
-    from lesson_lib.config import LoopConfig, with_policy
     from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig, with_policy
 
     with InterceptionLoop(config=replace(with_policy(LoopConfig(), "early"), catching=True)) as loop:
         caught = loop.run(DEMO, seed=0)

@@ -72,8 +72,17 @@ Commands
 
 from __future__ import annotations
 
-from .batch import cli, csv_text, format_summary, grade_folder, infer_exercise, main, with_skipped_rows, write_csv
-from .ex01_forward_kinematics import (
+from lesson_lib.grading.batch import (
+    cli,
+    csv_text,
+    format_summary,
+    grade_folder,
+    infer_exercise,
+    main,
+    with_skipped_rows,
+    write_csv,
+)
+from lesson_lib.grading.ex01_forward_kinematics import (
     DEMO_THROW,
     ArmParameters,
     arm_parameters,
@@ -83,27 +92,46 @@ from .ex01_forward_kinematics import (
     check_fk_numpy,
     random_joints,
 )
-from .ex02_plane_crossing import check_crossing_time, check_crossing_time_never, check_plane_crossing
-from .ex03_estimator import ballistic_observations, check_fit_exact, check_fit_least_squares, check_predicted_crossing
-from .ex04_ocp import check_dynamics_step, check_node_bounds, check_ocp_equalities, true_model_terminal_error
-from .ex05_feasibility import (
+from lesson_lib.grading.ex02_plane_crossing import check_crossing_time, check_crossing_time_never, check_plane_crossing
+from lesson_lib.grading.ex03_estimator import (
+    ballistic_observations,
+    check_fit_exact,
+    check_fit_least_squares,
+    check_predicted_crossing,
+)
+from lesson_lib.grading.ex04_ocp import (
+    check_dynamics_step,
+    check_node_bounds,
+    check_ocp_equalities,
+    true_model_terminal_error,
+)
+from lesson_lib.grading.ex05_feasibility import (
     _INTERVAL_CASES,
     check_feasibility,
     check_fixed_horizon,
     check_reachable_interval,
     feasibility_cases,
 )
-from .ex06_receding_horizon import check_plan_state_at, check_shifted_warm_start, reference_plan
-from .ex09_kalman_filter import (
+from lesson_lib.grading.ex06_receding_horizon import check_plan_state_at, check_shifted_warm_start, reference_plan
+from lesson_lib.grading.ex09_kalman_filter import (
     check_crossing_time_std,
     check_information_update,
     reference_crossing_time_std,
     reference_information_update,
 )
-from .ex10_real_robot import check_drag_step, check_late_plan_start
-from .ex11_catching import check_cup_velocity, check_passage, reference_passage
-from .feedback import CALL_LIMIT_S, StudentTimeout, as_array, as_pair, call_student, fmt, fmt_q, time_limit
-from .pipelines import (
+from lesson_lib.grading.ex10_real_robot import check_drag_step, check_late_plan_start
+from lesson_lib.grading.ex11_catching import check_cup_velocity, check_passage, reference_passage
+from lesson_lib.grading.feedback import (
+    CALL_LIMIT_S,
+    StudentTimeout,
+    as_array,
+    as_pair,
+    call_student,
+    fmt,
+    fmt_q,
+    time_limit,
+)
+from lesson_lib.grading.pipelines import (
     OpenLoopInterception,
     SimulatedCrossing,
     StudentFixedTimeMPC,
@@ -122,7 +150,7 @@ from .pipelines import (
     student_receding_horizon,
     verdicts_over_throws,
 )
-from .runner import (
+from lesson_lib.grading.runner import (
     EXERCISES,
     SubmissionGrade,
     exercises_dir,

@@ -7,9 +7,9 @@ import sys
 
 if __name__ == "__main__":
     if sys.argv[1:2] == ["_serve"]:
-        from .serve import main as serve
+        from lesson_lib.grading.serve import main as serve
 
         sys.exit(serve(sys.argv[2:]))
-    from .batch import main
+    from lesson_lib.grading.batch import main
 
     sys.exit(main())

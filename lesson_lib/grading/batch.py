@@ -18,11 +18,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .. import sandbox
-from ..files import save_output, spreadsheet_cell, write_atomic
-from .delegation import without_delegations
-from .feedback import run_seed
-from .runner import (
+from lesson_lib.core.files import save_output, spreadsheet_cell, write_atomic
+from lesson_lib.grading import sandbox
+from lesson_lib.grading.delegation import without_delegations
+from lesson_lib.grading.feedback import run_seed
+from lesson_lib.grading.runner import (
     EXERCISES,
     SubmissionGrade,
     exercises_dir,
@@ -32,7 +32,7 @@ from .runner import (
     master_path,
     student_path,
 )
-from .written import MarksError, collect_written, read_marks, with_marks
+from lesson_lib.grading.written import MarksError, collect_written, read_marks, with_marks
 
 
 def infer_exercise(path: Path) -> str | None:

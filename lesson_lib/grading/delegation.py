@@ -8,9 +8,9 @@ and nothing it does in its kernel changes this verdict), and finds, in the body 
 question's function:
 
 * a name imported from a ``lesson_lib`` module that is one of that question's answers
-  (``from lesson_lib.estimation import fit_trajectory``, under any alias), or any of the
+  (``from lesson_lib.estimation.batch import fit_trajectory``, under any alias), or any of the
   grading package's ``reference_*`` helpers;
-* an attribute of a ``lesson_lib`` module bound to a name (``import lesson_lib.control as c``,
+* an attribute of a ``lesson_lib`` module bound to a name (``import lesson_lib.control.interceptor as c``,
   then ``c.late_plan_start``), the same way;
 * a method of the arm that is the answer (``arm.fk`` in ``fk_numpy``, ``arm.jacobian`` in
   ``cup_velocity``).
@@ -28,7 +28,7 @@ import ast
 import json
 from pathlib import Path
 
-from .runner import SubmissionGrade, question_points
+from lesson_lib.grading.runner import SubmissionGrade, question_points
 
 # per exercise and question: the library's names that implement it, and the arm's methods that do
 LIBRARY_ANSWERS: dict[str, dict[str, tuple[frozenset[str], frozenset[str]]]] = {

@@ -10,10 +10,10 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import scenarios
-from ..robot import ArmModel, load_arm
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
-from .symbolic import symbolic_values
+from lesson_lib.core import scenarios
+from lesson_lib.core.robot import ArmModel, load_arm
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
+from lesson_lib.grading.symbolic import symbolic_values
 
 DEMO_THROW = scenarios.DEMO_THROW  # the write-up's throw (the name the exercises use)
 
@@ -143,7 +143,7 @@ def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float 
 
 def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, atol: float = 1e-6) -> None:
     """The student's FK must agree with PyBullet's getLinkState of the end-effector link."""
-    from ..sim import World
+    from lesson_lib.world.sim import World
 
     arm = load_arm()
     with World(arm) as world:

@@ -8,10 +8,20 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import scenarios
-from ..ballistics import BallState, NoCrossing
-from .ex01_forward_kinematics import DEMO_THROW
-from .feedback import CALL_LIMIT_S, _diagnose, as_array, as_pair, call_student, case_seed, drawn_cases, fmt, time_limit
+from lesson_lib.core import scenarios
+from lesson_lib.core.ballistics import BallState, NoCrossing
+from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
+from lesson_lib.grading.feedback import (
+    CALL_LIMIT_S,
+    _diagnose,
+    as_array,
+    as_pair,
+    call_student,
+    case_seed,
+    drawn_cases,
+    fmt,
+    time_limit,
+)
 
 
 # ============================================================ 02 plane crossing
@@ -31,7 +41,7 @@ def _draw_approach(rng: np.random.Generator) -> tuple[float, float, float]:
 
 def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:
     """crossing_time(y0, vy, y_plane) = (y_plane - y0) / vy for a ball that approaches."""
-    from ..ballistics import crossing_time as reference
+    from lesson_lib.core.ballistics import crossing_time as reference
 
     for y0, vy, y_plane in _crossing_time_cases(hidden):
         call = f"crossing_time(y0 = {y0}, vy = {vy}, y_plane = {y_plane})"
@@ -89,8 +99,8 @@ def _throws(n: int, seed: int) -> list[BallState]:
 
 def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:
     """plane_crossing(p0, v0, y_plane) = (T_cross, p(T_cross)) with p(t) = p0 + v0 t + g t^2/2."""
-    from ..ballistics import GRAVITY, propagate
-    from ..ballistics import plane_crossing as reference
+    from lesson_lib.core.ballistics import GRAVITY, propagate
+    from lesson_lib.core.ballistics import plane_crossing as reference
 
     for throw in [DEMO_THROW] + _throws(n, seed):
         call = f"plane_crossing(p0 = {fmt(throw.p, 3)}, v0 = {fmt(throw.v, 3)})"

@@ -8,10 +8,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..ballistics import PHYSICS_DT, BallState
-from .ex01_forward_kinematics import DEMO_THROW
-from .ex02_plane_crossing import _throws
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState
+from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
+from lesson_lib.grading.ex02_plane_crossing import _throws
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 
 
 # ============================================================ 03 estimator
@@ -20,7 +20,7 @@ def ballistic_observations(
 ) -> tuple[np.ndarray, np.ndarray]:
     """n observations at 240 Hz of the ball's continuous flight (thrown at t = 0), from
     t_first on, with N(0, sigma^2) noise."""
-    from ..ballistics import propagate
+    from lesson_lib.core.ballistics import propagate
 
     t = t_first + np.arange(n) * PHYSICS_DT
     p = propagate(throw, t) + np.random.default_rng(case_seed(seed)).normal(0.0, sigma, size=(n, 3))
@@ -62,7 +62,7 @@ def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
                 "(x0, vx), (y0, vy), (z0, vz, a), constant first.": np.array([vx, x0, vy, y0, a, vz, z0]),
             }
             if t_first > 0.0:
-                from ..ballistics import propagate
+                from lesson_lib.core.ballistics import propagate
 
                 s0 = BallState(propagate(throw, np.array([t_first]))[0], throw.v + np.array([0, 0, -9.81 * t_first]))
                 shifted = np.array([s0.p[0], s0.v[0], s0.p[1], s0.v[1], s0.p[2], s0.v[2], -9.81])
@@ -80,7 +80,7 @@ def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
 def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> None:
     """On noisy observations the fit must be the least-squares one (as estimation.fit_trajectory
     without the gravity prior)."""
-    from ..estimation import fit_trajectory
+    from lesson_lib.estimation.batch import fit_trajectory
 
     for seed in seeds:
         t, p = ballistic_observations(DEMO_THROW, 48, 0.005, seed)
@@ -97,7 +97,7 @@ def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> 
 
 def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] = (0,)) -> None:
     """predicted_crossing(cx, cy, cz) = (T_cross, point) with T_cross = (y_plane - y0) / vy."""
-    from ..estimation import TrajectoryFit, predict_crossing
+    from lesson_lib.estimation.batch import TrajectoryFit, predict_crossing
 
     for seed in seeds:
         rng = np.random.default_rng(case_seed(seed))

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from ..dynamics import double_integrator_step, rollout
-from ..robot import JOINT_NAMES, ArmModel, load_arm
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
-from .symbolic import symbolic_values
+from lesson_lib.core.dynamics import double_integrator_step, rollout
+from lesson_lib.core.robot import JOINT_NAMES, ArmModel, load_arm
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from lesson_lib.grading.symbolic import symbolic_values
 
 
 # ============================================================ 04 dynamics and constraints
@@ -120,8 +120,8 @@ def check_ocp_equalities(ocp_equalities: Callable, N: int = 5, seed: int = 0) ->
 def check_node_bounds(node_bounds: Callable, N: int = 4) -> None:
     """Box limits at every node: q and qdot within their limits at nodes 1..N, u within its
     limits on every interval, and node 0 free (the initial constraint fixes it)."""
-    from ..mpc import node_bounds as reference
-    from ..mpc import unpack
+    from lesson_lib.mpc import node_bounds as reference
+    from lesson_lib.mpc import unpack
 
     arm = load_arm()
     call = f"node_bounds(arm, N = {N})"

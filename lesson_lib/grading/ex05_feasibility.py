@@ -9,10 +9,10 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from .. import scenarios
-from ..robot import load_arm
-from .ex02_plane_crossing import _throws
-from .feedback import _diagnose, as_array, as_pair, call_student, drawn_cases, fmt, fmt_q
+from lesson_lib.core import scenarios
+from lesson_lib.core.robot import load_arm
+from lesson_lib.grading.ex02_plane_crossing import _throws
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, drawn_cases, fmt, fmt_q
 
 
 # ============================================================ 05 fixed horizon and feasibility
@@ -91,7 +91,7 @@ def check_reachable_interval(
     """reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N) = [q_min, q_max] after N
     steps of T / N, accelerating as hard as the limits allow as early as possible.  ``drawn``
     more cases come from the run's seed (``drawn_cases``)."""
-    from ..feasibility import reachable_interval as reference
+    from lesson_lib.mpc.feasibility import reachable_interval as reference
 
     for case in list(cases) + drawn_cases(506, drawn, _draw_interval):
         call = "reachable_interval(q = {}, qdot = {}, lower = {}, upper = {}, v_max = {}, a_max = {}, T = {}, N = {})".format(
@@ -111,10 +111,10 @@ def check_reachable_interval(
 
 def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float, str]]:
     """(q, qdot, target_xz, T, expected reason): at least one of every reason."""
-    from ..feasibility import check_interception
+    from lesson_lib.mpc.feasibility import check_interception
 
     arm = load_arm()
-    from ..loop import LoopConfig
+    from lesson_lib.loop.interception import LoopConfig
 
     q, qd = np.array(LoopConfig().q_start, dtype=float), np.zeros(3)
     cases = [
@@ -127,7 +127,7 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
         (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35),
     ]
     for throw in _throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
-        from ..ballistics import plane_crossing
+        from lesson_lib.core.ballistics import plane_crossing
 
         c = plane_crossing(throw)
         cases.append((q, qd, c.point[[0, 2]], c.t - scenarios.OBSERVATION_WINDOW_S))
@@ -144,7 +144,7 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
 def check_feasibility(check_throw: Callable, cases: Sequence[tuple] | None = None) -> None:
     """check_throw(arm, q, qdot, target_xz, T, N) must give lesson 05's verdict, one of
     'below_ground', 'too_soon', 'out_of_reach', 'not_in_time', 'feasible', checked in that order."""
-    from ..feasibility import check_interception
+    from lesson_lib.mpc.feasibility import check_interception
 
     arm = load_arm()
     for q, qdot, target, T, expected in cases if cases is not None else feasibility_cases():

@@ -9,17 +9,17 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import load_arm
-from .feedback import as_array, as_pair, call_student, case_seed, drawn_cases, fmt
+from lesson_lib.core.robot import load_arm
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, drawn_cases, fmt
 
 
 # ============================================================ 06 receding horizon
 @functools.lru_cache(maxsize=4)
 def reference_plan(N: int = 10) -> Any:
     """A real MPC plan (the demo's first solve, 0.15 s into the throw) to test against."""
-    from ..feasibility import check_interception
-    from ..loop import LoopConfig
-    from ..mpc import FixedTimeMPC, MPCConfig
+    from lesson_lib.loop.interception import LoopConfig
+    from lesson_lib.mpc import FixedTimeMPC, MPCConfig
+    from lesson_lib.mpc.feasibility import check_interception
 
     arm, cfg = load_arm(), MPCConfig(N=N)
     q0 = np.array(LoopConfig().q_start)
@@ -77,7 +77,7 @@ def check_shifted_warm_start(
     re-sampled at the new nodes elapsed + k T / N (controls at the middle of each new interval),
     with the first node replaced by the measured state x0.  ``drawn`` more (elapsed, T) come
     from the run's seed: 0.02-0.3 s into the plan, the time left give or take 50 ms."""
-    from ..mpc import shifted_guess, unpack
+    from lesson_lib.mpc import shifted_guess, unpack
 
     plan = plan if plan is not None else reference_plan()
 

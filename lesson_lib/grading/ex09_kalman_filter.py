@@ -8,11 +8,11 @@ from collections.abc import Callable
 
 import numpy as np
 
-from .. import scenarios
-from .ex01_forward_kinematics import DEMO_THROW
-from .ex02_plane_crossing import _throws
-from .ex03_estimator import ballistic_observations
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from lesson_lib.core import scenarios
+from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
+from lesson_lib.grading.ex02_plane_crossing import _throws
+from lesson_lib.grading.ex03_estimator import ballistic_observations
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
 
 
 # ============================================================ 09 the Kalman filter
@@ -55,7 +55,7 @@ def _call_update(
 def check_information_update(information_update: Callable, hidden: bool = False) -> None:
     """One update against the formula (with the usual slips diagnosed), then a whole window of
     observations accumulated with the gravity prior, which must give the batch fit."""
-    from ..estimation import fit_trajectory
+    from lesson_lib.estimation.batch import fit_trajectory
 
     rng = np.random.default_rng(case_seed(9 if hidden else 0))
     cases = [(np.zeros((3, 3)), np.zeros(3), 0.1, 1.5, 0.005)]

@@ -9,10 +9,10 @@ from typing import Any
 
 import numpy as np
 
-from .. import scenarios
-from ..ballistics import PHYSICS_DT
-from .ex06_receding_horizon import reference_plan
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
+from lesson_lib.core import scenarios
+from lesson_lib.core.ballistics import PHYSICS_DT
+from lesson_lib.grading.ex06_receding_horizon import reference_plan
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
 
 
 # ============================================================ 10 towards a real robot
@@ -27,7 +27,7 @@ def check_late_plan_start(late_plan_start: Callable, hidden: bool = False) -> No
     """late_plan_start(plan, plan_t0, t_now, latency, q) -> (t_plan, x0): the new plan starts
     when it will act, t_now + latency, from the state the plan being followed gives then
     (its own clock starts at plan_t0); with no plan, from q at rest."""
-    from ..control import late_plan_start as reference
+    from lesson_lib.control.latency import late_plan_start as reference
 
     plan = reference_plan()
     rng = np.random.default_rng(case_seed(17 if hidden else 5))
@@ -74,7 +74,7 @@ def check_late_plan_start(late_plan_start: Callable, hidden: bool = False) -> No
 
 def _drag_mistakes(P: np.ndarray, V: np.ndarray, dt: float, k: float) -> dict[str, np.ndarray]:
     """What the usual slips of drag_step return (P and V side by side)."""
-    from ..ballistics import GRAVITY
+    from lesson_lib.core.ballistics import GRAVITY
 
     speed = np.linalg.norm(V, axis=1, keepdims=True)
     both = lambda P2, V2: np.concatenate([P2.ravel(), V2.ravel()])  # noqa: E731
@@ -101,7 +101,7 @@ def _drag_mistakes(P: np.ndarray, V: np.ndarray, dt: float, k: float) -> dict[st
 def check_drag_step(drag_step: Callable, hidden: bool = False) -> None:
     """drag_step(P, V, dt, k): one PyBullet step of m balls in air (rows of P and V):
     v += (g - k |v| v) dt, then p += v dt; and stepped on, the demo throw's crossing."""
-    from ..ballistics import DRAG_K, step_with_drag
+    from lesson_lib.core.ballistics import DRAG_K, step_with_drag
 
     rng = np.random.default_rng(case_seed(23 if hidden else 7))
     cases = [(np.array([[4.0, 3.0, 1.5]]), np.array([[-4.0, -3.0, 5.0]]), PHYSICS_DT, DRAG_K)]

@@ -8,9 +8,9 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ..robot import ArmModel
-from .ex01_forward_kinematics import _arm_words, arm_parameters, check_arms, random_joints
-from .feedback import _diagnose, as_array, as_pair, call_student, case_seed, drawn_cases, fmt
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.grading.ex01_forward_kinematics import _arm_words, arm_parameters, check_arms, random_joints
+from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, drawn_cases, fmt
 
 _PASSAGE_CASES = [  # vy (m/s), opening (m), ball radius (m), lip (m)
     (-3.0, 0.20, 0.03, 0.01),

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import JOINT_NAMES
+from lesson_lib.core.robot import JOINT_NAMES
 
 CALL_LIMIT_S = 3.0  # seconds one call of a student's function may take inside a check
 

@@ -35,9 +35,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from .. import sandbox
-from . import wire
-from .feedback import CALL_LIMIT_S, RemoteCall
+from lesson_lib.grading import sandbox, wire
+from lesson_lib.grading.feedback import CALL_LIMIT_S, RemoteCall
 
 _HIDDEN = re.compile(r"BEGIN TEST CONFIG(.*?)END TEST CONFIG", re.S)
 MAX_RESTARTS = 2
@@ -136,7 +135,7 @@ def _exception(type_name: str, message: str) -> BaseException:
     """The exception a remote call raised, as an exception of this process: AssertionError
     and the course's own exceptions keep their class; any other becomes a StudentError
     subclass of the same name (so that the messages read as they would in a kernel)."""
-    from ..ballistics import NoCrossing
+    from lesson_lib.core.ballistics import NoCrossing
 
     known: dict[str, type[BaseException]] = {
         "AssertionError": AssertionError,

@@ -15,13 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import scenarios
-from ..ballistics import BallState, NoCrossing, crossing_fraction
-from ..robot import ArmModel, load_arm
-from .ex01_forward_kinematics import DEMO_THROW
-from .ex02_plane_crossing import _throws
-from .ex09_kalman_filter import _call_update
-from .feedback import as_array, as_pair, call_student, fmt
+from lesson_lib.core import scenarios
+from lesson_lib.core.ballistics import BallState, NoCrossing, crossing_fraction
+from lesson_lib.core.robot import ArmModel, load_arm
+from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
+from lesson_lib.grading.ex02_plane_crossing import _throws
+from lesson_lib.grading.ex09_kalman_filter import _call_update
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, fmt
 
 
 # ============================================================ plugging code into the loop
@@ -47,8 +47,8 @@ def run_interception(
     ``LoopConfig`` fields (``{"latency_s": 0.03}``, say).
     Prints the demo's report unless ``quiet``, draws the episode in the arm's plane if
     ``plot``; returns the Episode."""
-    from ..episode import format_episode
-    from ..loop import InterceptionLoop, LoopConfig
+    from lesson_lib.loop.episode import format_episode
+    from lesson_lib.loop.interception import InterceptionLoop, LoopConfig
 
     config = LoopConfig(decision=decision)
     if gravity_prior_std != "default":
@@ -165,7 +165,7 @@ class SimulatedCrossing:
 
 def simulate_crossing(throw: BallState) -> SimulatedCrossing:
     """Fly the ball in PyBullet (the arm standing still) and interpolate its crossing of y = 0."""
-    from ..sim import World
+    from lesson_lib.world.sim import World
 
     arm = load_arm()
     with World(arm) as world:
@@ -209,10 +209,10 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
     """Plan once with lesson_lib's fixed-time MPC from the start pose towards ``target_xz`` in
     ``T`` seconds (starting ``t_start`` seconds into the flight, the arm at rest until then),
     follow the plan in PyBullet and measure the miss at the ball's real crossing."""
-    from ..feasibility import check_interception
-    from ..loop import LoopConfig
-    from ..mpc import FixedTimeMPC
-    from ..sim import World
+    from lesson_lib.loop.interception import LoopConfig
+    from lesson_lib.mpc import FixedTimeMPC
+    from lesson_lib.mpc.feasibility import check_interception
+    from lesson_lib.world.sim import World
 
     arm, cfg = load_arm(), LoopConfig()
     q_start = np.array(cfg.q_start, dtype=float)
@@ -257,7 +257,7 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
 # ============================================================ 03 estimator
 def student_estimator(fit_ball: Callable) -> Callable:
     """The student's fit with estimation.fit_trajectory's signature, so the loop can use it."""
-    from ..estimation import TrajectoryFit, validate_observations
+    from lesson_lib.estimation.batch import TrajectoryFit, validate_observations
 
     def fit(
         t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = 0.005
@@ -277,7 +277,7 @@ def StudentFixedTimeMPC(arm: ArmModel, ocp_equalities: Callable, node_bounds: Ca
     cost  sum_k u_k' W u_k + 10 |qdot_N|^2  and IPOPT: the course's own ``FixedTimeMPC``
     (one transcription), its equalities and bounds replaced by the student's, so it can
     replace the loop's MPC.  (A function, so that importing ``grading`` does not load CasADi.)"""
-    from ..mpc import FixedTimeMPC, MPCConfig, pack
+    from lesson_lib.mpc import FixedTimeMPC, MPCConfig, pack
 
     config = config or MPCConfig()
     X_lo, X_hi, U_lo, U_hi = (np.asarray(b, dtype=float) for b in node_bounds(arm, config.N))
@@ -311,7 +311,7 @@ def student_dynamics_in_mpc(dynamics_step: Callable) -> Callable:
 # ============================================================ 05 fixed horizon and feasibility
 def student_feasibility(check_throw: Callable) -> Callable:
     """The student's verdict with feasibility.check_interception's signature, for the loop."""
-    from ..feasibility import Feasibility, Reason, SliderGrids, check_interception
+    from lesson_lib.mpc.feasibility import Feasibility, Reason, SliderGrids, check_interception
 
     def check(
         arm: ArmModel,
@@ -357,10 +357,10 @@ def verdicts_over_throws(check_throw: Callable, n: int = 12, seed: int = 7, plot
     crossing for an attempted throw (intercepted, missed, abandoned) and None for one the arm
     never tried.  With ``plot``, draws where the throws cross the arm's plane, coloured by the
     student's verdict, over the end effector's workspace."""
-    from ..ballistics import propagate
-    from ..feasibility import check_interception
-    from ..loop import InterceptionLoop, LoopConfig
-    from ..outcomes import Outcome
+    from lesson_lib.core.ballistics import propagate
+    from lesson_lib.core.outcomes import Outcome
+    from lesson_lib.loop.interception import InterceptionLoop, LoopConfig
+    from lesson_lib.mpc.feasibility import check_interception
 
     attempted = (Outcome.INTERCEPTED, Outcome.MISSED, Outcome.ABANDONED)
     arm, rows = load_arm(), []
@@ -402,7 +402,7 @@ def plot_verdicts(rows: list[dict[str, Any]]) -> Any:
     from matplotlib import patheffects
     from matplotlib.lines import Line2D
 
-    from ..viz.plots import draw_rails
+    from lesson_lib.viz.plots import draw_rails
 
     colours = {
         "feasible": "tab:green",
@@ -476,8 +476,8 @@ def student_receding_horizon(
 ) -> dict[str, Any]:
     """The pieces for ``run_interception``: an MPC whose plans are followed with the
     student's interpolation, and the student's warm start in place of lesson_lib's."""
-    from ..loop import LoopConfig
-    from ..mpc import FixedTimeMPC, MPCResult, pack
+    from lesson_lib.loop.interception import LoopConfig
+    from lesson_lib.mpc import FixedTimeMPC, MPCResult, pack
 
     class StudentPlan(MPCResult):
         def state_at(self, t: Any) -> np.ndarray:
@@ -515,8 +515,8 @@ def student_filter_fit(information_update: Callable) -> Callable:
     every observation of z added with ``information_update`` from the gravity prior, the
     estimate Y^-1 y and its covariance sigma^2 ... = Y^-1 moved from t0 to the newest time
     (x and y come from the library's fit).  So the loop can run on the student's filter."""
-    from ..estimation import EstimationError, TrajectoryFit, fit_trajectory, validate_observations
-    from ..kalman import transition
+    from lesson_lib.estimation.batch import EstimationError, TrajectoryFit, fit_trajectory, validate_observations
+    from lesson_lib.estimation.kalman import transition
 
     def fit(
         t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = 0.005
@@ -547,7 +547,7 @@ def student_filter_fit(information_update: Callable) -> Callable:
 def student_drag_estimator(drag_step: Callable) -> Callable:
     """An estimator factory for the loop: the library's drag-model fit, stepping the ball with
     the student's ``drag_step`` (each call under the time limit)."""
-    from ..drag_fit import DragEstimator
+    from lesson_lib.estimation.drag import DragEstimator
 
     def step(P: np.ndarray, V: np.ndarray, dt: float, k: float) -> tuple[np.ndarray, np.ndarray]:
         out = as_pair(call_student(drag_step, P, V, dt, k, what="drag_step"), "drag_step")

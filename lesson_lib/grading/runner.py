@@ -132,7 +132,7 @@ class SubmissionGrade:
 def question_points(name: str) -> dict[str, float]:
     """The automatically graded questions of an exercise and their points, read from its
     master (its written questions, ``manual: true``, are marked by hand: ``written``)."""
-    from .harness import master_questions
+    from lesson_lib.grading.harness import master_questions
 
     return {q.name: q.points for q in master_questions(master_path(name))}
 
@@ -170,7 +170,7 @@ def grade_submission(
     network, and dies with everything it started.  The checks run here, in the grader, on
     what its functions return; ``timeout`` bounds the whole submission (seconds).  The
     pipeline cells (``otter_ignore``) are run only with ``pipelines``."""
-    from .harness import OutOfTime, Session, SessionError, grade_question, master_questions
+    from lesson_lib.grading.harness import OutOfTime, Session, SessionError, grade_question, master_questions
 
     grade = SubmissionGrade(
         str(path),

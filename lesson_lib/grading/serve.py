@@ -26,7 +26,7 @@ import sys
 from collections.abc import Iterator
 from typing import Any, BinaryIO
 
-from . import wire
+from lesson_lib.grading import wire
 
 _SKIP = re.compile(r"otter\.Notebook\(|^\s*grader\.check(_all)?\(", re.M)
 
@@ -138,7 +138,7 @@ def _sealed_stub(name: str, question: str) -> Any:
 def _answer_names(exercise: str, question: str | None) -> frozenset[str]:
     """The library's names that answer ``question`` (all of the exercise's, for None or a
     name that is not a question)."""
-    from .delegation import LIBRARY_ANSWERS
+    from lesson_lib.grading.delegation import LIBRARY_ANSWERS
 
     table = LIBRARY_ANSWERS.get(exercise, {})
     if question in table:
@@ -194,7 +194,7 @@ def answer(namespace: dict[str, Any], request: dict[str, Any], exercise: str = "
     """The reply to one request: ``ok`` with the result, ``raised`` with the exception's type
     and message, or ``timeout``.  The library's answers to the question are sealed meanwhile
     (``sealed_answers``)."""
-    from .symbolic import ADAPTERS
+    from lesson_lib.grading.symbolic import ADAPTERS
 
     fn = namespace.get(str(request.get("name")))
     args = wire.decode(request.get("args", []), trusted=True)

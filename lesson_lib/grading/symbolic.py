@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from ..robot import ArmModel
-from .feedback import RemoteCall, call_student
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.grading.feedback import RemoteCall, call_student
 
 
 def fk_casadi_values(
@@ -50,7 +50,7 @@ def dynamics_step_values(step: Callable, points: list[tuple[Any, ...]]) -> np.nd
     Function at each (q, qdot, u, dt): an (n, 6) array of (q+, qdot+)."""
     import casadi as ca
 
-    from .feedback import as_pair
+    from lesson_lib.grading.feedback import as_pair
 
     x, u, dt = ca.SX.sym("x", 6), ca.SX.sym("u", 3), ca.SX.sym("dt")
     out = call_student(

@@ -32,8 +32,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..files import from_spreadsheet_cell, spreadsheet_cell, write_atomic
-from .runner import SubmissionGrade, master_path
+from lesson_lib.core.files import from_spreadsheet_cell, spreadsheet_cell, write_atomic
+from lesson_lib.grading.runner import SubmissionGrade, master_path
 
 PLACEHOLDER = "_Type your answer here, replacing this text._"  # what otter puts in an answer cell
 MARKS_COLUMNS = ("submission", "exercise", "question", "points", "possible")

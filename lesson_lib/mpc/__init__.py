@@ -8,13 +8,13 @@ fixed_time   FixedTimeMPC: reach the crossing in exactly T (and its closest-appr
 free_time    FreeTimeMPC: the write-up's first attempt, T a decision variable
 """
 
-from ..dynamics import double_integrator_step
-from .backends import BACKENDS, DEFAULT_BACKEND, Backend, ParametricNLP, solver_status
-from .config import MPCConfig
-from .fixed_time import FixedTimeMPC
-from .free_time import FreeTimeMPC, FreeTimeResult, fit_coefficients_from_now
-from .ocp import node_bounds, ocp_equalities
-from .plans import NU, NX, MPCResult, pack, shifted_guess, straight_line_guess, unpack
+from lesson_lib.core.dynamics import double_integrator_step
+from lesson_lib.mpc.backends import BACKENDS, DEFAULT_BACKEND, Backend, ParametricNLP, solver_status
+from lesson_lib.mpc.config import MPCConfig
+from lesson_lib.mpc.fixed_time import FixedTimeMPC
+from lesson_lib.mpc.free_time import FreeTimeMPC, FreeTimeResult, fit_coefficients_from_now
+from lesson_lib.mpc.ocp import node_bounds, ocp_equalities
+from lesson_lib.mpc.plans import NU, NX, MPCResult, pack, shifted_guess, straight_line_guess, unpack
 
 __all__ = [
     "BACKENDS",

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from .config import MPCConfig
+from lesson_lib.mpc.config import MPCConfig
 
 
 @dataclass(frozen=True)

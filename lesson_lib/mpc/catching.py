@@ -26,11 +26,11 @@ import math
 import casadi as ca
 import numpy as np
 
-from ..robot import ArmModel
-from .backends import DEFAULT_BACKEND, ParametricNLP, solver_status
-from .config import MPCConfig
-from .ocp import decision_vector, dynamics_equalities, node_bounds, stage_variables, terminal_gap
-from .plans import NU, NX, MPCResult, failed_plan, pack, straight_line_guess, unpack
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.mpc.backends import DEFAULT_BACKEND, ParametricNLP, solver_status
+from lesson_lib.mpc.config import MPCConfig
+from lesson_lib.mpc.ocp import decision_vector, dynamics_equalities, node_bounds, stage_variables, terminal_gap
+from lesson_lib.mpc.plans import NU, NX, MPCResult, failed_plan, pack, straight_line_guess, unpack
 
 MATCHINGS = ("constraint", "cost")
 

@@ -20,10 +20,10 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..robot import ArmModel
-from .backends import DEFAULT_BACKEND, ParametricNLP, solver_status
-from .config import MPCConfig
-from .ocp import (
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.mpc.backends import DEFAULT_BACKEND, ParametricNLP, solver_status
+from lesson_lib.mpc.config import MPCConfig
+from lesson_lib.mpc.ocp import (
     decision_vector,
     dynamics_equalities,
     effort_cost,
@@ -32,7 +32,7 @@ from .ocp import (
     stage_variables,
     terminal_gap,
 )
-from .plans import NX, MPCResult, failed_plan, straight_line_guess, unpack
+from lesson_lib.mpc.plans import NX, MPCResult, failed_plan, straight_line_guess, unpack
 
 RTI_TOLERANCE_M = 1e-2  # a real-time iteration's plan is used when it lands this close (m): a third of the hit radius
 

@@ -25,11 +25,11 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..robot import ArmModel
-from .backends import ParametricNLP, solver_status
-from .config import MPCConfig
-from .ocp import decision_vector, dynamics_equalities, node_bounds, stage_variables, terminal_gap
-from .plans import NX, MPCResult, straight_line_guess, unpack
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.mpc.backends import ParametricNLP, solver_status
+from lesson_lib.mpc.config import MPCConfig
+from lesson_lib.mpc.ocp import decision_vector, dynamics_equalities, node_bounds, stage_variables, terminal_gap
+from lesson_lib.mpc.plans import NX, MPCResult, straight_line_guess, unpack
 
 
 @dataclass(frozen=True)

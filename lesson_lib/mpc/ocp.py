@@ -20,8 +20,8 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..dynamics import double_integrator_step
-from .plans import NU, NX
+from lesson_lib.core.dynamics import double_integrator_step
+from lesson_lib.mpc.plans import NU, NX
 
 
 def stage_variables(N: int) -> tuple[list[ca.MX], list[ca.MX]]:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..dynamics import double_integrator_step
+from lesson_lib.core.dynamics import double_integrator_step
 
 NX, NU = 6, 3  # state [q; qdot] and control qddot sizes
 

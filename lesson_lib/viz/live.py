@@ -30,10 +30,10 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated iolo
     warnings.simplefilter("ignore", DeprecationWarning)
     import meshcat
 
-from ..robot import JOINT_NAMES, ArmModel, load_arm
-from ..scenarios import DEMO_P0, DEMO_V0, START_POSE
-from .meshcat_scene import ANIMATION_FPS, HIDDEN, ArmScene, episode_frames
-from .panel import throw_panel
+from lesson_lib.core.robot import JOINT_NAMES, ArmModel, load_arm
+from lesson_lib.core.scenarios import DEMO_P0, DEMO_V0, START_POSE
+from lesson_lib.viz.meshcat_scene import ANIMATION_FPS, HIDDEN, ArmScene, episode_frames
+from lesson_lib.viz.panel import throw_panel
 
 #: Units of each joint's slider, in the order of q: the slider moves in m, the others turn in rad.
 JOINT_UNITS = {"slider": "m", "shoulder": "rad", "elbow": "rad"}

@@ -43,8 +43,8 @@ try:  # meshcat vendors umsgpack
 except ImportError:  # pragma: no cover
     from meshcat import umsgpack  # type: ignore
 
-from ..robot import BALL_URDF, CATCHER_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
-from ..scenarios import START_POSE
+from lesson_lib.core.robot import BALL_URDF, CATCHER_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
+from lesson_lib.core.scenarios import START_POSE
 
 MESHCAT_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 ANIMATION_FPS = 60

@@ -7,7 +7,7 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from ..scenarios import WRITE_UP_THROWS
+from lesson_lib.core.scenarios import WRITE_UP_THROWS
 
 #: Slider ranges: the write-up's throw distribution (spawn point in m, velocity in m/s).
 THROW_RANGES = WRITE_UP_THROWS.ranges()

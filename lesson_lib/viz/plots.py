@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
-from ..episode import EpisodeRecord
-from ..robot import JOINT_NAMES, ArmModel
+from lesson_lib.core.robot import JOINT_NAMES, ArmModel
+from lesson_lib.loop.episode import EpisodeRecord
 
 JOINT_UNITS = ("m", "rad", "rad")
 OUTCOME_COLOURS = {

@@ -154,7 +154,7 @@ def execute_notebook(src: Path, dst: Path, full: bool) -> None:
 
 def execute_all(paths: Sequence[Path], folder: Path, full: bool, workers: int) -> None:
     """``execute_notebook`` for each of ``paths`` into ``folder``, ``workers`` at a time, each
-    in a Python process of its own (``python -m lesson_lib.site NOTEBOOK OUT``) with a
+    in a Python process of its own (``python -m lesson_lib.course.site NOTEBOOK OUT``) with a
     student's environment: nothing of the process that builds (a test runner, say) reaches
     the kernels.  What each prints goes to a file, so that none can block on a full pipe.
 
@@ -169,7 +169,7 @@ def execute_all(paths: Sequence[Path], folder: Path, full: bool, workers: int) -
         while running or (pending and not failures):
             while pending and not failures and len(running) < max(1, workers):
                 path = pending.pop(0)
-                cmd = [sys.executable, "-m", "lesson_lib.site", str(path), str(folder / path.name)]
+                cmd = [sys.executable, "-m", "lesson_lib.course.site", str(path), str(folder / path.name)]
                 log = tempfile.TemporaryFile("w+")
                 proc = subprocess.Popen(
                     cmd + (["--full"] if full else []),
@@ -347,7 +347,7 @@ def _replaceable(out: Path) -> None:
 
 
 def _execute_one(argv: Sequence[str]) -> int:
-    """``python -m lesson_lib.site NOTEBOOK OUT [--full]``: one notebook executed, for
+    """``python -m lesson_lib.course.site NOTEBOOK OUT [--full]``: one notebook executed, for
     ``execute_all``; a failure is printed as its last line."""
     (*paths,) = [a for a in argv if a != "--full"]
     try:

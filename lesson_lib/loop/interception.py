@@ -17,24 +17,26 @@ from typing import Any
 
 import numpy as np
 
-from .ballistics import DRAG_K, PHYSICS_DT, BallState
-from .catching import CATCH_HOLD_S, CatchJudge
-from .config import LoopConfig
-from .control import Check, Interceptor, Planners, PlanStart, WarmStart, late_plan_start
-from .drag_fit import DragEstimator
-from .episode import Episode
-from .estimation import BatchEstimator, Estimator, Fit, fit_trajectory
-from .feasibility import check_interception
-from .kalman import KalmanEstimator
-from .motors import TorqueController
-from .mpc.catching import CatchingMPC
-from .mpc.fixed_time import FixedTimeMPC
-from .mpc.plans import shifted_guess
-from .observer import Camera, Observer, gaussian_observer
-from .outcomes import Outcome, Reason
-from .referee import Referee, verdict_on_truth
-from .robot import CATCHER_URDF, ArmModel, load_arm, urdf_path
-from .sim import World
+from lesson_lib.control.interceptor import Check, Interceptor, WarmStart
+from lesson_lib.control.latency import PlanStart, late_plan_start
+from lesson_lib.control.replan import Planners
+from lesson_lib.core.ballistics import DRAG_K, PHYSICS_DT, BallState
+from lesson_lib.core.outcomes import Outcome, Reason
+from lesson_lib.core.robot import CATCHER_URDF, ArmModel, load_arm, urdf_path
+from lesson_lib.estimation.batch import BatchEstimator, Estimator, Fit, fit_trajectory
+from lesson_lib.estimation.drag import DragEstimator
+from lesson_lib.estimation.kalman import KalmanEstimator
+from lesson_lib.loop.config import LoopConfig
+from lesson_lib.loop.episode import Episode
+from lesson_lib.mpc.catching import CatchingMPC
+from lesson_lib.mpc.feasibility import check_interception
+from lesson_lib.mpc.fixed_time import FixedTimeMPC
+from lesson_lib.mpc.plans import shifted_guess
+from lesson_lib.sensing.observer import Camera, Observer, gaussian_observer
+from lesson_lib.world.catch_judge import CATCH_HOLD_S, CatchJudge
+from lesson_lib.world.motors import TorqueController
+from lesson_lib.world.referee import Referee, verdict_on_truth
+from lesson_lib.world.sim import World
 
 __all__ = ["InterceptionLoop", "LoopConfig", "run_episode", "gaussian_observer", "Outcome", "Reason", "Episode"]
 

@@ -18,13 +18,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ballistics import crossing_fraction
-from .episode import TrueCrossing
-from .feasibility import Feasibility, check_interception
-from .mpc.config import MPCConfig
-from .outcomes import Outcome, Reason
-from .robot import ArmModel
-from .scenarios import BALL_RADIUS
+from lesson_lib.core.ballistics import crossing_fraction
+from lesson_lib.core.outcomes import Outcome, Reason
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.core.scenarios import BALL_RADIUS
+from lesson_lib.loop.episode import TrueCrossing
+from lesson_lib.mpc.config import MPCConfig
+from lesson_lib.mpc.feasibility import Feasibility, check_interception
 
 FALLEN_BELOW_Z = -5.0  # m: a ball this far under the ground and moving away will not come back
 

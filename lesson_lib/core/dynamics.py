@@ -14,6 +14,7 @@ functions, so there is one model of the dynamics.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -83,3 +84,12 @@ def reachable_boxes(arm: Any, q: np.ndarray, qdot: np.ndarray, T: np.ndarray, N:
     lower = np.array([lim.lower for lim in limits])
     upper = np.array([lim.upper for lim in limits])
     return np.stack([np.maximum(lo, lower), np.minimum(hi, upper)], axis=-1)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """Where the plan wants the joints at one instant: q_r, qdot_r and qddot_r (each (3,))."""
+
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray

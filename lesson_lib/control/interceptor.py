@@ -25,16 +25,17 @@ turns into torques.
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass, field
-from enum import Enum
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
-from .ballistics import PHYSICS_DT, NoCrossing
-from .config import LoopConfig
-from .episode import EstimateRecord, SolveRecord
-from .estimation import (
+from lesson_lib.control.latency import PlanStart, late_plan_start
+from lesson_lib.control.log import ControlLog, EstimateRecord, SolveRecord
+from lesson_lib.control.replan import Branch, Planners, replan
+from lesson_lib.core.ballistics import PHYSICS_DT, NoCrossing
+from lesson_lib.core.dynamics import Reference
+from lesson_lib.core.robot import ArmModel
+from lesson_lib.estimation.batch import (
     MIN_OBSERVATIONS,
     STATE_DRAWS,
     AlreadyCrossed,
@@ -43,129 +44,17 @@ from .estimation import (
     IndistinctVelocity,
     PredictedCrossing,
 )
-from .feasibility import COARSE_SLIDER_GRIDS, Feasibility, Reason, check_interception, feasible_many
-from .motors import Reference
-from .mpc.plans import MPCResult, straight_line_guess
-from .robot import ArmModel
+from lesson_lib.mpc.feasibility import COARSE_SLIDER_GRIDS, Feasibility, Reason, check_interception, feasible_many
+from lesson_lib.mpc.plans import MPCResult, straight_line_guess
+
+if TYPE_CHECKING:
+    from lesson_lib.loop.config import LoopConfig
 
 Check = Callable[..., Feasibility]
 WarmStart = Callable[[MPCResult, float, np.ndarray, float], np.ndarray]
 COMMAND_MARGIN = 1.1  # commands may exceed the velocity limits by 10 %, to correct drift
 # the "no"s the early rule gives up on, once no sampled crossing says yes either
 SURE_REASONS = (Reason.BELOW_GROUND, Reason.TOO_SOON, Reason.OUT_OF_REACH, Reason.NOT_IN_TIME, Reason.BEYOND_HORIZON)
-
-
-class Branch(str, Enum):
-    """How one re-planning cycle ended."""
-
-    NEW_PLAN = "new_plan"  # the MPC solved: follow its plan
-    FALLBACK_PLAN = "fallback_plan"  # it failed on a possible problem; the fall-back solver solved it
-    KEEP_LAST_PLAN = "keep_last_plan"  # both failed on a possible problem (or there is no fall-back)
-    CLOSEST_APPROACH = "closest_approach"  # impossible now; the closest approach is within the hit radius
-    ABANDON = "abandon"  # impossible now, and even the closest approach is too far: stop
-
-
-@dataclass(frozen=True)
-class Planners:
-    """The MPCs a cycle may call: the primary fixed-time MPC, a fall-back on another solver
-    (or None), and the closest-approach MPC.  Each has ``solve(x0, target_xz, T, ...)``."""
-
-    primary: Any
-    fallback: Any | None
-    closest: Any
-
-
-@dataclass(frozen=True)
-class Replan:
-    """A cycle's result: the branch taken, the plan to follow from now (None: keep the last,
-    or stop when abandoning), every solve made (with a label), and the feasibility verdict
-    when the first solve failed."""
-
-    branch: Branch
-    plan: MPCResult | None
-    solves: list[tuple[str, MPCResult]]
-    verdict: Feasibility | None = None
-
-
-def replan(
-    planners: Planners,
-    x0: np.ndarray,
-    target_xz: np.ndarray,
-    T: float,
-    guess: np.ndarray,
-    previous: MPCResult | None,
-    still_possible: Callable[[], Feasibility],
-    hit_radius: float,
-    target_velocity: np.ndarray | None = None,
-) -> Replan:
-    """The re-planning policy, one cycle:
-
-    1. solve the fixed-time MPC, warm-started from ``guess`` (and the previous plan's duals):
-       success -> NEW_PLAN;
-    2. else ask ``still_possible()`` (the feasibility check on time and reach only: the
-       ground was judged when deciding to try).  If the problem is possible, the solver was
-       at fault: solve again with the fall-back solver from the same guess; success ->
-       FALLBACK_PLAN, failure (or no fall-back) -> KEEP_LAST_PLAN;
-    3. else the better estimate has made the exact interception impossible (the arm set off
-       for an earlier, noisier prediction): solve the closest-approach MPC; if it ends
-       within ``hit_radius`` of the target -> CLOSEST_APPROACH, else -> ABANDON.
-
-    ``target_velocity``: the ball's in-plane velocity at the crossing, for the catching MPCs
-    (primary and fall-back; ``mpc.catching``), which meet the ball moving with it."""
-    moving = {} if target_velocity is None else {"target_velocity_xz": target_velocity}
-    result = planners.primary.solve(x0, target_xz, T, warm_start=guess, previous=previous, **moving)
-    solves = [("", result)]
-    if result.success:
-        return Replan(Branch.NEW_PLAN, result, solves)
-    verdict = still_possible()
-    if verdict.feasible:
-        if planners.fallback is None:
-            return Replan(Branch.KEEP_LAST_PLAN, None, solves, verdict)
-        result = planners.fallback.solve(x0, target_xz, T, warm_start=guess, **moving)
-        solves.append(("fallback: ", result))
-        if result.success:
-            return Replan(Branch.FALLBACK_PLAN, result, solves, verdict)
-        return Replan(Branch.KEEP_LAST_PLAN, None, solves, verdict)
-    result = planners.closest.solve(x0, target_xz, T, warm_start=guess)
-    solves.append(("closest approach: ", result))
-    if not result.success or result.terminal_error > hit_radius:
-        return Replan(Branch.ABANDON, None, solves, verdict)
-    return Replan(Branch.CLOSEST_APPROACH, result, solves, verdict)
-
-
-@dataclass
-class ControlLog:
-    """What the interceptor decided and did during one throw (copied into the Episode)."""
-
-    estimates: list[EstimateRecord] = field(default_factory=list)
-    plans: list[tuple[float, MPCResult]] = field(default_factory=list)
-    solves: list[SolveRecord] = field(default_factory=list)
-    decision: Feasibility | None = None  # the verdict at the end of the observation window
-    decided_at: float | None = None  # when it was made (s)
-    decision_state: np.ndarray | None = None  # the joint state (q, qdot) it was made from
-    feasibility: Feasibility | None = None  # the latest verdict (it changes when abandoning)
-    frozen_at: float | None = None
-    abandoned_at: float | None = None
-    best_effort_solves: int = 0
-
-
-def late_plan_start(
-    plan: MPCResult | None, plan_t0: float, t_now: float, latency: float, q: np.ndarray
-) -> tuple[float, np.ndarray]:
-    """Where a plan computed now should start, when it will act only after ``latency``:
-
-        t_plan = t_now + latency,   x0 = x_plan(t_plan - plan_t0),
-
-    the state the plan being followed (started at ``plan_t0``) puts the arm in at t_plan,
-    because that plan is what the arm does while the new one is being computed.  With no
-    plan to follow the arm holds q, at rest.  Returns (t_plan, x0) with x0 = [q; qdot]."""
-    t_plan = t_now + latency
-    if plan is None:
-        return t_plan, np.concatenate([q, np.zeros(3)])
-    return t_plan, plan.state_at(t_plan - plan_t0)
-
-
-PlanStart = Callable[[MPCResult | None, float, float, float, np.ndarray], tuple[float, np.ndarray]]
 
 
 class Interceptor:

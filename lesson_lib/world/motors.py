@@ -29,22 +29,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .robot import ArmModel
+from lesson_lib.core.dynamics import Reference
+from lesson_lib.core.robot import ArmModel
 
 InverseDynamics = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, qdot, qddot) -> tau
 
 MOTOR_MODES = ("velocity", "torque")
 BANDWIDTH_RAD_S = 40.0  # omega: 6.4 Hz, 0.16 of the 240 Hz loop's rate (omega dt = 0.17)
 DAMPING_RATIO = 1.0  # zeta: critically damped, no overshoot
-
-
-@dataclass(frozen=True)
-class Reference:
-    """Where the plan wants the joints at one instant: q_r, qdot_r and qddot_r (each (3,))."""
-
-    q: np.ndarray
-    qdot: np.ndarray
-    qddot: np.ndarray
 
 
 @dataclass(frozen=True)

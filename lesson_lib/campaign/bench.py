@@ -31,14 +31,15 @@ from typing import Any
 
 import numpy as np
 
-from .ballistics import PHYSICS_DT, BallState, propagate_discrete
-from .campaign import Job, chunks, init_worker, make_jobs, run_jobs
-from .config import DEFAULT_POLICY, POLICIES, real_world, with_policy
-from .episode import Episode, EpisodeRecord
-from .estimation import fit_trajectory, predict_crossing
-from .feasibility import check_interception
-from .loop import InterceptionLoop, LoopConfig
-from .mpc import (
+from lesson_lib.campaign.run import Job, chunks, init_worker, make_jobs, run_jobs
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState, propagate_discrete
+from lesson_lib.core.robot import load_arm
+from lesson_lib.core.scenarios import OBSERVATION_SIGMA, OBSERVATION_WINDOW_S
+from lesson_lib.estimation.batch import fit_trajectory, predict_crossing
+from lesson_lib.loop.config import DEFAULT_POLICY, POLICIES, real_world, with_policy
+from lesson_lib.loop.episode import Episode, EpisodeRecord
+from lesson_lib.loop.interception import InterceptionLoop, LoopConfig
+from lesson_lib.mpc import (
     BACKENDS,
     FixedTimeMPC,
     FreeTimeMPC,
@@ -49,8 +50,7 @@ from .mpc import (
     shifted_guess,
     straight_line_guess,
 )
-from .robot import load_arm
-from .scenarios import OBSERVATION_SIGMA, OBSERVATION_WINDOW_S
+from lesson_lib.mpc.feasibility import check_interception
 
 BASELINE = "opti-ipopt"
 
@@ -380,7 +380,7 @@ def main(args: argparse.Namespace) -> int:
     result = run_bench(n_episodes=args.episodes, n_throws=args.throws)
     print(format_bench(result))
     if args.json:
-        from .files import save_output
+        from lesson_lib.core.files import save_output
 
         return save_output(json.dumps(result, indent=1), args.json, "bench", "measurements")
     return 0

@@ -26,13 +26,13 @@ from typing import Any
 
 import numpy as np
 
-from .ballistics import BallState
-from .config import EFFECT_NAMES, EFFECTS, LoopConfig, policy_name, with_effects, with_policy
-from .episode import Episode, EpisodeRecord
-from .loop import InterceptionLoop
-from .outcomes import Outcome, Reason
-from .scenarios import WRITE_UP_THROWS, ThrowDistribution
-from .workers import StopFlag, Stopped, WorkerLost, WorkerPool, chunk_size, stop_on_signals
+from lesson_lib.campaign.workers import StopFlag, Stopped, WorkerLost, WorkerPool, chunk_size, stop_on_signals
+from lesson_lib.core.ballistics import BallState
+from lesson_lib.core.outcomes import Outcome, Reason
+from lesson_lib.core.scenarios import WRITE_UP_THROWS, ThrowDistribution
+from lesson_lib.loop.config import EFFECT_NAMES, EFFECTS, LoopConfig, policy_name, with_effects, with_policy
+from lesson_lib.loop.episode import Episode, EpisodeRecord
+from lesson_lib.loop.interception import InterceptionLoop
 
 __all__ = [
     "Job",

@@ -18,9 +18,9 @@ from collections.abc import Iterator
 
 import numpy as np
 
-from .ballistics import GRAVITY, PHYSICS_DT, BallState, drag_acceleration
-from .motors import MOTOR_MODES
-from .robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_path
+from lesson_lib.core.ballistics import GRAVITY, PHYSICS_DT, BallState, drag_acceleration
+from lesson_lib.core.robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_path
+from lesson_lib.world.motors import MOTOR_MODES
 
 
 @contextlib.contextmanager

@@ -15,41 +15,16 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .ballistics import BallState
-from .config import describe_world, policy_name
-from .feasibility import Feasibility
-from .mpc.plans import MPCResult
-from .outcomes import Outcome, Reason
+from lesson_lib.control.log import EstimateRecord, SolveRecord
+from lesson_lib.core.ballistics import BallState
+from lesson_lib.core.outcomes import Outcome, Reason
+from lesson_lib.loop.config import describe_world, policy_name
+from lesson_lib.mpc.feasibility import Feasibility
+from lesson_lib.mpc.plans import MPCResult
 
 if TYPE_CHECKING:
-    from .catching import CatchVerdict
-    from .config import LoopConfig
-
-
-@dataclass(frozen=True)
-class SolveRecord:
-    """One MPC cycle: when, with what horizon and target, and how the solve went."""
-
-    t: float
-    T_remain: float
-    t_cross: float
-    target_xz: np.ndarray
-    success: bool
-    status: str
-    iterations: int
-    solve_time_s: float
-    warm: bool
-
-
-@dataclass(frozen=True)
-class EstimateRecord:
-    """One prediction of the crossing: when it was made, from how many observations, and
-    the predicted time (absolute, s) and point (world, m)."""
-
-    t: float
-    n_observations: int
-    t_cross: float
-    point: np.ndarray
+    from lesson_lib.loop.config import LoopConfig
+    from lesson_lib.world.catch_judge import CatchVerdict
 
 
 @dataclass(frozen=True)

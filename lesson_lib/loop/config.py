@@ -6,11 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from .ballistics import PHYSICS_DT
-from .motors import MOTOR_MODES
-from .mpc.backends import BACKENDS, DEFAULT_BACKEND
-from .mpc.config import MPCConfig
-from .scenarios import (
+from lesson_lib.core.ballistics import PHYSICS_DT
+from lesson_lib.core.scenarios import (
     FAILSAFE_TIME_S,
     GRAVITY_PRIOR_STD,
     HIT_RADIUS,
@@ -19,6 +16,9 @@ from .scenarios import (
     SOLVE_RATE_HZ,
     START_POSE,
 )
+from lesson_lib.mpc.backends import BACKENDS, DEFAULT_BACKEND
+from lesson_lib.mpc.config import MPCConfig
+from lesson_lib.world.motors import MOTOR_MODES
 
 ESTIMATORS = ("batch", "kalman", "drag")
 # how a catching arm meets the ball (lesson 11): the interception MPC (nearly at rest), or the

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .scenarios import OBSERVATION_SIGMA
+from lesson_lib.core.scenarios import OBSERVATION_SIGMA
 
 Observer = Callable[[np.ndarray, np.random.Generator], np.ndarray]
 

@@ -37,8 +37,9 @@ import math
 
 import numpy as np
 
-from .ballistics import STANDARD_GRAVITY
-from .estimation import (
+from lesson_lib.core.ballistics import STANDARD_GRAVITY
+from lesson_lib.core.scenarios import OBSERVATION_SIGMA
+from lesson_lib.estimation.batch import (
     MIN_DISTINCT_TIMES,
     MIN_OBSERVATIONS,
     EstimationError,
@@ -46,7 +47,6 @@ from .estimation import (
     TrajectoryFit,
     crossing_of,
 )
-from .scenarios import OBSERVATION_SIGMA
 
 __all__ = ["KalmanEstimator", "transition"]
 

@@ -40,7 +40,7 @@ def urdf_path(name: str = ARM_URDF) -> Path:
     try:
         folder = Path(str(resources.files("lesson_lib.urdf")))
     except ModuleNotFoundError:
-        folder = Path(__file__).resolve().parent.parent / "urdf"
+        folder = Path(__file__).resolve().parents[2] / "urdf"
     path = folder / name
     if not path.is_file():
         raise FileNotFoundError(f"lesson_lib ships no URDF named {name!r} (looked in {path.parent})")

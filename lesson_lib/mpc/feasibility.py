@@ -23,11 +23,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .dynamics import reachable_box, reachable_boxes, reachable_interval
-from .mpc.config import MPCConfig
-from .outcomes import Reason
-from .robot import JOINT_NAMES, ArmModel, slider_candidates
-from .scenarios import BALL_RADIUS, FAILSAFE_TIME_S
+from lesson_lib.core.dynamics import reachable_box, reachable_boxes, reachable_interval
+from lesson_lib.core.outcomes import Reason
+from lesson_lib.core.robot import JOINT_NAMES, ArmModel, slider_candidates
+from lesson_lib.core.scenarios import BALL_RADIUS, FAILSAFE_TIME_S
+from lesson_lib.mpc.config import MPCConfig
 
 FAILSAFE_TIME = FAILSAFE_TIME_S  # the name lessons 05 and the exercises use
 

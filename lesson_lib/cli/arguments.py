@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import NoReturn
 from urllib.parse import urlsplit
 
-from .files import OutputPathError, check_output_path
+from lesson_lib.core.files import OutputPathError, check_output_path
 
 __all__ = [
     "Parser",

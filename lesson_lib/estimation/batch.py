@@ -34,8 +34,8 @@ from typing import Protocol
 
 import numpy as np
 
-from .ballistics import STANDARD_GRAVITY, NoCrossing, crossing_time
-from .scenarios import OBSERVATION_SIGMA
+from lesson_lib.core.ballistics import STANDARD_GRAVITY, NoCrossing, crossing_time
+from lesson_lib.core.scenarios import OBSERVATION_SIGMA
 
 # 16 fixed standard-normal draws of the 7 state errors, in antithetic pairs (z, -z): the
 # samples of a crossing are reproducible and centred on the estimate

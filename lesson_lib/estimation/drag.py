@@ -32,8 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ballistics import DRAG_K, GRAVITY, PHYSICS_DT, step_with_drag
-from .estimation import (
+from lesson_lib.core.ballistics import DRAG_K, GRAVITY, PHYSICS_DT, step_with_drag
+from lesson_lib.core.scenarios import OBSERVATION_SIGMA
+from lesson_lib.estimation.batch import (
     MIN_OBSERVATIONS,
     STATE_DRAWS,
     AlreadyCrossed,
@@ -43,7 +44,6 @@ from .estimation import (
     PredictedCrossing,
     fit_trajectory,
 )
-from .scenarios import OBSERVATION_SIGMA
 
 __all__ = ["DragEstimator", "DragStep"]
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .ballistics import BallState
+from lesson_lib.core.ballistics import BallState
 
 START_POSE: tuple[float, float, float] = (0.0, 1.2, -1.8)
 DEMO_P0: tuple[float, float, float] = (4.0, 3.0, 1.5)

@@ -1,0 +1,10 @@
+"""The course's vocabulary, which depends on nothing above it: the set-up's constants, the
+outcomes, the arm from its URDF, the joints' double integrator, the ball in flight, files.
+
+scenarios   the start pose, the demo throw, the throw distribution, radii, the window
+outcomes    Outcome and Reason: the vocabulary of results
+robot       the arm from its URDF (the one URDF reader): FK (NumPy and CasADi), Jacobian, IK
+dynamics    the joints' double integrator: one step, rollouts, the reachable interval
+ballistics  the ball in flight, PyBullet's integrator, air drag, the plane crossing
+files       output files checked before the work and written atomically
+"""

@@ -1,0 +1,4 @@
+"""How the controller sees the ball.  Lessons 02 and 10.
+
+observer  the sensor's noisy observations, and the camera's rate, delay and lost frames
+"""
