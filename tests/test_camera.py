@@ -9,7 +9,8 @@ import pytest
 from lesson_lib.campaign import run_campaign
 from lesson_lib.core.ballistics import PHYSICS_DT
 from lesson_lib.loop.config import LoopConfig
-from lesson_lib.sensing.observer import Camera, gaussian_observer
+from lesson_lib.sensing.camera import Camera
+from lesson_lib.sensing.observer import gaussian_observer
 
 
 def _run(camera: Camera, steps: int, seed: int = 0):

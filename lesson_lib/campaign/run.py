@@ -30,9 +30,10 @@ from lesson_lib.campaign.workers import StopFlag, Stopped, WorkerLost, WorkerPoo
 from lesson_lib.core.ballistics import BallState
 from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.core.scenarios import WRITE_UP_THROWS, ThrowDistribution
-from lesson_lib.loop.config import EFFECT_NAMES, EFFECTS, LoopConfig, policy_name, with_effects, with_policy
+from lesson_lib.loop.config import EFFECT_NAMES, EFFECTS, LoopConfig, policy_name, with_effects, with_policy, world_json
 from lesson_lib.loop.episode import Episode, EpisodeRecord
 from lesson_lib.loop.interception import InterceptionLoop
+from lesson_lib.world.catch_judge import CatchConfig
 
 __all__ = [
     "Job",
@@ -149,7 +150,7 @@ def _pool_run(loop: InterceptionLoop, jobs: list[Job]) -> list[EpisodeRecord]:
 
 def lost_record(job: Job, lost: WorkerLost, config: LoopConfig) -> EpisodeRecord:
     """The record of a throw whose worker process died twice while running it."""
-    episode = Episode(job.throw, job.seed, config)
+    episode = Episode(job.throw, job.seed, config, config.meeting_backends()[0])
     episode.outcome, episode.reason = Outcome.ERROR, Reason.WORKER_DIED
     episode.message = f"the worker process running this throw died twice ({lost.status})"
     return episode.to_record(index=job.index)
@@ -252,23 +253,7 @@ def run_campaign(
 
 def world_of(config: LoopConfig) -> dict[str, Any]:
     """The real-world effects a configuration switches on (the campaign JSON's ``world``)."""
-    return {
-        "camera_rate_hz": config.camera_rate_hz,
-        "camera_delay_s": config.camera_delay_s,
-        "camera_drop_rate": config.camera_drop_rate,
-        "observation_time": config.observation_time,
-        "latency_s": config.latency_s,
-        "latency_from_solve": config.latency_from_solve,
-        "latency_compensation": config.latency_compensation,
-        "late_plan_from_start": config.late_plan_from_start,
-        "ball_drag": config.ball_drag,
-        "motors": config.motors,
-        "motor_feedforward": config.motor_feedforward,
-        "motor_effort_scale": config.motor_effort_scale,
-        "estimator": config.estimator,
-        "catching": config.catching,
-        "catch_matching": config.catch_matching if config.catching else None,
-    }
+    return world_json(config)
 
 
 def _progress(n: int, enabled: bool) -> Any:
@@ -584,9 +569,9 @@ class CatchRow:
 
 
 CATCH_ROWS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("matching off (the interception MPC)", {"catch_matching": "off"}),
-    ("matching as a cost", {"catch_matching": "cost"}),
-    ("matching as a constraint", {"catch_matching": "constraint"}),
+    ("matching off (the interception MPC)", {"catching": CatchConfig("off")}),
+    ("matching as a cost", {"catching": CatchConfig("cost")}),
+    ("matching as a constraint", {"catching": CatchConfig("constraint")}),
 )
 
 
@@ -614,8 +599,9 @@ def catch_table(
     rows: Sequence[tuple[str, dict[str, Any]]] = CATCH_ROWS,
     progress: bool = False,
 ) -> list[CatchRow]:
-    """The same n throws and noise, caught each way of ``rows`` (label, LoopConfig fields)."""
-    base = replace(config, catching=True)
+    """The same n throws and noise, caught each way of ``rows`` (label, LoopConfig fields;
+    the catcher is on, matching as a cost, unless the fields say otherwise)."""
+    base = replace(config, catching=config.catching or CatchConfig())
     return [
         catch_row(label, run_campaign(n, seed, replace(base, **fields), workers=workers, progress=progress))
         for label, fields in rows

@@ -188,15 +188,21 @@ WORLD_NUMBERS = (
 
 
 def add_world_options(parser: argparse.ArgumentParser) -> None:
-    """The real-world effects the command line can switch on (all off by default)."""
-    from lesson_lib.loop.config import CATCH_MATCHINGS, LoopConfig
+    """The real-world effects the command line can switch on (all off by default); the
+    choices come from the parts' registries."""
+    from lesson_lib.control.latency import LATENCY_HANDLING
+    from lesson_lib.estimation.registry import ESTIMATORS
+    from lesson_lib.loop.config import WORLDS
+    from lesson_lib.sensing.camera import FRAME_TIMES
+    from lesson_lib.world.catch_judge import CATCH_MATCHINGS, CatchConfig
+    from lesson_lib.world.motors import MOTORS
 
     for flag, accepts, default, metavar, text in WORLD_NUMBERS:
         parser.add_argument(flag, type=accepts, default=default, metavar=metavar, help=text)
     parser.add_argument("--drag", action="store_true", help="the ball flies through air (quadratic drag), not vacuum")
     parser.add_argument(
         "--estimator",
-        choices=["batch", "kalman", "drag"],
+        choices=list(ESTIMATORS),
         default=None,
         help="override the policy's estimator (drag: a model with air drag, for --drag)",
     )
@@ -205,18 +211,22 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--no-latency-compensation",
-        action="store_true",
+        action="store_const",
+        const="time-stamped",
+        default="compensated",
+        dest="latency_handling",
         help="plan from the state at t, not from the state predicted for t + latency",
     )
+    assert "time-stamped" in LATENCY_HANDLING and "compensated" in LATENCY_HANDLING
     parser.add_argument(
         "--observation-time",
-        choices=["capture", "arrival"],
+        choices=list(FRAME_TIMES),
         default="capture",
         help="the time the estimator is given for a frame (default: its capture time)",
     )
     parser.add_argument(
         "--motors",
-        choices=["velocity", "torque"],
+        choices=list(MOTORS),
         default="velocity",
         help="velocity: the write-up's ideal servos (default); torque: torque-limited motors (the URDF's efforts)",
     )
@@ -227,7 +237,7 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--world",
-        choices=["ideal", "real"],
+        choices=list(WORLDS),
         default="ideal",
         help="real: a 60 Hz camera 30 ms late, each solve's measured latency, air drag and torque motors, "
         "each compensated (it overrides those options)",
@@ -240,7 +250,7 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--catch-matching",
         choices=list(CATCH_MATCHINGS),
-        default=LoopConfig.catch_matching,
+        default=CatchConfig.matching,
         help="with --catch: how the cup meets the ball: the catching MPC with the ball's in-plane velocity "
         "matched as a weighted cost or a hard constraint, or off (the interception MPC, nearly at rest)",
     )
@@ -254,27 +264,26 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
 
 def world_config(args: argparse.Namespace) -> LoopConfig:
     """LoopConfig from the command line's backend, policy and real-world options (``compare``
-    has no --policy: it sets each policy itself)."""
-    from lesson_lib.loop.config import LoopConfig, real_world, with_policy, without_compensation
+    has no --policy: it sets each policy itself): each option builds its part."""
+    from lesson_lib.control.latency import LatencyConfig
+    from lesson_lib.core.ballistics import AirDrag
+    from lesson_lib.loop.config import WORLDS, LoopConfig, with_policy, without_compensation
+    from lesson_lib.sensing.camera import CameraConfig
+    from lesson_lib.world.catch_judge import CatchConfig
+    from lesson_lib.world.motors import MOTORS
 
+    camera = CameraConfig(args.camera_rate, args.camera_delay, args.camera_drop, args.observation_time)
+    latency = LatencyConfig(args.latency, args.latency_measured, args.latency_handling)
     config = LoopConfig(
         backend=args.backend,
-        camera_rate_hz=args.camera_rate,
-        camera_delay_s=args.camera_delay,
-        camera_drop_rate=args.camera_drop,
-        observation_time=args.observation_time,
-        latency_s=args.latency,
-        latency_from_solve=args.latency_measured,
-        latency_compensation=not args.no_latency_compensation,
-        ball_drag=args.drag,
-        motors=args.motors,
-        motor_feedforward=not args.no_feedforward,
-        catching=args.catch,
-        catch_matching=args.catch_matching,
+        camera=None if camera == CameraConfig() else camera,
+        latency=None if latency == LatencyConfig() else latency,
+        drag=AirDrag() if args.drag else None,
+        motors=MOTORS[args.motors].from_options(feedforward=not args.no_feedforward),
+        catching=CatchConfig(args.catch_matching) if args.catch else None,
     )
     config = with_policy(config, args.policy) if getattr(args, "policy", None) else config
-    if args.world == "real":
-        config = real_world(config)
+    config = WORLDS[args.world](config)
     if args.uncompensated:
         config = without_compensation(config)
     return dataclasses.replace(config, estimator=args.estimator) if args.estimator else config

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -26,3 +28,71 @@ def late_plan_start(
 
 
 PlanStart = Callable[[MPCResult | None, float, float, float, np.ndarray], tuple[float, np.ndarray]]
+
+
+# how a controller handles its latency: (plan from the state predicted for when the plan acts,
+# play the plan on a clock that starts when it arrives), lesson 10's three controllers
+LATENCY_HANDLING: dict[str, tuple[bool, bool]] = {
+    "compensated": (True, False),  # planned from where the arm will be, played on its own clock
+    "time-stamped": (False, False),  # planned from the state at t, played on the clock it was planned for
+    "from-start": (False, True),  # the naive controller: planned from t, played from its first node on arrival
+}
+
+
+@dataclass(frozen=True)
+class LatencyConfig:
+    """The compute latency charged to the simulated clock (lesson 10): a plan computed at t
+    acts from t + ``seconds`` (+ the solve's own measured time when ``measured``; not
+    reproducible then), handled as ``handling`` says (a key of ``LATENCY_HANDLING``)."""
+
+    seconds: float = 0.0
+    measured: bool = False
+    handling: str = "compensated"
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.seconds, (int, float)) or not math.isfinite(self.seconds) or self.seconds < 0:
+            raise ValueError(f"LatencyConfig.seconds must be a finite number >= 0, got {self.seconds!r}")
+        if self.handling not in LATENCY_HANDLING:
+            raise ValueError(f"LatencyConfig.handling = {self.handling!r}; choose one of {', '.join(LATENCY_HANDLING)}")
+
+    @property
+    def compensated(self) -> bool:
+        """Plans start from the state predicted for when they act (``late_plan_start``)."""
+        return LATENCY_HANDLING[self.handling][0]
+
+    @property
+    def from_start(self) -> bool:
+        """A late plan is played from its first node when it arrives (the naive controller)."""
+        return LATENCY_HANDLING[self.handling][1]
+
+    def expected(self, last_solve_s: float) -> float:
+        """The latency the next plan should expect (s): ``seconds``, plus the last cycle's
+        measured solve time when ``measured``."""
+        return self.seconds + (last_solve_s if self.measured else 0.0)
+
+    def acts_at(self, t_now: float, solve_s: float) -> float:
+        """When a plan computed at t_now from a solve of ``solve_s`` seconds starts to act."""
+        return t_now + self.seconds + (solve_s if self.measured else 0.0)
+
+    def clock_start(self, t_plan: float, acts_at: float) -> float:
+        """Where a late plan's clock starts: where it was planned from, or on arrival."""
+        return acts_at if self.from_start else t_plan
+
+    def describe(self) -> str:
+        amount = " + ".join(
+            ([f"{1e3 * self.seconds:g} ms"] if self.seconds > 0 else [])
+            + (["the measured solve time"] if self.measured else [])
+        )
+        how = {"compensated": "compensated", "time-stamped": "uncompensated", "from-start": "played from its start"}
+        return f"latency {amount or '0 ms'} ({how[self.handling]})"
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "latency_s": self.seconds,
+            "latency_from_solve": self.measured,
+            "latency_compensation": self.compensated,
+            "late_plan_from_start": self.from_start,
+        }
+
+
+NO_LATENCY = LatencyConfig()  # the write-up's: a plan acts the moment it is computed

@@ -149,3 +149,21 @@ def crossing_fraction(gap_before: float, gap_after: float) -> float | None:
     if gap_before == 0.0 or gap_before * gap_after > 0.0:
         return None
     return gap_before / (gap_before - gap_after)
+
+
+@dataclass(frozen=True)
+class AirDrag:
+    """The ball flies through air (``LoopConfig.drag``; None is the write-up's vacuum):
+    quadratic drag, the acceleration -k |v| v (``DRAG_K`` for the course's ball)."""
+
+    k: float = DRAG_K
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.k, (int, float)) or not math.isfinite(self.k) or not self.k > 0:
+            raise ValueError(f"AirDrag.k must be a finite number > 0 (1/m), got {self.k!r}")
+
+    def describe(self) -> str:
+        return "air drag" if self.k == DRAG_K else f"air drag (k = {self.k:g} 1/m)"
+
+    def to_json(self) -> dict[str, object]:
+        return {"ball_drag": True}

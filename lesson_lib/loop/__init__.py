@@ -6,16 +6,15 @@ episode       Episode (a throw's record), EpisodeRecord (a campaign's row), form
 """
 
 from lesson_lib.loop.config import (
-    CATCH_MATCHINGS,
-    DECISIONS,
     DEFAULT_POLICY,
     EFFECT_NAMES,
     EFFECTS,
-    ESTIMATORS,
-    OBSERVATION_TIMES,
+    PARTS,
     POLICIES,
+    WORLDS,
     Effect,
     LoopConfig,
+    Policy,
     active_effects,
     describe_world,
     policy_name,
@@ -23,12 +22,11 @@ from lesson_lib.loop.config import (
     with_effects,
     with_policy,
     without_compensation,
+    world_json,
 )
 from lesson_lib.loop.episode import (
     Episode,
     EpisodeRecord,
-    EstimateRecord,
-    SolveRecord,
     TrueCrossing,
     format_episode,
 )
@@ -38,11 +36,9 @@ from lesson_lib.loop.interception import (
 )
 
 __all__ = [
-    "ESTIMATORS",
-    "CATCH_MATCHINGS",
-    "OBSERVATION_TIMES",
-    "DECISIONS",
+    "PARTS",
     "LoopConfig",
+    "Policy",
     "POLICIES",
     "DEFAULT_POLICY",
     "with_policy",
@@ -54,9 +50,9 @@ __all__ = [
     "active_effects",
     "without_compensation",
     "real_world",
+    "WORLDS",
     "describe_world",
-    "SolveRecord",
-    "EstimateRecord",
+    "world_json",
     "TrueCrossing",
     "EpisodeRecord",
     "Episode",

@@ -1,12 +1,18 @@
-"""The loop's schedule and set-up, ``LoopConfig``: one frozen dataclass that the loop, the
-controller and the Episode record share.  Its defaults come from ``scenarios``."""
+"""The loop's schedule and set-up, ``LoopConfig``: one frozen dataclass of numbers and typed
+parts, which the loop's builder (``interception.InterceptionLoop``) turns into world,
+controller and referee.  Its defaults come from ``scenarios``; each part validates itself,
+describes itself in one line and writes its own JSON.  Also here: the named policies
+(compositions of an estimator and a decision rule) and the real world's effects (lesson 10)."""
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
-from lesson_lib.core.ballistics import PHYSICS_DT
+from lesson_lib.control.latency import NO_LATENCY, LatencyConfig
+from lesson_lib.control.rules import DecisionRule, EarlyRule, WindowRule
+from lesson_lib.core.ballistics import PHYSICS_DT, AirDrag
 from lesson_lib.core.scenarios import (
     FAILSAFE_TIME_S,
     GRAVITY_PRIOR_STD,
@@ -16,23 +22,29 @@ from lesson_lib.core.scenarios import (
     SOLVE_RATE_HZ,
     START_POSE,
 )
+from lesson_lib.estimation.registry import ESTIMATORS
 from lesson_lib.mpc.backends import BACKENDS, DEFAULT_BACKEND
 from lesson_lib.mpc.config import MPCConfig
-from lesson_lib.world.motors import MOTOR_MODES
+from lesson_lib.sensing.camera import IDEAL_CAMERA, CameraConfig
+from lesson_lib.world.catch_judge import CatchConfig
+from lesson_lib.world.motors import Motors, TorqueMotors, VelocityMotors
 
-ESTIMATORS = ("batch", "kalman", "drag")
-# how a catching arm meets the ball (lesson 11): the interception MPC (nearly at rest), or the
-# catching MPC with the ball's in-plane velocity matched as a cost or as a constraint
-CATCH_MATCHINGS = ("off", "cost", "constraint")
-OBSERVATION_TIMES = ("capture", "arrival")
-DECISIONS = ("window", "early")
+PARTS = {  # the typed parts: field -> the types it accepts (None: the part is absent)
+    "camera": (CameraConfig, type(None)),
+    "latency": (LatencyConfig, type(None)),
+    "drag": (AirDrag, type(None)),
+    "motors": (VelocityMotors, TorqueMotors),
+    "catching": (CatchConfig, type(None)),
+    "decision": (WindowRule, EarlyRule),
+}
 
 
 @dataclass(frozen=True)
 class LoopConfig:
     """The loop's schedule and set-up.
 
-    * ``observation_window_s``: watch this long (s) before the first decision;
+    * ``observation_window_s``: watch this long (s) before the first decision (the window
+      rule; the early rule gives up no sooner);
     * ``solve_rate_hz``: re-plan this often;  ``failsafe_time_s``: stop re-planning with
       less than this (s) to go and let the last plan play out;
     * ``noise_sigma``: the sensor's noise per axis (m), also the fit's weight;
@@ -45,43 +57,23 @@ class LoopConfig:
       episode could end before it;
     * ``plausible_sigmas``: a "no" from the check stands only if it also holds for the
       crossings this many standard deviations away (else ``crossing_uncertain``);
-    * ``camera_rate_hz``: frames per second (None: one every physics step);
-      ``camera_delay_s``: each frame reaches the controller this long after its capture;
-      ``camera_drop_rate``: the share of frames lost; ``observation_time``: the time the
-      estimator is given for a frame, ``"capture"`` (right) or ``"arrival"`` (what a
-      controller that ignores the delay does) -- all off by default (``observer.Camera``);
-    * ``latency_s``: the compute latency charged to the simulated clock: a plan computed at t
-      acts from t + latency_s (plus the solve's own measured time when ``latency_from_solve``;
-      not reproducible then); ``latency_compensation``: plan from the state predicted for
-      that moment (else from the state at t, which the arm has left by then);
-      ``late_plan_from_start``: play a late plan from its first node when it arrives (the
-      naive controller: the plan for t played from t + latency) instead of on the clock it
-      was planned for;
-    * ``ball_drag``: the ball flies through air (quadratic drag, ``ballistics.DRAG_K``), not
-      vacuum; only ``estimator="drag"`` models it;
-    * ``motors``: ``"velocity"`` (the write-up's ideal servos: the dead-beat velocity command,
-      up to 500 N m) or ``"torque"`` (torques within the URDF's efforts times
-      ``motor_effort_scale``, ``motors.TorqueController``); ``motor_feedforward``: with the
-      arm's inverse dynamics (computed torque), else plain PD;
-    * ``catching``: the arm carries the catcher (``robot.CATCHER_URDF``) and the ball
-      collides with it; the episode runs on ``catching.CATCH_HOLD_S`` past the crossing and
-      ``catching.CatchJudge`` says whether the ball stayed in;  ``catch_matching``: how the
-      arm meets the ball, ``"cost"`` or ``"constraint"`` (the catching MPC,
-      ``mpc.catching.CatchingMPC``: the cup moving with the ball at the crossing, as a
-      weighted cost or a hard equality, then braking to rest) or ``"off"`` (the interception
-      MPC, which arrives nearly at rest and holds the pose);  ``catch_backend``,
-      ``catch_fallback_backend``: the catching MPC's solvers (the SQP that serves the
-      interception reaches its iteration cap on a third of the catching problems; fatrop
-      solves them, IPOPT when it does not);
-    * ``estimator``: ``"batch"`` (the write-up's least-squares re-fit), ``"kalman"`` (the
-      recursive filter, ``kalman.KalmanEstimator``: the same answers, a fixed cost per step)
-      or ``"drag"`` (``drag_fit.DragEstimator``: nonlinear least squares through a model with
-      air drag);
-    * ``decision``: ``"window"`` (the write-up's: watch ``observation_window_s``, decide once)
-      or ``"early"`` (look at 20 Hz from the 5th observation; commit when the crossing is
-      feasible and so are at least ``commit_probability`` of its samples, give up when
-      neither it nor any sample is, else keep looking, and meanwhile move towards it when
-      at least ``shadow_probability`` are);  ``POLICIES`` names the useful pairs;
+
+    The parts (None: absent, the write-up's ideal world):
+
+    * ``camera``: ``sensing.camera.CameraConfig``, a real camera's rate, delay, lost frames
+      and frame times (None: a frame every physics step, at once);
+    * ``latency``: ``control.latency.LatencyConfig``, the compute latency and how it is
+      handled (None: a plan acts the moment it is computed);
+    * ``drag``: ``core.ballistics.AirDrag``, the ball flies through air (None: vacuum; only
+      ``estimator="drag"`` models it);
+    * ``motors``: ``world.motors.VelocityMotors()`` (the write-up's ideal servos) or
+      ``TorqueMotors(feedforward, effort_scale)`` (torques within the URDF's efforts);
+    * ``catching``: ``world.catch_judge.CatchConfig``, the arm carries the catcher and the
+      judge says whether the ball stayed in (lesson 11);
+    * ``estimator``: a name in ``estimation.registry.ESTIMATORS`` (``"batch"``, the write-up's
+      least-squares re-fit; ``"kalman"``, the recursive filter; ``"drag"``, a model with air drag);
+    * ``decision``: the decision rule, ``control.rules.WindowRule()`` (the write-up's) or
+      ``EarlyRule(commit, shadow)``;  ``POLICIES`` names the useful pairs with an estimator;
     * ``mpc``: the MPC's horizon, weights and caps;  ``backend``: its solver;
       ``fallback_backend``: the solver tried when the first fails on a possible problem;
       ``closest_approach_backend``: the solver of the closest-approach MPC (IPOPT: robust on
@@ -98,26 +90,13 @@ class LoopConfig:
     t_max_s: float = 4.0
     crossing_slack_s: float = 0.5
     plausible_sigmas: float = 2.0
-    camera_rate_hz: float | None = None
-    camera_delay_s: float = 0.0
-    camera_drop_rate: float = 0.0
-    observation_time: str = "capture"
-    latency_s: float = 0.0
-    latency_from_solve: bool = False
-    latency_compensation: bool = True
-    late_plan_from_start: bool = False
-    ball_drag: bool = False
-    motors: str = "velocity"
-    motor_feedforward: bool = True
-    motor_effort_scale: float = 1.0
-    catching: bool = False
-    catch_matching: str = "cost"
-    catch_backend: str = "fatrop"
-    catch_fallback_backend: str | None = "ipopt"
+    camera: CameraConfig | None = None
+    latency: LatencyConfig | None = None
+    drag: AirDrag | None = None
+    motors: Motors = VelocityMotors()
+    catching: CatchConfig | None = None
     estimator: str = "batch"
-    decision: str = "window"
-    commit_probability: float = 0.9
-    shadow_probability: float = 0.15
+    decision: DecisionRule = WindowRule()
     mpc: MPCConfig = MPCConfig()
     backend: str = DEFAULT_BACKEND
     fallback_backend: str | None = "fatrop"
@@ -125,7 +104,7 @@ class LoopConfig:
 
     def __post_init__(self) -> None:
         """Refuse values that would make the loop meaningless, naming the field."""
-        positive = ("solve_rate_hz", "hit_radius", "t_max_s", "motor_effort_scale")
+        positive = ("solve_rate_hz", "hit_radius", "t_max_s")
         at_least_zero = (
             "observation_window_s",
             "failsafe_time_s",
@@ -133,11 +112,6 @@ class LoopConfig:
             "hold_after_s",
             "crossing_slack_s",
             "plausible_sigmas",
-            "commit_probability",
-            "shadow_probability",
-            "camera_delay_s",
-            "camera_drop_rate",
-            "latency_s",
         )
         for name in positive + at_least_zero:
             value = getattr(self, name)
@@ -147,14 +121,10 @@ class LoopConfig:
                 raise ValueError(f"LoopConfig.{name} must be > 0, got {value!r}")
             if name in at_least_zero and not value >= 0:
                 raise ValueError(f"LoopConfig.{name} must be >= 0, got {value!r}")
-        rate = self.camera_rate_hz
-        if rate is not None and not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
-            raise ValueError(f"LoopConfig.camera_rate_hz must be None or a finite number > 0, got {rate!r}")
-        if not self.camera_drop_rate < 1.0:
-            raise ValueError(f"LoopConfig.camera_drop_rate must be < 1, got {self.camera_drop_rate!r}")
-        for name in ("commit_probability", "shadow_probability"):
-            if getattr(self, name) > 1.0:
-                raise ValueError(f"LoopConfig.{name} must be <= 1, got {getattr(self, name)!r}")
+        for name, accepted in PARTS.items():
+            if not isinstance(getattr(self, name), accepted):
+                kinds = " or ".join("None" if t is type(None) else t.__name__ for t in accepted)
+                raise ValueError(f"LoopConfig.{name} must be {kinds}, got {getattr(self, name)!r}")
         g = self.gravity_prior_std
         if g is not None and not (isinstance(g, (int, float)) and math.isfinite(g) and g > 0):
             raise ValueError(f"LoopConfig.gravity_prior_std must be None or a finite number > 0, got {g!r}")
@@ -166,21 +136,22 @@ class LoopConfig:
                 f"LoopConfig.observation_window_s = {self.observation_window_s} s and "
                 f"LoopConfig.hold_after_s = {self.hold_after_s} s"
             )
-        for name, allowed in (
-            ("estimator", ESTIMATORS),
-            ("decision", DECISIONS),
-            ("observation_time", OBSERVATION_TIMES),
-            ("motors", MOTOR_MODES),
-            ("catch_matching", CATCH_MATCHINGS),
-        ):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"LoopConfig.{name} = {getattr(self, name)!r}; choose one of {', '.join(allowed)}")
-        optional = tuple(n for n in ("fallback_backend", "catch_fallback_backend") if getattr(self, n))
-        for name in ("backend", "closest_approach_backend", "catch_backend") + optional:
-            if getattr(self, name) not in BACKENDS:
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"LoopConfig.estimator = {self.estimator!r}; choose one of {', '.join(ESTIMATORS)}")
+        backends = {
+            "backend": self.backend,
+            "closest_approach_backend": self.closest_approach_backend,
+            "fallback_backend": self.fallback_backend,
+        }
+        if self.catching is not None:
+            backends |= {
+                "catching.backend": self.catching.backend,
+                "catching.fallback_backend": self.catching.fallback_backend,
+            }
+        for name, value in backends.items():
+            if value is not None and value not in BACKENDS:
                 raise ValueError(
-                    f"LoopConfig.{name} = {getattr(self, name)!r} is not a back-end; choose one of "
-                    f"{', '.join(sorted(BACKENDS))}"
+                    f"LoopConfig.{name} = {value!r} is not a back-end; choose one of {', '.join(sorted(BACKENDS))}"
                 )
 
     @property
@@ -198,12 +169,27 @@ class LoopConfig:
         """Physics steps in the observation window: 0.15 s x 240 Hz = 36."""
         return max(1, round(self.observation_window_s / PHYSICS_DT))
 
+    def meeting_backends(self) -> tuple[str, str | None]:
+        """The solvers of the MPC that meets the ball, and of its fall-back: the catching MPC's
+        when a catching arm matches the ball's velocity, else the interception MPC's."""
+        if self.catching is not None and self.catching.meets_moving_ball:
+            return self.catching.backend, self.catching.fallback_backend
+        return self.backend, self.fallback_backend
 
-# named policies: (estimator, decision); "write-up" is the write-up's, unchanged
-POLICIES: dict[str, tuple[str, str]] = {
-    "write-up": ("batch", "window"),
-    "kalman-window": ("kalman", "window"),
-    "early": ("kalman", "early"),
+
+# ---------------------------------------------------------------- policies: an estimator and a decision rule
+@dataclass(frozen=True)
+class Policy:
+    """How the arm decides: an estimator (a name in ``ESTIMATORS``) and a decision rule."""
+
+    estimator: str
+    decision: DecisionRule
+
+
+POLICIES: dict[str, Policy] = {
+    "write-up": Policy("batch", WindowRule()),  # the write-up's, unchanged
+    "kalman-window": Policy("kalman", WindowRule()),
+    "early": Policy("kalman", EarlyRule()),
 }
 DEFAULT_POLICY = "write-up"
 
@@ -212,64 +198,68 @@ def with_policy(config: LoopConfig, name: str) -> LoopConfig:
     """The configuration with the named policy's estimator and decision rule."""
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; choose one of {', '.join(POLICIES)}")
-    estimator, decision = POLICIES[name]
-    return replace(config, estimator=estimator, decision=decision)
+    policy = POLICIES[name]
+    return replace(config, estimator=policy.estimator, decision=policy.decision)
 
 
 def policy_name(config: LoopConfig) -> str:
-    """The name of the configuration's policy (or "estimator+decision" if it has none)."""
-    pair = (config.estimator, config.decision)
-    return next((name for name, p in POLICIES.items() if p == pair), "+".join(pair))
+    """The name of the configuration's policy (or "estimator+rule" if it has none)."""
+    mine = Policy(config.estimator, config.decision)
+    return next((name for name, p in POLICIES.items() if p == mine), f"{config.estimator}+{config.decision.name}")
 
 
-# The real world of lesson 10: each effect as (what it changes, how it is compensated, how
-# not).  All four together are ``real_world``; ``degradation_table`` takes them one at a time.
+# ---------------------------------------------------------------- the real world (lesson 10)
 @dataclass(frozen=True)
 class Effect:
-    """One real-world effect: the configuration fields that switch it on, the fields of its
-    compensation and of its absence, and every field whose leaving its default means the
-    effect is on (``switches``; the latency is on when measured, too)."""
+    """One real-world effect: ``on(config, compensated)`` switches it on, compensated or
+    not; ``is_on(config)`` says whether a configuration has it; ``uncompensated(config)``
+    switches its compensation off, leaving the effect as it is."""
 
     name: str
     description: str
-    on: dict[str, object]
-    compensated: dict[str, object]
-    uncompensated: dict[str, object]
-    switches: tuple[str, ...] = ()
+    on: Callable[[LoopConfig, bool], LoopConfig]
+    is_on: Callable[[LoopConfig], bool]
+    uncompensated: Callable[[LoopConfig], LoopConfig]
+
+
+def _frame_time(compensated: bool) -> str:
+    return "capture" if compensated else "arrival"
+
+
+def _handling(compensated: bool) -> str:
+    return "compensated" if compensated else "from-start"
 
 
 EFFECTS: tuple[Effect, ...] = (
     Effect(
         "camera",
         "60 Hz camera, 30 ms delay",
-        {"camera_rate_hz": 60.0, "camera_delay_s": 0.03},
-        {"observation_time": "capture"},
-        {"observation_time": "arrival"},
-        ("camera_rate_hz", "camera_delay_s", "camera_drop_rate"),
+        lambda c, comp: replace(c, camera=CameraConfig(60.0, 0.03, frame_time=_frame_time(comp))),
+        lambda c: (
+            c.camera is not None and (c.camera.rate_hz is not None or c.camera.delay_s > 0 or c.camera.drop_rate > 0)
+        ),
+        lambda c: replace(c, camera=replace(c.camera or IDEAL_CAMERA, frame_time=_frame_time(False))),
     ),
     Effect(
         "latency",
         "30 ms compute latency",
-        {"latency_s": 0.03},
-        {"latency_compensation": True, "late_plan_from_start": False},
-        {"latency_compensation": False, "late_plan_from_start": True},
-        ("latency_s", "latency_from_solve"),
+        lambda c, comp: replace(c, latency=LatencyConfig(0.03, handling=_handling(comp))),
+        lambda c: c.latency is not None and (c.latency.seconds > 0 or c.latency.measured),
+        lambda c: replace(c, latency=replace(c.latency or NO_LATENCY, handling=_handling(False))),
     ),
     Effect(
         "drag",
         "air drag on the ball",
-        {"ball_drag": True},
-        {"estimator": "drag"},
-        {"estimator": "kalman"},
-        ("ball_drag",),
+        lambda c, comp: replace(c, drag=AirDrag(), estimator="drag" if comp else "kalman"),
+        lambda c: c.drag is not None,
+        lambda c: replace(c, estimator="kalman"),
     ),
     Effect(
         "motors",
         "torque-limited motors",
-        {"motors": "torque"},
-        {"motor_feedforward": True},
-        {"motor_feedforward": False},
-        ("motors",),
+        lambda c, comp: replace(c, motors=TorqueMotors(feedforward=comp)),
+        lambda c: c.motors != VelocityMotors(),
+        lambda c: replace(c, motors=replace(c.motors, feedforward=False)) if c.motors != VelocityMotors() else c,
     ),
 )
 EFFECT_NAMES = tuple(e.name for e in EFFECTS)
@@ -277,33 +267,27 @@ EFFECT_NAMES = tuple(e.name for e in EFFECTS)
 
 def with_effects(config: LoopConfig, names: tuple[str, ...] | list[str], compensated: bool) -> LoopConfig:
     """The configuration with the named effects on, each compensated or not."""
-    fields: dict[str, object] = {}
-    for effect in EFFECTS:
-        if effect.name in names:
-            fields.update(effect.on)
-            fields.update(effect.compensated if compensated else effect.uncompensated)
     unknown = set(names) - set(EFFECT_NAMES)
     if unknown:
         raise ValueError(f"unknown effect(s) {', '.join(sorted(unknown))}; choose from {', '.join(EFFECT_NAMES)}")
-    return replace(config, **fields)  # type: ignore[arg-type]
+    for effect in EFFECTS:
+        if effect.name in names:
+            config = effect.on(config, compensated)
+    return config
 
 
 def active_effects(config: LoopConfig) -> list[str]:
-    """The names of the effects a configuration has on (one of ``Effect.switches`` away from
-    its default)."""
-    ideal = LoopConfig()
-    return [e.name for e in EFFECTS if any(getattr(config, k) != getattr(ideal, k) for k in e.switches)]
+    """The names of the effects a configuration has on."""
+    return [e.name for e in EFFECTS if e.is_on(config)]
 
 
 def without_compensation(config: LoopConfig) -> LoopConfig:
     """The configuration with the compensation of every effect it has on switched off (the
     effects themselves as they are)."""
-    active = active_effects(config)
-    fields: dict[str, object] = {}
     for effect in EFFECTS:
-        if effect.name in active:
-            fields.update(effect.uncompensated)
-    return replace(config, **fields)  # type: ignore[arg-type]
+        if effect.is_on(config):
+            config = effect.uncompensated(config)
+    return config
 
 
 def real_world(config: LoopConfig, compensated: bool = True, measured_latency: bool = True) -> LoopConfig:
@@ -313,34 +297,36 @@ def real_world(config: LoopConfig, compensated: bool = True, measured_latency: b
     the machine that runs it, instead of a fixed 30 ms (which reproduces run to run)."""
     config = with_effects(config, EFFECT_NAMES, compensated)
     if measured_latency:
-        config = replace(config, latency_s=0.0, latency_from_solve=True)
+        config = replace(config, latency=replace(config.latency or NO_LATENCY, seconds=0.0, measured=True))
     return config
+
+
+# the command line's --world presets: named compositions of parts
+WORLDS: dict[str, Callable[[LoopConfig], LoopConfig]] = {"ideal": lambda c: c, "real": real_world}
 
 
 def describe_world(config: LoopConfig) -> str:
     """One line naming the real-world effects a configuration has on and how each is
     handled ("ideal" when none is)."""
-    parts = []
-    if config.camera_rate_hz is not None or config.camera_delay_s > 0 or config.camera_drop_rate > 0:
-        rate = "every step" if config.camera_rate_hz is None else f"{config.camera_rate_hz:g} Hz"
-        parts.append(
-            f"camera {rate}, {1e3 * config.camera_delay_s:g} ms late, {100 * config.camera_drop_rate:g} % lost "
-            f"({config.observation_time} times)"
-        )
-    if config.latency_s > 0 or config.latency_from_solve:
-        amount = " + ".join(
-            ([f"{1e3 * config.latency_s:g} ms"] if config.latency_s > 0 else [])
-            + (["the measured solve time"] if config.latency_from_solve else [])
-        )
-        how = (
-            "compensated"
-            if config.latency_compensation
-            else ("played from its start" if config.late_plan_from_start else "uncompensated")
-        )
-        parts.append(f"latency {amount} ({how})")
-    if config.ball_drag:
-        parts.append(f"air drag (estimator {config.estimator})")
-    if config.motors == "torque":
-        scale = "" if config.motor_effort_scale == 1.0 else f" x {config.motor_effort_scale:g}"
-        parts.append(f"torque motors{scale} ({'computed torque' if config.motor_feedforward else 'plain PD'})")
-    return "; ".join(parts) if parts else "ideal"
+    on = set(active_effects(config))
+    parts = [
+        config.camera.describe() if "camera" in on and config.camera else None,
+        config.latency.describe() if "latency" in on and config.latency else None,
+        f"{config.drag.describe()} (estimator {config.estimator})" if config.drag else None,
+        config.motors.describe(),
+    ]
+    words = [p for p in parts if p]
+    return "; ".join(words) if words else "ideal"
+
+
+def world_json(config: LoopConfig) -> dict[str, object]:
+    """The real-world effects a configuration switches on, as the campaign JSON's ``world``:
+    each part's own fields (an absent part writes its ideal values)."""
+    return {
+        **(config.camera or IDEAL_CAMERA).to_json(),
+        **(config.latency or NO_LATENCY).to_json(),
+        **(config.drag.to_json() if config.drag else {"ball_drag": False}),
+        **config.motors.to_json(),
+        "estimator": config.estimator,
+        **(config.catching.to_json() if config.catching else {"catching": False, "catch_matching": None}),
+    }

@@ -89,6 +89,7 @@ class Episode:
     throw: BallState
     seed: int
     config: LoopConfig
+    backend: str = ""  # the solver of the MPC that met the ball (the loop's choice)
     t: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     qdot: list[np.ndarray] = field(default_factory=list)
@@ -209,14 +210,14 @@ def format_episode(episode: Episode) -> str:
     if rec.catch is not None:
         speed = rec.catch_contact_speed_mps
         at_contact = "no contact" if speed is None else f"in-plane speed relative to the cup at contact {speed:.2f} m/s"
-        lines.append(f"catch: {rec.catch} ({at_contact}; velocity matching {episode.config.catch_matching})")
+        catching = episode.config.catching
+        matching = catching.matching if catching is not None else "off"
+        lines.append(f"catch: {rec.catch} ({at_contact}; velocity matching {matching})")
     if rec.solve_ms:
         ms = np.array(rec.solve_ms)
-        cfg = episode.config
-        backend = cfg.catch_backend if cfg.catching and cfg.catch_matching != "off" else cfg.backend
         lines.append(
             f"MPC solves: {len(ms)} ({rec.n_failed_solves} failed), solve time median "
-            f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{backend}, policy {policy_name(cfg)}]"
+            f"{np.median(ms):.2f} ms, max {ms.max():.2f} ms [{episode.backend}, policy {policy_name(episode.config)}]"
         )
     return "\n".join(lines)
 

@@ -20,21 +20,20 @@ import numpy as np
 from lesson_lib.control.interceptor import Check, Interceptor, WarmStart
 from lesson_lib.control.latency import PlanStart, late_plan_start
 from lesson_lib.control.replan import Planners
-from lesson_lib.core.ballistics import DRAG_K, PHYSICS_DT, BallState
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState
 from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.core.robot import CATCHER_URDF, ArmModel, load_arm, urdf_path
-from lesson_lib.estimation.batch import BatchEstimator, Estimator, Fit, fit_trajectory
-from lesson_lib.estimation.drag import DragEstimator
-from lesson_lib.estimation.kalman import KalmanEstimator
+from lesson_lib.estimation.batch import Estimator, Fit, fit_trajectory
+from lesson_lib.estimation.registry import ESTIMATORS, EstimatorSetting
 from lesson_lib.loop.config import LoopConfig
 from lesson_lib.loop.episode import Episode
 from lesson_lib.mpc.catching import CatchingMPC
 from lesson_lib.mpc.feasibility import check_interception
 from lesson_lib.mpc.fixed_time import FixedTimeMPC
 from lesson_lib.mpc.plans import shifted_guess
-from lesson_lib.sensing.observer import Camera, Observer, gaussian_observer
+from lesson_lib.sensing.camera import IDEAL_CAMERA
+from lesson_lib.sensing.observer import Observer, gaussian_observer
 from lesson_lib.world.catch_judge import CATCH_HOLD_S, CatchJudge
-from lesson_lib.world.motors import TorqueController
 from lesson_lib.world.referee import Referee, verdict_on_truth
 from lesson_lib.world.sim import World
 
@@ -43,7 +42,7 @@ __all__ = ["InterceptionLoop", "LoopConfig", "run_episode", "gaussian_observer",
 
 class InterceptionLoop:
     """Owns a PyBullet world, the controller and the referee, built once and reused for
-    many throws."""
+    many throws.  It is the builder: the only reader of ``LoopConfig``'s parts."""
 
     def __init__(
         self,
@@ -65,68 +64,50 @@ class InterceptionLoop:
         ``plan_start(plan, plan_t0, t_now, latency, q)`` (where a late plan starts, with
         latency compensation) and
         ``estimator()`` (a fresh ``Estimator`` for each throw; by default the one
-        ``LoopConfig.estimator`` names: a ``BatchEstimator`` around ``fit``, or the Kalman
-        filter).  The observer's frames pass through a ``Camera`` with the configuration's
-        rate, delay and lost share (by default: every step, at once)."""
-        self.arm = arm if arm is not None else load_arm(urdf_path(CATCHER_URDF) if config.catching else None)
+        ``LoopConfig.estimator`` names in ``ESTIMATORS``, built around ``fit``).  The
+        observer's frames pass through the configuration's camera (by default: every step,
+        at once)."""
+        catching = config.catching
+        self.arm = arm if arm is not None else load_arm(urdf_path(CATCHER_URDF) if catching else None)
         self.config = config
         self.observer = observer if observer is not None else gaussian_observer(config.noise_sigma)
-        self.camera = Camera(
-            self.observer, config.camera_rate_hz, config.camera_delay_s, config.camera_drop_rate, PHYSICS_DT
-        )
+        self.camera_config = config.camera or IDEAL_CAMERA
+        self.camera = self.camera_config.build(self.observer, PHYSICS_DT)
         self.fit = fit
         self.new_estimator = estimator if estimator is not None else self._default_estimator
         self.world = World(
-            self.arm, drag_k=DRAG_K if config.ball_drag else 0.0, motors=config.motors, catching=config.catching
+            self.arm,
+            drag_k=config.drag.k if config.drag else 0.0,
+            motors=config.motors.mode,
+            catching=catching is not None,
         )
-        self.catch_judge = CatchJudge() if config.catching else None
-        self.motor = (
-            TorqueController(
-                self.arm,
-                self.world.inverse_dynamics,
-                config.motor_feedforward,
-                config.motor_effort_scale,
-                q_nominal=np.array(config.q_start, dtype=float),
-            )
-            if config.motors == "torque"
-            else None
-        )
-        if config.catching and config.catch_matching != "off":  # the catching MPC (lesson 11)
-            primary, fallback_backend = config.catch_backend, config.catch_fallback_backend
-        else:
-            primary, fallback_backend = config.backend, config.fallback_backend
+        self.catch_judge = CatchJudge() if catching else None
+        self.drive = config.motors.build(self.arm, self.world.inverse_dynamics, np.array(config.q_start, dtype=float))
+        self.backend, fallback_backend = config.meeting_backends()
         planners = Planners(
-            self._meeting_mpc(primary),
-            self._meeting_mpc(fallback_backend) if fallback_backend not in (None, primary) else None,
+            self._meeting_mpc(self.backend),
+            self._meeting_mpc(fallback_backend) if fallback_backend not in (None, self.backend) else None,
             FixedTimeMPC(self.arm, config.mpc, config.closest_approach_backend, closest_approach=True),
         )
         self.controller = Interceptor(self.arm, config, planners, check, warm_start, self.world.dt, plan_start)
-        hold = max(config.hold_after_s, CATCH_HOLD_S + PHYSICS_DT) if config.catching else config.hold_after_s
+        hold = max(config.hold_after_s, CATCH_HOLD_S + PHYSICS_DT) if catching else config.hold_after_s
         self.referee = Referee(self.arm.y_plane, config.hit_radius, hold)
 
     def _meeting_mpc(self, backend: str) -> FixedTimeMPC | CatchingMPC:
         """The MPC that meets the ball on this back-end: the interception MPC, or for a
-        catching arm with ``catch_matching`` on, the catching MPC (lesson 11)."""
-        cfg = self.config
-        if cfg.catching and cfg.catch_matching != "off":
-            return CatchingMPC(self.arm, cfg.mpc, backend, matching=cfg.catch_matching)
-        return FixedTimeMPC(self.arm, cfg.mpc, backend)
+        catching arm that matches the ball's velocity, the catching MPC (lesson 11)."""
+        catching = self.config.catching
+        if catching is not None and catching.meets_moving_ball:
+            return CatchingMPC(self.arm, self.config.mpc, backend, matching=catching.matching)
+        return FixedTimeMPC(self.arm, self.config.mpc, backend)
 
     def _default_estimator(self) -> Estimator:
-        """The estimator the configuration names: the batch fit (around ``fit``) or the
-        Kalman filter."""
+        """The estimator the configuration names (``ESTIMATORS``), around ``fit``."""
         cfg = self.config
-        if cfg.estimator == "drag":
-            return DragEstimator(self.arm.y_plane, capacity=cfg.max_steps + 1, sigma=cfg.noise_sigma)
-        if cfg.estimator == "kalman":
-            return KalmanEstimator(self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, capacity=cfg.max_steps + 1)
-        return BatchEstimator(
-            self.arm.y_plane,
-            cfg.gravity_prior_std,
-            cfg.noise_sigma,
-            self.fit,
-            capacity=cfg.max_steps + 1,
+        setting = EstimatorSetting(
+            self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, cfg.max_steps + 1, self.fit
         )
+        return ESTIMATORS[cfg.estimator](setting)
 
     @property
     def planners(self) -> Planners:
@@ -157,7 +138,7 @@ class InterceptionLoop:
 
     def run(self, throw: BallState, seed: int = 0) -> Episode:
         """Run one throw to its end; never raises for a bad throw, it records why."""
-        episode = Episode(throw, seed, self.config)
+        episode = Episode(throw, seed, self.config, self.backend)
         try:
             self._execute(episode, np.random.default_rng(seed))
         except Exception as exc:  # a campaign must survive any one throw
@@ -172,24 +153,21 @@ class InterceptionLoop:
         if self.catch_judge is not None:
             self.catch_judge.reset()
         controller.reset(self.new_estimator())
-        camera, by_arrival = self.camera, cfg.observation_time == "arrival"
+        camera, stamp = self.camera, self.camera_config.stamp
         camera.reset()
         self._record(ep, np.zeros(3))
         try:
             for _ in range(cfg.max_steps):
                 t_now, q, qdot = ep.t[-1], ep.q[-1], ep.qdot[-1]  # the state just recorded is the state now
                 for frame in camera.step(t_now, ep.ball[-1].copy(), rng):
-                    controller.observe(frame.t_arrival if by_arrival else frame.t_capture, frame.p)
-                qdot_cmd = controller.step(t_now, None, q, qdot)
-                if self.motor is None:
-                    world.command(qdot_cmd)
-                else:  # torque motors track the plan's reference instead
-                    torque = self.motor.command(controller.last_reference, q, qdot)
-                    world.apply_torques(torque.tau)
-                    ep.tau.append(torque.tau)
-                    ep.n_saturated_steps += torque.saturated and referee.crossing is None
+                    controller.observe(stamp(frame), frame.p)
+                controller.step(t_now, q, qdot)
+                sent = self.drive.command(controller, world, t_now, q, qdot)
+                if sent.torque is not None:  # torque motors: what they gave, and whether at their limit
+                    ep.tau.append(sent.torque.tau)
+                    ep.n_saturated_steps += sent.torque.saturated and referee.crossing is None
                 world.step()
-                self._record(ep, qdot_cmd)
+                self._record(ep, sent.qdot_cmd)
                 if referee.finished(world.time):
                     break
         finally:

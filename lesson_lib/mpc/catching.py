@@ -49,6 +49,8 @@ class CatchingMPC:
     target_velocity_xz, warm_start, previous)``, as ``FixedTimeMPC.solve`` with the ball's
     in-plane velocity at the crossing."""
 
+    matches_velocity = True  # the controller hands it the ball's velocity at the crossing
+
     def __init__(
         self,
         arm: ArmModel,

@@ -36,6 +36,40 @@ CUP_INNER_HALF_WIDTH = 0.10  # m: inside the lip (urdf/prr_arm_catcher.urdf)
 CUP_DEPTH = 0.15  # m: the back plate behind the arm's plane
 REST_SPEED = 0.1  # m/s relative to the cup: at rest in it
 CATCHES = ("caught", "loose", "bounced_out", "thrown_out_while_braking", "rim", "missed")
+# how a catching arm meets the ball: the interception MPC (nearly at rest, "off"), or the
+# catching MPC with the ball's in-plane velocity matched as a cost or as a constraint
+CATCH_MATCHINGS = ("off", "cost", "constraint")
+
+
+@dataclass(frozen=True)
+class CatchConfig:
+    """The arm carries the catcher (``LoopConfig.catching``; None: the write-up's bare end
+    effector, which the ball flies through): the ball collides with the cup, the episode runs
+    on ``CATCH_HOLD_S`` past the crossing and the ``CatchJudge`` says whether it stayed in.
+    ``matching``: how the arm meets the ball (a key of ``CATCH_MATCHINGS``: ``"cost"`` or
+    ``"constraint"``, the catching MPC, ``mpc.catching.CatchingMPC``; ``"off"``, the
+    interception MPC); ``backend``, ``fallback_backend``: the catching MPC's solvers (the SQP
+    that serves the interception reaches its iteration cap on a third of the catching
+    problems; fatrop solves them, IPOPT when it does not)."""
+
+    matching: str = "cost"
+    backend: str = "fatrop"
+    fallback_backend: str | None = "ipopt"
+
+    def __post_init__(self) -> None:
+        if self.matching not in CATCH_MATCHINGS:
+            raise ValueError(f"CatchConfig.matching = {self.matching!r}; choose one of {', '.join(CATCH_MATCHINGS)}")
+
+    @property
+    def meets_moving_ball(self) -> bool:
+        """The catching MPC meets the ball moving with it (else the interception MPC does)."""
+        return self.matching != "off"
+
+    def describe(self) -> str:
+        return f"catcher on the arm (velocity matching {self.matching})"
+
+    def to_json(self) -> dict[str, object]:
+        return {"catching": True, "catch_matching": self.matching}
 
 
 @dataclass(frozen=True)

@@ -24,8 +24,10 @@ URDF's), as a motor's current limit clips them.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -34,7 +36,6 @@ from lesson_lib.core.robot import ArmModel
 
 InverseDynamics = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, qdot, qddot) -> tau
 
-MOTOR_MODES = ("velocity", "torque")
 BANDWIDTH_RAD_S = 40.0  # omega: 6.4 Hz, 0.16 of the 240 Hz loop's rate (omega dt = 0.17)
 DAMPING_RATIO = 1.0  # zeta: critically damped, no overshoot
 
@@ -109,3 +110,93 @@ def torque_envelope(arm: ArmModel, inverse_dynamics: InverseDynamics, n_grid: in
                     tau = inverse_dynamics(q, sv * arm.qdot_max, sa * arm.qddot_max)
                     worst = np.maximum(worst, np.abs(tau))
     return worst
+
+
+# ---------------------------------------------------------------- the motors as a part of LoopConfig
+class VelocityDrive:
+    """Each step, the controller's velocity command to the world's ideal velocity servos."""
+
+    def command(self, controller: Any, world: Any, t: float, q: np.ndarray, qdot: np.ndarray) -> Drive:
+        qdot_cmd = controller.velocity_command(t, q)
+        world.command(qdot_cmd)
+        return Drive(qdot_cmd, None)
+
+
+class TorqueDrive:
+    """Each step, the plan's reference through a ``TorqueController`` to the world's torques."""
+
+    def __init__(self, controller: TorqueController):
+        self.controller = controller
+
+    def command(self, controller: Any, world: Any, t: float, q: np.ndarray, qdot: np.ndarray) -> Drive:
+        reference = controller.reference(t)
+        torque = self.controller.command(reference, q, qdot)
+        world.apply_torques(torque.tau)
+        return Drive(reference.qdot, torque)
+
+
+@dataclass(frozen=True)
+class Drive:
+    """What one step sent: the joints' velocity (commanded, or the reference's with torque
+    motors) and, with torque motors, the torques."""
+
+    qdot_cmd: np.ndarray
+    torque: TorqueCommand | None
+
+
+@dataclass(frozen=True)
+class VelocityMotors:
+    """The write-up's ideal servos (``LoopConfig.motors``' default): the dead-beat velocity
+    command, up to 500 N m."""
+
+    mode = "velocity"
+
+    @classmethod
+    def from_options(cls, feedforward: bool = True) -> VelocityMotors:
+        """The part from the command line's motor options (ideal servos take none)."""
+        return cls()
+
+    def build(self, arm: ArmModel, inverse_dynamics: InverseDynamics, q_start: np.ndarray) -> VelocityDrive:
+        return VelocityDrive()
+
+    def describe(self) -> str | None:
+        return None  # nothing to say: the ideal world's motors
+
+    def to_json(self) -> dict[str, object]:
+        return {"motors": self.mode, "motor_feedforward": True, "motor_effort_scale": 1.0}
+
+
+@dataclass(frozen=True)
+class TorqueMotors:
+    """Torque-limited motors (lesson 10): torques within the URDF's efforts times
+    ``effort_scale``, by computed torque (``feedforward``) or plain PD (``TorqueController``)."""
+
+    feedforward: bool = True
+    effort_scale: float = 1.0
+    mode = "torque"
+
+    @classmethod
+    def from_options(cls, feedforward: bool = True) -> TorqueMotors:
+        """The part from the command line's motor options."""
+        return cls(feedforward=feedforward)
+
+    def __post_init__(self) -> None:
+        scale = self.effort_scale
+        if not isinstance(scale, (int, float)) or not math.isfinite(scale) or not scale > 0:
+            raise ValueError(f"TorqueMotors.effort_scale must be a finite number > 0, got {scale!r}")
+
+    def build(self, arm: ArmModel, inverse_dynamics: InverseDynamics, q_start: np.ndarray) -> TorqueDrive:
+        return TorqueDrive(
+            TorqueController(arm, inverse_dynamics, self.feedforward, self.effort_scale, q_nominal=q_start)
+        )
+
+    def describe(self) -> str | None:
+        scale = "" if self.effort_scale == 1.0 else f" x {self.effort_scale:g}"
+        return f"torque motors{scale} ({'computed torque' if self.feedforward else 'plain PD'})"
+
+    def to_json(self) -> dict[str, object]:
+        return {"motors": self.mode, "motor_feedforward": self.feedforward, "motor_effort_scale": self.effort_scale}
+
+
+Motors = VelocityMotors | TorqueMotors
+MOTORS: dict[str, type[VelocityMotors] | type[TorqueMotors]] = {"velocity": VelocityMotors, "torque": TorqueMotors}

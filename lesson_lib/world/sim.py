@@ -20,7 +20,7 @@ import numpy as np
 
 from lesson_lib.core.ballistics import GRAVITY, PHYSICS_DT, BallState, drag_acceleration
 from lesson_lib.core.robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_path
-from lesson_lib.world.motors import MOTOR_MODES
+from lesson_lib.world.motors import MOTORS
 
 
 @contextlib.contextmanager
@@ -70,8 +70,8 @@ class World:
         nothing else moves the joints).  ``catching``: the ball collides (with the catcher of
         ``robot.CATCHER_URDF``, the only part of the arm with collision shapes) instead of
         flying through the arm."""
-        if motors not in MOTOR_MODES:
-            raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTOR_MODES)}")
+        if motors not in MOTORS:
+            raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTORS)}")
         self.arm, self.dt, self.max_force, self.drag_k, self.motors = arm, dt, max_force, drag_k, motors
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
