@@ -193,11 +193,10 @@ LOOP_FIELDS = {
     "observation_window_s": st.floats(max_value=-1e-9) | st.floats(min_value=4.0, max_value=1e9),
     "gravity_prior_std": st.floats(max_value=0.0) | st.just(math.nan),
     "plausible_sigmas": st.floats(max_value=-1e-9) | st.just(math.nan),
-    "camera_rate_hz": st.floats(max_value=0.0) | st.just(math.nan) | st.just(math.inf),
-    "camera_delay_s": st.floats(max_value=-1e-9) | st.just(math.nan),
-    "camera_drop_rate": st.floats(min_value=1.0, max_value=1e9) | st.floats(max_value=-1e-9),
-    "observation_time": st.text(max_size=8).filter(lambda s: s not in ("capture", "arrival")),
-    "latency_s": st.floats(max_value=-1e-9) | st.just(math.nan) | st.just(math.inf),
+    "camera": st.integers() | st.text(max_size=4) | st.just(True),
+    "motors": st.none() | st.text(max_size=8) | st.just(1.0),
+    "decision": st.none() | st.sampled_from(["window", "early"]),
+    "estimator": st.text(max_size=8).filter(lambda s: s not in ("batch", "kalman", "drag")),
     "backend": st.text(max_size=10).filter(lambda s: s not in ("ipopt", "fatrop", "sqp-qrqp", "sqp-osqp", "osqp")),
 }
 
@@ -213,6 +212,33 @@ def test_random_bad_loop_configs_are_refused_naming_the_field(data, field):
         return
     with pytest.raises(ValueError, match=f"LoopConfig.{field}"):
         LoopConfig(**{field: value})
+
+
+PART_FIELDS = {
+    ("CameraConfig", "rate_hz"): st.floats(max_value=0.0) | st.just(math.nan) | st.just(math.inf),
+    ("CameraConfig", "delay_s"): st.floats(max_value=-1e-9) | st.just(math.nan),
+    ("CameraConfig", "drop_rate"): st.floats(min_value=1.0, max_value=1e9) | st.floats(max_value=-1e-9),
+    ("CameraConfig", "frame_time"): st.text(max_size=8).filter(lambda s: s not in ("capture", "arrival")),
+    ("LatencyConfig", "seconds"): st.floats(max_value=-1e-9) | st.just(math.nan) | st.just(math.inf),
+    ("LatencyConfig", "handling"): st.text(max_size=8).filter(lambda s: s not in ("compensated", "time-stamped")),
+    ("TorqueMotors", "effort_scale"): st.floats(max_value=0.0) | st.just(math.nan),
+    ("EarlyRule", "commit"): st.floats(min_value=1.0 + 1e-9, max_value=1e9) | st.floats(max_value=-1e-9),
+    ("CatchConfig", "matching"): st.text(max_size=8).filter(lambda s: s not in ("off", "cost", "constraint")),
+}
+
+
+@FUZZ
+@given(data=st.data(), key=st.sampled_from(sorted(PART_FIELDS)))
+def test_random_bad_parts_are_refused_naming_the_part_and_field(data, key):
+    from lesson_lib.control import EarlyRule, LatencyConfig
+    from lesson_lib.sensing.camera import CameraConfig
+    from lesson_lib.world.catch_judge import CatchConfig
+    from lesson_lib.world.motors import TorqueMotors
+
+    parts = {c.__name__: c for c in (CameraConfig, LatencyConfig, TorqueMotors, EarlyRule, CatchConfig)}
+    part, field = key
+    with pytest.raises(ValueError, match=f"{part}.{field}"):
+        parts[part](**{field: data.draw(PART_FIELDS[key])})
 
 
 @FUZZ

@@ -9,7 +9,7 @@ import pytest
 from lesson_lib.campaign import run_campaign
 from lesson_lib.core.ballistics import PHYSICS_DT
 from lesson_lib.loop.config import LoopConfig
-from lesson_lib.sensing.camera import Camera
+from lesson_lib.sensing.camera import Camera, CameraConfig
 from lesson_lib.sensing.observer import gaussian_observer
 
 
@@ -72,11 +72,9 @@ def test_the_estimator_needs_capture_times():
     """60 Hz with a 30 ms delay, on 40 throws: given the capture times the loop still
     intercepts nearly all it attempts; given the arrival times (the ball seen where it was
     30 ms ago, at the wrong time) it misses most of them, by about 3 cm."""
-    delayed = LoopConfig(camera_rate_hz=60.0, camera_delay_s=0.03)
+    delayed = LoopConfig(camera=CameraConfig(60.0, 0.03))
     right = run_campaign(40, 0, delayed, workers=2).summary
-    wrong = run_campaign(
-        40, 0, LoopConfig(camera_rate_hz=60.0, camera_delay_s=0.03, observation_time="arrival"), workers=2
-    ).summary
+    wrong = run_campaign(40, 0, LoopConfig(camera=CameraConfig(60.0, 0.03, frame_time="arrival")), workers=2).summary
     assert right.predicted_feasible >= 10
     assert right.intercepted_of_feasible >= 0.85 * right.predicted_feasible
     assert wrong.intercepted_of_feasible <= 0.5 * wrong.predicted_feasible
@@ -87,7 +85,7 @@ def test_the_records_say_how_many_frames_came(loop):
     from lesson_lib.core.scenarios import DEMO_THROW
     from lesson_lib.loop import InterceptionLoop
 
-    with InterceptionLoop(loop.arm, LoopConfig(camera_rate_hz=60.0, camera_drop_rate=0.2)) as lp:
+    with InterceptionLoop(loop.arm, LoopConfig(camera=CameraConfig(60.0, drop_rate=0.2))) as lp:
         ep = lp.run(DEMO_THROW, seed=0)
     rec, steps = ep.to_record(), len(ep.t) - 1  # the controller saw one step per physics step
     assert rec.n_frames == len(range(0, steps, 4))  # 60 Hz: a frame every 4th step

@@ -10,7 +10,7 @@ import pytest
 from lesson_lib.core.ballistics import BallState
 from lesson_lib.core.robot import CATCHER_URDF, load_arm, urdf_path
 from lesson_lib.core.scenarios import START_POSE
-from lesson_lib.world.catch_judge import CATCHES
+from lesson_lib.world.catch_judge import CATCHES, CatchConfig
 from lesson_lib.world.sim import World, pb
 
 INNER_HALF_WIDTH = 0.10  # m, inside the lip
@@ -94,7 +94,7 @@ def test_without_catching_the_ball_flies_through(catcher_arm):
 
 
 def test_a_catching_episode_measures_the_miss_as_ever_and_judges_the_catch():
-    """The demo throw with the catcher and the interception's own MPC (``catch_matching="off"``):
+    """The demo throw with the catcher and the interception's own MPC (``CatchConfig("off")``):
     the ball's flight to the crossing is the world's without contact (the miss is measured on
     the ball's twin), the miss within a few micrometres of it (the cup's 0.3 kg on the flange
     changes the tracking that little), and the judge, from the simulator, saw the ball hit
@@ -108,7 +108,7 @@ def test_a_catching_episode_measures_the_miss_as_ever_and_judges_the_catch():
     early = with_policy(LoopConfig(), "early")
     with InterceptionLoop(config=early) as loop:
         plain = loop.run(DEMO_THROW, seed=0)
-    with InterceptionLoop(config=replace(early, catching=True, catch_matching="off")) as loop:
+    with InterceptionLoop(config=replace(early, catching=CatchConfig("off"))) as loop:
         caught = loop.run(DEMO_THROW, seed=0)
     assert caught.outcome == plain.outcome and caught.miss_m == pytest.approx(plain.miss_m, abs=2e-5)
     assert caught.crossing.t == pytest.approx(plain.crossing.t, abs=1e-9)
@@ -127,7 +127,7 @@ def test_a_second_throw_is_judged_as_if_it_were_the_first():
     from lesson_lib.loop import InterceptionLoop
     from lesson_lib.loop.config import LoopConfig, with_policy
 
-    config = with_policy(LoopConfig(catching=True), "early")
+    config = with_policy(LoopConfig(catching=CatchConfig()), "early")
     with InterceptionLoop(config=config) as loop:
         first = loop.run(DEMO_THROW, seed=0)
         again = loop.run(DEMO_THROW, seed=0)

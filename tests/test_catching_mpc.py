@@ -15,7 +15,7 @@ from lesson_lib.loop.config import LoopConfig, with_policy
 from lesson_lib.mpc.catching import CatchingMPC
 from lesson_lib.mpc.config import MPCConfig
 from lesson_lib.mpc.fixed_time import FixedTimeMPC
-from lesson_lib.world.catch_judge import CatchJudge
+from lesson_lib.world.catch_judge import CatchConfig, CatchJudge
 
 X0 = np.concatenate([START_POSE, np.zeros(3)])
 TARGET = np.array([0.0, 1.5746])  # the demo throw's crossing
@@ -99,11 +99,11 @@ def test_the_arm_brakes_after_the_crossing_and_the_ball_is_caught():
     the braking phase, and is at rest by the end of it."""
     from lesson_lib.loop import InterceptionLoop
 
-    early = with_policy(LoopConfig(catching=True), "early")
+    early = with_policy(LoopConfig(catching=CatchConfig()), "early")
     with InterceptionLoop(config=early) as loop:
         ep = loop.run(DEMO_THROW, seed=0)
         arm = loop.arm
-    with InterceptionLoop(config=replace(early, catch_matching="off")) as loop:
+    with InterceptionLoop(config=replace(early, catching=CatchConfig("off"))) as loop:
         off = loop.run(DEMO_THROW, seed=0)
     t = np.array(ep.t)
     k = int(np.argmin(np.abs(t - ep.crossing.t)))

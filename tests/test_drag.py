@@ -9,6 +9,7 @@ import pytest
 from lesson_lib.campaign import run_campaign
 from lesson_lib.core.ballistics import (
     DRAG_K,
+    AirDrag,
     BallState,
     discrete_plane_crossing,
     drag_acceleration,
@@ -61,7 +62,7 @@ def test_the_write_ups_throw_crosses_later_and_lower():
 
 def test_a_vacuum_estimator_misses_a_ball_in_air():
     """40 throws in air, estimated as if in vacuum: most attempts miss, by centimetres."""
-    air = run_campaign(40, 0, LoopConfig(ball_drag=True), workers=2).summary
+    air = run_campaign(40, 0, LoopConfig(drag=AirDrag()), workers=2).summary
     assert air.predicted_feasible >= 10
     assert air.intercepted_of_feasible <= 0.5 * air.predicted_feasible
     assert air.miss_mm_attempted.median > 20.0
@@ -89,7 +90,7 @@ def test_the_drag_model_fit_recovers_the_throw():
 
 def test_the_drag_estimator_is_the_compensation():
     """40 throws in air with the drag model: nearly every attempt intercepted, millimetre misses."""
-    air = run_campaign(40, 0, LoopConfig(ball_drag=True, estimator="drag"), workers=2).summary
+    air = run_campaign(40, 0, LoopConfig(drag=AirDrag(), estimator="drag"), workers=2).summary
     assert air.predicted_feasible >= 10
     assert air.intercepted_of_feasible >= 0.95 * air.predicted_feasible
     assert air.miss_mm_attempted.median < 4.0

@@ -13,10 +13,10 @@ from lesson_lib.core.dynamics import Reference
 from lesson_lib.core.scenarios import DEMO_THROW, START_POSE
 from lesson_lib.loop import InterceptionLoop
 from lesson_lib.loop.config import LoopConfig
-from lesson_lib.world.motors import TorqueController, mass_matrix, torque_envelope
+from lesson_lib.world.motors import TorqueController, TorqueMotors, mass_matrix, torque_envelope
 from lesson_lib.world.sim import World
 
-TORQUE = replace(LoopConfig(), motors="torque")
+TORQUE = replace(LoopConfig(), motors=TorqueMotors())
 
 
 @pytest.fixture(scope="module")
@@ -99,13 +99,13 @@ def test_computed_torque_tracks_the_plan_within_half_a_millimetre(arm):
     as closely as with the ideal motors."""
     with InterceptionLoop(arm, TORQUE) as loop:
         errors = []
-        command = loop.motor.command
+        command = loop.drive.servo.command
 
         def recording(ref, q, qdot):
             errors.append(np.abs(ref.q - q))
             return command(ref, q, qdot)
 
-        loop.motor.command = recording
+        loop.drive.servo.command = recording
         ep = loop.run(DEMO_THROW, seed=0)
     t = np.array(ep.t[: len(errors)])
     during = (t >= ep.decided_at) & (t < ep.crossing.t)
@@ -116,7 +116,7 @@ def test_computed_torque_tracks_the_plan_within_half_a_millimetre(arm):
 
 
 def test_plain_pd_lags_the_plan(arm):
-    with InterceptionLoop(arm, replace(TORQUE, motor_feedforward=False)) as loop:
+    with InterceptionLoop(arm, replace(TORQUE, motors=TorqueMotors(feedforward=False))) as loop:
         ep = loop.run(DEMO_THROW, seed=0)
     assert ep.miss_m > 10e-3  # centimetres, against about a millimetre with the feed-forward
 
@@ -125,7 +125,7 @@ def test_the_limits_are_enforced_and_too_weak_motors_lose_the_throw(arm):
     """At a tenth of the URDF's efforts the shoulder cannot even hold the arm up (13 N m of
     gravity against 6.5): every torque is within the scaled limit, many steps saturate, and
     the demo throw is lost."""
-    with InterceptionLoop(arm, replace(TORQUE, motor_effort_scale=0.1)) as loop:
+    with InterceptionLoop(arm, replace(TORQUE, motors=TorqueMotors(effort_scale=0.1))) as loop:
         ep = loop.run(DEMO_THROW, seed=0)
     tau = np.abs(np.array(ep.tau))
     assert np.all(tau <= 0.1 * arm.effort_max + 1e-9)

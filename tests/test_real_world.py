@@ -13,6 +13,8 @@ import numpy as np
 import pytest
 
 from lesson_lib.campaign import degradation_configs, format_degradation, run_campaign
+from lesson_lib.control.latency import LatencyConfig
+from lesson_lib.core.ballistics import AirDrag
 from lesson_lib.core.scenarios import DEMO_THROW
 from lesson_lib.loop import InterceptionLoop
 from lesson_lib.loop.config import (
@@ -27,6 +29,8 @@ from lesson_lib.loop.config import (
 )
 from lesson_lib.mpc import FixedTimeMPC, MPCConfig
 from lesson_lib.mpc.fixed_time import RTI_TOLERANCE_M
+from lesson_lib.sensing.camera import CameraConfig
+from lesson_lib.world.motors import TorqueMotors
 
 EARLY = with_policy(LoopConfig(), "early")
 
@@ -50,15 +54,15 @@ def test_each_effect_alone_switches_only_its_own_fields():
 def test_the_real_world_compensated_and_not():
     on = real_world(EARLY)
     assert active_effects(on) == list(EFFECT_NAMES)
-    assert (on.camera_rate_hz, on.camera_delay_s, on.observation_time) == (60.0, 0.03, "capture")
-    assert on.latency_from_solve and on.latency_s == 0.0 and on.latency_compensation
-    assert on.ball_drag and on.estimator == "drag" and on.motors == "torque" and on.motor_feedforward
+    assert on.camera == CameraConfig(60.0, 0.03, frame_time="capture")
+    assert on.latency == LatencyConfig(0.0, measured=True, handling="compensated")
+    assert on.drag == AirDrag() and on.estimator == "drag" and on.motors == TorqueMotors(feedforward=True)
     off = without_compensation(on)
     assert active_effects(off) == list(EFFECT_NAMES)  # the effects stay, their compensations go
-    assert off.observation_time == "arrival" and not off.latency_compensation and off.late_plan_from_start
-    assert off.estimator == "kalman" and not off.motor_feedforward
-    assert off.latency_from_solve and off.latency_s == 0.0  # still the measured latency, not 30 ms
-    assert real_world(EARLY, compensated=False) == replace(off, latency_s=0.0)
+    assert off.camera is not None and off.camera.frame_time == "arrival"
+    assert off.latency == LatencyConfig(0.0, measured=True, handling="from-start")  # still measured, not 30 ms
+    assert off.estimator == "kalman" and off.motors == TorqueMotors(feedforward=False)
+    assert real_world(EARLY, compensated=False) == off
 
 
 def test_the_degradation_table_has_each_effect_alone_and_all_together():
@@ -69,16 +73,18 @@ def test_the_degradation_table_has_each_effect_alone_and_all_together():
         assert len(active_effects(config)) == 1, label
         assert ("uncompensated" in label) == (without_compensation(config) == config), label
     for label, config in rows[-2:]:
-        assert active_effects(config) == list(EFFECT_NAMES) and not config.latency_from_solve, label
+        assert active_effects(config) == list(EFFECT_NAMES) and config.latency == LatencyConfig(
+            0.03, handling=config.latency.handling
+        ), label
 
 
 def test_played_from_its_start_a_late_plan_arrives_late():
     """The naive player starts each plan from its first node when it arrives, so the arm's
     first move comes a latency later and every plan runs that much behind the clock: with
     30 ms the demo throw is lost, where the compensated controller intercepts it."""
-    with InterceptionLoop(config=replace(EARLY, latency_s=0.03)) as loop:
+    with InterceptionLoop(config=replace(EARLY, latency=LatencyConfig(0.03))) as loop:
         compensated = loop.run(DEMO_THROW, seed=0)
-    naive_config = replace(EARLY, latency_s=0.03, latency_compensation=False, late_plan_from_start=True)
+    naive_config = replace(EARLY, latency=LatencyConfig(0.03, handling="from-start"))
     with InterceptionLoop(config=naive_config) as loop:
         naive = loop.run(DEMO_THROW, seed=0)
     assert compensated.outcome.value == "intercepted"

@@ -65,7 +65,9 @@ def test_the_interceptor_intercepts_without_any_simulator(arm, monkeypatch):
     n_cross = 240  # the demo throw crosses y = 0 after exactly 1 s
     for k in range(n_cross):
         p = propagate_discrete(DEMO_THROW, k) + rng.normal(0.0, config.noise_sigma, 3)
-        qdot = controller.step(k * PHYSICS_DT, p, q, qdot)
+        controller.observe(k * PHYSICS_DT, p)
+        controller.step(k * PHYSICS_DT, q, qdot)
+        qdot = controller.velocity_command(k * PHYSICS_DT, q)
         q, _ = double_integrator_step(q, qdot, 0.0, PHYSICS_DT)  # the motors reach the commanded velocity
     ball = propagate_discrete(DEMO_THROW, n_cross)
     assert abs(ball[1]) < 1e-9

@@ -21,6 +21,7 @@ from lesson_lib.viz.meshcat_scene import (
     read_urdf_scene,
     write_episode_html,
 )
+from lesson_lib.world.catch_judge import CatchConfig
 
 try:
     import umsgpack
@@ -186,7 +187,7 @@ def test_a_catching_episode_is_drawn_with_its_catcher(episode) -> None:
     from lesson_lib.loop import InterceptionLoop
     from lesson_lib.loop.config import LoopConfig, with_policy
 
-    with InterceptionLoop(config=replace(with_policy(LoopConfig(), "early"), catching=True)) as loop:
+    with InterceptionLoop(config=replace(with_policy(LoopConfig(), "early"), catching=CatchConfig())) as loop:
         caught = loop.run(DEMO, seed=0)
     arm = ms.episode_arm(caught)
     assert len(read_urdf_scene(arm.urdf).visuals["catcher"]) == 5

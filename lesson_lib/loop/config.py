@@ -330,3 +330,31 @@ def world_json(config: LoopConfig) -> dict[str, object]:
         "estimator": config.estimator,
         **(config.catching.to_json() if config.catching else {"catching": False, "catch_matching": None}),
     }
+
+
+__all__ = [  # the configuration and its parts, so that a lesson imports them from one place
+    "AirDrag",
+    "CameraConfig",
+    "CatchConfig",
+    "EarlyRule",
+    "LatencyConfig",
+    "LoopConfig",
+    "TorqueMotors",
+    "VelocityMotors",
+    "WindowRule",
+    "DEFAULT_POLICY",
+    "EFFECTS",
+    "EFFECT_NAMES",
+    "POLICIES",
+    "WORLDS",
+    "Effect",
+    "Policy",
+    "active_effects",
+    "describe_world",
+    "policy_name",
+    "real_world",
+    "with_effects",
+    "with_policy",
+    "without_compensation",
+    "world_json",
+]

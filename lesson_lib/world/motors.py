@@ -125,12 +125,12 @@ class VelocityDrive:
 class TorqueDrive:
     """Each step, the plan's reference through a ``TorqueController`` to the world's torques."""
 
-    def __init__(self, controller: TorqueController):
-        self.controller = controller
+    def __init__(self, servo: TorqueController):
+        self.servo = servo
 
     def command(self, controller: Any, world: Any, t: float, q: np.ndarray, qdot: np.ndarray) -> Drive:
         reference = controller.reference(t)
-        torque = self.controller.command(reference, q, qdot)
+        torque = self.servo.command(reference, q, qdot)
         world.apply_torques(torque.tau)
         return Drive(reference.qdot, torque)
 
