@@ -35,7 +35,8 @@ from lesson_lib.campaign.run import Job, chunks, init_worker, make_jobs, run_job
 from lesson_lib.core.ballistics import PHYSICS_DT, BallState, propagate_discrete
 from lesson_lib.core.robot import load_arm
 from lesson_lib.core.scenarios import OBSERVATION_SIGMA, OBSERVATION_WINDOW_S
-from lesson_lib.estimation.batch import fit_trajectory, predict_crossing
+from lesson_lib.estimation.crossing import predict_crossing
+from lesson_lib.estimation.fit import fit_trajectory
 from lesson_lib.loop.config import DEFAULT_POLICY, POLICIES, real_world, with_policy
 from lesson_lib.loop.episode import Episode, EpisodeRecord
 from lesson_lib.loop.interception import InterceptionLoop, LoopConfig

@@ -1,5 +1,6 @@
 """The command line, ``python -m lesson_lib``.
 
-main       the sub-commands and their options
-arguments  the argument checks: one-line errors naming the argument, exit code 2
+main           the sub-commands and their options
+world_options  the world options (from the parts' registries) and the LoopConfig they build
+arguments      the argument checks: one-line errors naming the argument, exit code 2
 """

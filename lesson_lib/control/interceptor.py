@@ -32,7 +32,9 @@ from lesson_lib.control.replan import Branch, Planners, replan
 from lesson_lib.core.ballistics import PHYSICS_DT, NoCrossing
 from lesson_lib.core.dynamics import Reference
 from lesson_lib.core.robot import ArmModel
-from lesson_lib.estimation.batch import AlreadyCrossed, EstimationError, Estimator, PredictedCrossing
+from lesson_lib.estimation.batch import Estimator
+from lesson_lib.estimation.crossing import PredictedCrossing
+from lesson_lib.estimation.fit import AlreadyCrossed, EstimationError
 from lesson_lib.mpc.feasibility import Feasibility
 from lesson_lib.mpc.plans import MPCResult, straight_line_guess
 

@@ -10,7 +10,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lesson_lib.core.robot import ArmModel
-from lesson_lib.estimation.batch import STATE_DRAWS, PredictedCrossing
+from lesson_lib.estimation.crossing import PredictedCrossing
+from lesson_lib.estimation.fit import STATE_DRAWS
 from lesson_lib.mpc.feasibility import COARSE_SLIDER_GRIDS, Feasibility, Reason, check_interception, feasible_many
 
 if TYPE_CHECKING:

@@ -23,15 +23,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from lesson_lib.core.ballistics import NoCrossing
-from lesson_lib.estimation.batch import (
-    MIN_OBSERVATIONS,
-    STATE_DRAWS,
-    AlreadyCrossed,
-    EstimationError,
-    Estimator,
-    IndistinctVelocity,
-    PredictedCrossing,
-)
+from lesson_lib.estimation.batch import Estimator
+from lesson_lib.estimation.crossing import PredictedCrossing
+from lesson_lib.estimation.fit import MIN_OBSERVATIONS, STATE_DRAWS, AlreadyCrossed, EstimationError, IndistinctVelocity
 from lesson_lib.mpc.feasibility import Feasibility, Reason
 
 if TYPE_CHECKING:

@@ -1,30 +1,25 @@
 """The ball's trajectory from noisy observations, and the crossing it predicts.  Lessons 03, 09, 10.
 
-batch    the least-squares fit, the predicted crossing and its uncertainty, the Estimator protocol, BatchEstimator
-kalman   KalmanEstimator: the Kalman filter in information form (the batch fit's answers at a fixed cost)
-drag     DragEstimator: the state fitted by Gauss-Newton through a model with air drag
+fit       the least-squares fit of the observations (with a prior on g) and its covariance
+crossing  the crossing a fit predicts, its uncertainty and its sampled crossings
+batch     the Estimator protocol and BatchEstimator, the write-up's re-fit of every observation
+kalman    KalmanEstimator: the Kalman filter in information form (the batch fit's answers at a fixed cost)
+drag      DragEstimator: the state fitted by Gauss-Newton through a model with air drag
+registry  the estimators by name (``LoopConfig.estimator``): ESTIMATORS
 """
 
+from lesson_lib.core.ballistics import NoCrossing
 from lesson_lib.estimation.batch import (
-    MIN_DISTINCT_TIMES,
-    MIN_OBSERVATIONS,
-    STATE_DRAWS,
-    VY_SIGNIFICANCE,
-    AlreadyCrossed,
     BatchEstimator,
-    EstimationError,
     Estimator,
-    Fit,
-    IndistinctVelocity,
+)
+from lesson_lib.estimation.crossing import (
     PredictedCrossing,
-    TrajectoryFit,
     approaching,
     crossing_covariance,
     crossing_of,
-    fit_trajectory,
     flies_in_plane,
     predict_crossing,
-    validate_observations,
 )
 from lesson_lib.estimation.drag import (
     CONVERGED,
@@ -37,9 +32,29 @@ from lesson_lib.estimation.drag import (
     DragStep,
     Linearisation,
 )
+from lesson_lib.estimation.fit import (
+    MIN_DISTINCT_TIMES,
+    MIN_OBSERVATIONS,
+    STATE_DRAWS,
+    VY_SIGNIFICANCE,
+    AlreadyCrossed,
+    EstimationError,
+    Fit,
+    IndistinctVelocity,
+    TrajectoryFit,
+    fit_trajectory,
+    validate_observations,
+)
 from lesson_lib.estimation.kalman import (
     KalmanEstimator,
     transition,
+)
+from lesson_lib.estimation.registry import (
+    ESTIMATORS,
+    EstimatorSetting,
+    batch,
+    drag,
+    kalman,
 )
 
 __all__ = [
@@ -51,17 +66,17 @@ __all__ = [
     "AlreadyCrossed",
     "IndistinctVelocity",
     "TrajectoryFit",
-    "PredictedCrossing",
     "validate_observations",
     "fit_trajectory",
+    "Fit",
+    "PredictedCrossing",
     "predict_crossing",
     "crossing_covariance",
-    "Fit",
-    "Estimator",
-    "BatchEstimator",
     "crossing_of",
     "approaching",
     "flies_in_plane",
+    "Estimator",
+    "BatchEstimator",
     "transition",
     "KalmanEstimator",
     "DragStep",
@@ -73,4 +88,10 @@ __all__ = [
     "SAMPLE_STRIDE",
     "Linearisation",
     "DragEstimator",
+    "EstimatorSetting",
+    "batch",
+    "kalman",
+    "drag",
+    "ESTIMATORS",
+    "NoCrossing",
 ]

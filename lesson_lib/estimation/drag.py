@@ -32,18 +32,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from lesson_lib.core.ballistics import DRAG_K, GRAVITY, PHYSICS_DT, step_with_drag
+from lesson_lib.core.ballistics import DRAG_K, GRAVITY, PHYSICS_DT, NoCrossing, step_with_drag
 from lesson_lib.core.scenarios import OBSERVATION_SIGMA
-from lesson_lib.estimation.batch import (
-    MIN_OBSERVATIONS,
-    STATE_DRAWS,
-    AlreadyCrossed,
-    BatchEstimator,
-    EstimationError,
-    NoCrossing,
-    PredictedCrossing,
-    fit_trajectory,
-)
+from lesson_lib.estimation.batch import BatchEstimator
+from lesson_lib.estimation.crossing import PredictedCrossing
+from lesson_lib.estimation.fit import MIN_OBSERVATIONS, STATE_DRAWS, AlreadyCrossed, EstimationError, fit_trajectory
 
 __all__ = ["DragEstimator", "DragStep"]
 

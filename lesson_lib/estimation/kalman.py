@@ -39,14 +39,8 @@ import numpy as np
 
 from lesson_lib.core.ballistics import STANDARD_GRAVITY
 from lesson_lib.core.scenarios import OBSERVATION_SIGMA
-from lesson_lib.estimation.batch import (
-    MIN_DISTINCT_TIMES,
-    MIN_OBSERVATIONS,
-    EstimationError,
-    PredictedCrossing,
-    TrajectoryFit,
-    crossing_of,
-)
+from lesson_lib.estimation.crossing import PredictedCrossing, crossing_of
+from lesson_lib.estimation.fit import MIN_DISTINCT_TIMES, MIN_OBSERVATIONS, EstimationError, TrajectoryFit
 
 __all__ = ["KalmanEstimator", "transition"]
 

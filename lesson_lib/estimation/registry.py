@@ -5,8 +5,9 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from lesson_lib.estimation.batch import BatchEstimator, Estimator, Fit, fit_trajectory
+from lesson_lib.estimation.batch import BatchEstimator, Estimator
 from lesson_lib.estimation.drag import DragEstimator
+from lesson_lib.estimation.fit import Fit, fit_trajectory
 from lesson_lib.estimation.kalman import KalmanEstimator
 
 

@@ -80,7 +80,7 @@ def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
 def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> None:
     """On noisy observations the fit must be the least-squares one (as estimation.fit_trajectory
     without the gravity prior)."""
-    from lesson_lib.estimation.batch import fit_trajectory
+    from lesson_lib.estimation.fit import fit_trajectory
 
     for seed in seeds:
         t, p = ballistic_observations(DEMO_THROW, 48, 0.005, seed)
@@ -97,7 +97,8 @@ def check_fit_least_squares(fit_ball: Callable, seeds: Sequence[int] = (0,)) -> 
 
 def check_predicted_crossing(predicted_crossing: Callable, seeds: Sequence[int] = (0,)) -> None:
     """predicted_crossing(cx, cy, cz) = (T_cross, point) with T_cross = (y_plane - y0) / vy."""
-    from lesson_lib.estimation.batch import TrajectoryFit, predict_crossing
+    from lesson_lib.estimation.crossing import predict_crossing
+    from lesson_lib.estimation.fit import TrajectoryFit
 
     for seed in seeds:
         rng = np.random.default_rng(case_seed(seed))

@@ -55,7 +55,7 @@ def _call_update(
 def check_information_update(information_update: Callable, hidden: bool = False) -> None:
     """One update against the formula (with the usual slips diagnosed), then a whole window of
     observations accumulated with the gravity prior, which must give the batch fit."""
-    from lesson_lib.estimation.batch import fit_trajectory
+    from lesson_lib.estimation.fit import fit_trajectory
 
     rng = np.random.default_rng(case_seed(9 if hidden else 0))
     cases = [(np.zeros((3, 3)), np.zeros(3), 0.1, 1.5, 0.005)]

@@ -257,7 +257,7 @@ def open_loop_interception(throw: BallState, target_xz: Any, T: float, t_start: 
 # ============================================================ 03 estimator
 def student_estimator(fit_ball: Callable) -> Callable:
     """The student's fit with estimation.fit_trajectory's signature, so the loop can use it."""
-    from lesson_lib.estimation.batch import TrajectoryFit, validate_observations
+    from lesson_lib.estimation.fit import TrajectoryFit, validate_observations
 
     def fit(
         t: np.ndarray, p: np.ndarray, gravity_prior_std: float | None = None, sigma: float = 0.005
@@ -515,7 +515,7 @@ def student_filter_fit(information_update: Callable) -> Callable:
     every observation of z added with ``information_update`` from the gravity prior, the
     estimate Y^-1 y and its covariance sigma^2 ... = Y^-1 moved from t0 to the newest time
     (x and y come from the library's fit).  So the loop can run on the student's filter."""
-    from lesson_lib.estimation.batch import EstimationError, TrajectoryFit, fit_trajectory, validate_observations
+    from lesson_lib.estimation.fit import EstimationError, TrajectoryFit, fit_trajectory, validate_observations
     from lesson_lib.estimation.kalman import transition
 
     def fit(

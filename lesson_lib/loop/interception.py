@@ -23,7 +23,8 @@ from lesson_lib.control.replan import Planners
 from lesson_lib.core.ballistics import PHYSICS_DT, BallState
 from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.core.robot import CATCHER_URDF, ArmModel, load_arm, urdf_path
-from lesson_lib.estimation.batch import Estimator, Fit, fit_trajectory
+from lesson_lib.estimation.batch import Estimator
+from lesson_lib.estimation.fit import Fit, fit_trajectory
 from lesson_lib.estimation.registry import ESTIMATORS, EstimatorSetting
 from lesson_lib.loop.config import LoopConfig
 from lesson_lib.loop.episode import Episode
