@@ -17,7 +17,6 @@ import pytest
 from test_notebooks import meshcat_servers
 from test_viz import commands, widgets_by_type
 
-import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
 from lesson_lib.core.robot import JOINT_NAMES
 from lesson_lib.core.scenarios import DEMO_P0, DEMO_THROW, DEMO_V0, START_POSE
 from lesson_lib.viz.live import LiveScene

@@ -128,3 +128,37 @@ def test_ik_with_fixed_slider_says_why(arm):
 def test_workspace_samples_are_reachable(arm, rng):
     for p in arm.sample_workspace(100, rng):
         assert arm.is_reachable(p)
+
+
+def test_the_urdf_reader_gives_the_chain_the_axes_and_the_visuals(arm):
+    """``read_urdf`` (the course's one URDF reader, which ``load_arm`` and the meshcat scene
+    both read through): joints in chain order from the root, each with its origin, axis and
+    limits; each link's visuals with their sizes and the colours of their named materials."""
+    from lesson_lib.core.urdf import read_urdf
+
+    urdf = read_urdf(arm.urdf)
+    assert urdf.root == "world"
+    names = [j.name for j in urdf.joints]
+    assert names[:4] == ["world_to_rails", "slider", "shoulder", "elbow"] and "end_effector_mount" in names
+    seen = {urdf.root}
+    for joint in urdf.joints:  # every parent comes before its children
+        assert joint.parent in seen, joint.name
+        seen.add(joint.child)
+    assert [urdf.joint(n).kind for n in ("slider", "shoulder", "elbow")] == ["prismatic", "revolute", "revolute"]
+    np.testing.assert_allclose(urdf.joint("slider").axis, [1, 0, 0])
+    np.testing.assert_allclose(urdf.joint("elbow").axis, [0, 0, 1])
+    np.testing.assert_allclose(urdf.joint("elbow").origin[:3, 3], [arm.l1, 0, 0])
+    assert tuple(urdf.joint(n).limits for n in ("slider", "shoulder", "elbow")) == arm.limits
+    base = urdf.joint("world_to_rails")
+    assert base.limits is None
+    np.testing.assert_allclose(base.origin[:3, :3] @ [0, 1, 0], [0, 0, 1], atol=1e-12)  # local y is world z
+    upper = urdf.visuals["upper_arm"][0]
+    assert upper.kind == "box" and upper.size == (1.0, 0.05, 0.05)
+    np.testing.assert_allclose(upper.origin[:3, 3], [0.5, 0, 0])
+    assert upper.rgba == (0.95, 0.55, 0.15, 1.0)  # the material "link_orange", named at the top
+    assert urdf.visuals["world"] == ()
+    with pytest.raises(URDFError, match="no joint named 'wrist'"):
+        urdf.joint("wrist")
+    ball = read_urdf(urdf_path("ball.urdf"))
+    (sphere,) = [v for items in ball.visuals.values() for v in items]
+    assert sphere.kind == "sphere" and ball.joints == ()

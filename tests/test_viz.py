@@ -11,16 +11,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-import lesson_lib.viz  # noqa: F401  (loads PyBullet quietly)
 from lesson_lib.core.scenarios import DEMO_THROW
+from lesson_lib.core.urdf import read_urdf
 from lesson_lib.viz import meshcat_scene as ms
-from lesson_lib.viz.meshcat_scene import (
-    ArmScene,
-    episode_frames,
-    episode_html,
-    read_urdf_scene,
-    write_episode_html,
-)
+from lesson_lib.viz.meshcat_scene import ArmScene, episode_frames, episode_html, link_frames, write_episode_html
 
 try:
     import umsgpack
@@ -59,17 +53,17 @@ def widgets_by_type(root) -> dict[str, list]:
 def test_scene_chain_is_the_fk(arm, rng) -> None:
     """The link frames the scene draws, from the URDF's chain, put the end effector where
     ArmModel.fk_world does."""
-    scene = read_urdf_scene(arm.urdf)
+    urdf = read_urdf(arm.urdf)
     for _ in range(100):
         q = rng.uniform(arm.q_lower, arm.q_upper)
-        frames = scene.link_frames(q)
+        frames = link_frames(urdf, q)
         np.testing.assert_allclose(frames["end_effector"][:3, 3], arm.fk_world(q), rtol=0, atol=1e-12)
         elbow = arm.elbow_position(q)
         np.testing.assert_allclose(frames["forearm"][:3, 3], [elbow[0], arm.y_plane, elbow[1]], rtol=0, atol=1e-12)
 
 
 def test_scene_has_the_urdf_visuals(arm) -> None:
-    scene = read_urdf_scene(arm.urdf)
+    scene = read_urdf(arm.urdf)
     assert {"rails", "carriage", "upper_arm", "forearm", "end_effector"} <= set(scene.visuals)
     assert scene.visuals["upper_arm"][0].size[0] == pytest.approx(arm.l1)
     assert scene.visuals["forearm"][0].size[0] == pytest.approx(arm.l2)
@@ -189,8 +183,24 @@ def test_a_catching_episode_is_drawn_with_its_catcher(episode) -> None:
     with InterceptionLoop(config=replace(with_policy(LoopConfig(), "early"), catching=True)) as loop:
         caught = loop.run(DEMO, seed=0)
     arm = ms.episode_arm(caught)
-    assert len(read_urdf_scene(arm.urdf).visuals["catcher"]) == 5
-    assert "catcher" not in read_urdf_scene(ms.episode_arm(episode).urdf).visuals
+    assert len(read_urdf(arm.urdf).visuals["catcher"]) == 5
+    assert "catcher" not in read_urdf(ms.episode_arm(episode).urdf).visuals
     paths = {c.get("path", "") for c in commands(episode_html(caught))}
     assert any("/arm/catcher/visual4" in p for p in paths)
     assert not any("catcher" in p for p in {c.get("path", "") for c in commands(episode_html(episode))})
+
+
+def test_the_visualiser_loads_no_simulator() -> None:
+    """Importing every viz module, in a fresh interpreter, loads neither lesson_lib.world
+    nor PyBullet, and so prints no PyBullet banner."""
+    import subprocess
+    import sys
+
+    modules = sorted(p.stem for p in Path(ms.__file__).parent.glob("*.py") if p.stem != "__init__")
+    assert {"meshcat_scene", "static_page", "plots", "live", "panel"} <= set(modules)
+    code = "import sys\n" + "".join(f"import lesson_lib.viz.{m}\n" for m in modules)
+    code += "print(sorted(m for m in sys.modules if m.startswith(('pybullet', 'lesson_lib.world', 'lesson_lib.loop'))))"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip() == "[]", proc.stdout
+    assert "pybullet build time" not in proc.stdout + proc.stderr

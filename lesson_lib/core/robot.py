@@ -15,7 +15,6 @@ use one definition.
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from functools import cached_property, lru_cache
 from importlib import resources
@@ -23,6 +22,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from lesson_lib.core.urdf import JointLimits, URDFError, URDFModel, read_urdf
 
 ARM_URDF = "prr_arm.urdf"
 CATCHER_URDF = "prr_arm_catcher.urdf"  # the same arm with a catcher cup on its flange (lesson 11)
@@ -45,23 +46,6 @@ def urdf_path(name: str = ARM_URDF) -> Path:
     if not path.is_file():
         raise FileNotFoundError(f"lesson_lib ships no URDF named {name!r} (looked in {path.parent})")
     return path
-
-
-class URDFError(ValueError):
-    """The URDF does not describe the planar PRR arm that the lessons assume."""
-
-
-@dataclass(frozen=True)
-class JointLimits:
-    """Box limits of one joint: position [lower, upper], |velocity| <= velocity,
-    |acceleration| <= acceleration, and the motor's |force or torque| <= effort (N for the
-    slider, N m for the revolute joints; only torque-controlled motors are held to it)."""
-
-    lower: float
-    upper: float
-    velocity: float
-    acceleration: float
-    effort: float = math.inf
 
 
 @dataclass(frozen=True)
@@ -262,99 +246,42 @@ def _limit_violation(arm: ArmModel, q: np.ndarray) -> str:
     return ""
 
 
-# ---------------------------------------------------------------------- URDF reading
-def _floats(text: str | None, n: int, default: float = 0.0) -> np.ndarray:
-    if text is None:
-        return np.full(n, default)
-    values = np.array([float(v) for v in text.split()])
-    if values.shape != (n,):
-        raise URDFError(f"expected {n} numbers, got {text!r}")
-    return values
-
-
-def _rpy_matrix(rpy: np.ndarray) -> np.ndarray:
-    """URDF rotation: R = Rz(yaw) Ry(pitch) Rx(roll)."""
-    r, p, y = rpy
-    rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
-    ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
-    rz = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
-    return rz @ ry @ rx
-
-
-def _joint(root: ET.Element, name: str) -> ET.Element:
-    joint = root.find(f"joint[@name='{name}']")
-    if joint is None:
-        raise URDFError(f"the URDF has no joint named {name!r}")
-    return joint
-
-
-def _origin(joint: ET.Element) -> tuple[np.ndarray, np.ndarray]:
-    origin = joint.find("origin")
-    if origin is None:
-        return np.zeros(3), np.zeros(3)
-    return _floats(origin.get("xyz"), 3), _floats(origin.get("rpy"), 3)
-
-
-def _limits(joint: ET.Element) -> JointLimits:
-    lim, acc = joint.find("limit"), joint.find("acceleration")
-    if lim is None or acc is None:
-        raise URDFError(f"joint {joint.get('name')!r} needs <limit> and <acceleration limit=...>")
-    return JointLimits(
-        float(lim.get("lower")),
-        float(lim.get("upper")),
-        float(lim.get("velocity")),
-        float(acc.get("limit")),
-        float(lim.get("effort", "inf")),
-    )
-
-
-def _root_joint(root: ET.Element) -> ET.Element:
-    """The fixed joint from the root link to the rails."""
-    slider_parent = _joint(root, "slider").find("parent").get("link")
-    for joint in root.findall("joint"):
-        if joint.find("child").get("link") == slider_parent:
-            return joint
-    raise URDFError("the rails link must hang from the root link by a fixed joint")
-
-
-def _check_axes(root: ET.Element) -> None:
-    expected = {"slider": (1, 0, 0), "shoulder": (0, 0, 1), "elbow": (0, 0, 1)}
-    for name, axis in expected.items():
-        found = _floats(_joint(root, name).find("axis").get("xyz"), 3)
-        if not np.allclose(found, axis):
-            raise URDFError(f"joint {name!r} has axis {found}, the planar model needs {axis}")
-    for name in ("slider", "shoulder", "elbow", "end_effector_mount"):
-        xyz, rpy = _origin(_joint(root, name))
-        if abs(xyz[2]) > 1e-12 or np.any(np.abs(rpy) > 1e-12):
-            raise URDFError(f"joint {name!r} leaves the arm's plane (local z {xyz[2]}, rpy {rpy})")
+def _check_planar(urdf: URDFModel) -> None:
+    for name, axis in {"slider": (1, 0, 0), "shoulder": (0, 0, 1), "elbow": (0, 0, 1)}.items():
+        if not np.allclose(urdf.joint(name).axis, axis):
+            raise URDFError(f"joint {name!r} has axis {urdf.joint(name).axis}, the planar model needs {axis}")
+        if urdf.joint(name).limits is None:
+            raise URDFError(f"joint {name!r} needs <limit> and <acceleration limit=...>")
+    for joint in map(urdf.joint, ("slider", "shoulder", "elbow", "end_effector_mount")):
+        if abs(joint.xyz[2]) > 1e-12 or np.any(np.abs(joint.rpy) > 1e-12):
+            raise URDFError(f"joint {joint.name!r} leaves the arm's plane (local z {joint.xyz[2]}, rpy {joint.rpy})")
 
 
 @lru_cache(maxsize=8)
 def load_arm(path: str | Path | None = None) -> ArmModel:
     """Read the arm's link lengths, joint limits and base pose from its URDF."""
     path = Path(path) if path is not None else urdf_path(ARM_URDF)
-    root = ET.parse(path).getroot()
-    _check_axes(root)
-    base_xyz, base_rpy = _origin(_root_joint(root))
-    rotation = _rpy_matrix(base_rpy)
+    urdf = read_urdf(path)
+    _check_planar(urdf)
+    slider = urdf.joint("slider")
+    base = [j for j in urdf.joints if j.child == slider.parent]  # the root link -> the rails
+    if not base or base[0].parent != urdf.root:
+        raise URDFError("the rails link must hang from the root link by a fixed joint")
+    rotation = base[0].origin[:3, :3]
     # the arm's local x must stay world x and its local y must become world z
     if not (np.allclose(rotation[:, 0], [1, 0, 0]) and np.allclose(rotation[:, 1], [0, 0, 1])):
-        raise URDFError(f"the root joint's rpy {base_rpy} does not turn the arm's XY plane into world XZ")
-    slider_xyz, _ = _origin(_joint(root, "slider"))
-    shoulder_xyz, _ = _origin(_joint(root, "shoulder"))
-    elbow_xyz, _ = _origin(_joint(root, "elbow"))
-    ee_xyz, _ = _origin(_joint(root, "end_effector_mount"))
+        raise URDFError(f"the root joint's rpy {base[0].rpy} does not turn the arm's XY plane into world XZ")
+    elbow_xyz, ee_xyz = urdf.joint("elbow").xyz, urdf.joint("end_effector_mount").xyz
     if abs(elbow_xyz[1]) > 1e-12 or abs(ee_xyz[1]) > 1e-12:
         raise URDFError("both links must lie along their local x axis")
-    shoulder_world = base_xyz + rotation @ (slider_xyz + shoulder_xyz)
+    shoulder_world = base[0].xyz + rotation @ (slider.xyz + urdf.joint("shoulder").xyz)
     shoulder_world[np.abs(shoulder_world) < 1e-12] = 0.0  # cos(pi/2) in floating point
-    limits = tuple(_limits(_joint(root, name)) for name in JOINT_NAMES)
     return ArmModel(
         l1=float(elbow_xyz[0]),
         l2=float(ee_xyz[0]),
         x_base=float(shoulder_world[0]),
         z_base=float(shoulder_world[2]),
         y_plane=float(shoulder_world[1]),
-        limits=limits,
+        limits=tuple(urdf.joint(name).limits for name in JOINT_NAMES),
         urdf=path,
     )  # type: ignore[arg-type]

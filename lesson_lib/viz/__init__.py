@@ -1,13 +1,8 @@
-"""Pictures of the lessons: meshcat scenes and animations (``meshcat_scene``) and the
-matplotlib figures the notebooks share (``plots``).  The visualiser only reads what the
-rest of lesson_lib produces (the ArmModel, Episode records); it changes nothing.
-``live`` shows the scene live in a running kernel instead: a meshcat server, joint sliders.
+"""Pictures of the lessons: meshcat scenes and animations (``meshcat_scene``, on the
+server-less window of ``static_page``) and the matplotlib figures the notebooks share
+(``plots``).  ``live`` shows the scene live in a running kernel instead: a meshcat server,
+joint sliders; ``panel`` is the classroom demo's throw panel.
 
-Importing this package loads PyBullet through ``lesson_lib.world.sim``, which silences PyBullet's
-build banner (it redirects file descriptor 2 while PyBullet is imported, which also works in
-a Jupyter kernel).
+The visualiser only reads what the rest of lesson_lib produces (the arm's model and URDF,
+Episode records); it changes nothing, and imports neither the simulated world nor PyBullet.
 """
-
-from __future__ import annotations
-
-from lesson_lib.world import sim as _sim  # noqa: F401  (imports PyBullet quietly)

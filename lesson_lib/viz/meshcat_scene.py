@@ -1,16 +1,9 @@
 """The arm and the ball in meshcat, and an Episode animated at its true timing.
 
-The scene is built from the arm's URDF (link frames, visual boxes and spheres, colours)
-through the same joint chain the simulator uses, so nothing about the arm is restated here.
-
-No meshcat server is needed.  meshcat's ``Visualizer`` sends every command to a window;
-``StaticWindow`` below is a window that keeps the commands in memory (in the scene tree
-the meshcat server would keep) instead of starting a ZMQ server subprocess, and renders
-them as meshcat's own self-contained page (three.js inlined), which plays offline:
-
-    vis = meshcat.Visualizer(window=StaticWindow())
-    ...                       # set_object / set_transform / set_animation as usual
-    html = vis.static_html()  # one page, no server, no port, nothing left running
+The scene is built from the arm's URDF (``core.urdf.read_urdf``: link frames, visual boxes
+and spheres, colours), posed through the URDF's joint chain, so nothing about the arm is
+restated here.  No meshcat server is needed: the scene is kept by a ``StaticWindow``
+(``static_page``) and written as one self-contained page (three.js inlined).
 
 meshcat-python 0.3.2 packs data with msgpack: positions and matrices must be float64
 (float32 and integer arrays fail to pack), so every array is converted with ``_f64``.
@@ -18,11 +11,9 @@ meshcat-python 0.3.2 packs data with msgpack: positions and matrices must be flo
 
 from __future__ import annotations
 
-import base64
 import html as html_lib
 import math
 import warnings
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,17 +27,12 @@ with warnings.catch_warnings():  # meshcat 0.3.2 imports pyzmq's deprecated iolo
 import meshcat.geometry as g
 import meshcat.transformations as tf
 from meshcat.animation import Animation
-from meshcat.servers.tree import SceneTree, find_node, walk
-
-try:  # meshcat vendors umsgpack
-    import umsgpack
-except ImportError:  # pragma: no cover
-    from meshcat import umsgpack  # type: ignore
 
 from lesson_lib.core.robot import BALL_URDF, CATCHER_URDF, JOINT_NAMES, ArmModel, load_arm, urdf_path
 from lesson_lib.core.scenarios import START_POSE
+from lesson_lib.core.urdf import LinkVisual, URDFModel, read_urdf
+from lesson_lib.viz.static_page import static_visualizer
 
-MESHCAT_JS = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
 ANIMATION_FPS = 60
 HIDDEN = np.array([0.0, 0.0, -100.0])  # where objects wait while they are not shown
 PREDICTION_RGB = (0.15, 0.35, 0.95)
@@ -62,202 +48,26 @@ def _rgb_int(rgba: Sequence[float]) -> int:
     return (r << 16) | (gr << 8) | b
 
 
-# ------------------------------------------------------------------ a window without a server
-class StaticWindow:
-    """A meshcat window that keeps the scene in memory and needs no server.
-
-    It stores each command as the meshcat server would (the object, transform, properties
-    and animation of every path) and ``get_scene`` renders the page the server's
-    ``static_html`` would give."""
-
-    def __init__(self) -> None:
-        self.tree = SceneTree()
-
-    def send(self, command: Any) -> None:
-        data = command.lower()
-        path = [p for p in data["path"].split("/") if p]
-        packed = umsgpack.packb(data)
-        kind = data["type"]
-        if kind == "set_object":
-            node = find_node(self.tree, path)
-            node.object, node.properties = packed, []
-        elif kind == "set_transform":
-            find_node(self.tree, path).transform = packed
-        elif kind == "set_property":
-            find_node(self.tree, path).properties.append(packed)
-        elif kind == "set_animation":
-            find_node(self.tree, path).animation = packed
-        elif kind == "delete":
-            if path:
-                parent = find_node(self.tree, path[:-1])
-                parent.pop(path[-1], None)
-            else:
-                self.tree = SceneTree()
-        else:
-            raise ValueError(f"StaticWindow cannot handle a {kind!r} command")
-
-    def get_scene(self) -> str:
-        commands = []
-        for node in walk(self.tree):
-            blobs = ([node.object] if node.object is not None else []) + list(node.properties)
-            blobs += [b for b in (node.transform, node.animation) if b is not None]
-            commands += [_command_js(b) for b in blobs]
-        animations = sum(node.animation is not None for node in walk(self.tree))
-        return _PAGE.format(mainminjs=MESHCAT_JS.read_text(), commands="".join(commands), animations=animations)
-
-    def close(self) -> None:  # nothing runs: nothing to stop
-        pass
-
-
-def _command_js(data: bytes) -> str:
-    return (
-        'fetch("data:application/octet-binary;base64,{}").then(r => r.arrayBuffer())'
-        ".then(b => viewer.handle_command_bytearray(new Uint8Array(b)));\n".format(
-            base64.b64encode(data).decode("ascii")
-        )
-    )
-
-
-_PAGE = """<!DOCTYPE html>
-<html>
-<head><meta charset="utf-8"><title>lesson_lib: ball interception</title></head>
-<body>
-<div id="meshcat-pane"></div>
-<script>
-{mainminjs}
-</script>
-<script>
-var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
-var animations_in_page = {animations};  // how many the commands below load (read by the site's tests)
-{commands}
-</script>
-<style>
-body {{margin: 0; }}
-#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
-</style>
-</body>
-</html>
-"""
-
-
-def static_visualizer() -> meshcat.Visualizer:
-    """A meshcat Visualizer that starts no server (see ``StaticWindow``)."""
-    return meshcat.Visualizer(window=StaticWindow())
-
-
-# ------------------------------------------------------------------ the URDF's visuals and chain
-@dataclass(frozen=True)
-class LinkVisual:
-    """One link's visual: ``kind`` "box" (``size`` 3 lengths) or "sphere" (``size`` radius),
-    its pose in the link frame and its colour."""
-
-    kind: str
-    size: tuple[float, ...]
-    origin: np.ndarray
-    rgba: tuple[float, float, float, float]
-
-
-@dataclass(frozen=True)
-class ChainJoint:
-    name: str
-    kind: str
-    parent: str
-    child: str
-    origin: np.ndarray  # 4x4, parent frame -> joint frame
-
-
-@dataclass(frozen=True)
-class URDFScene:
-    """The arm as the URDF draws it: joints from root to tip and each link's visuals."""
-
-    joints: tuple[ChainJoint, ...]
-    visuals: dict[str, tuple[LinkVisual, ...]]
-    root: str
-
-    def link_frames(self, q: np.ndarray) -> dict[str, np.ndarray]:
-        """World 4x4 pose of every link for joint vector q (slider, shoulder, elbow):
-        T_child = T_parent @ origin @ motion(q), motion a translation along local x for
-        the prismatic joint and a rotation about local z for the revolute ones."""
-        values = dict(zip(JOINT_NAMES, np.asarray(q, dtype=float), strict=False))
-        frames = {self.root: np.eye(4)}
-        for joint in self.joints:
-            motion = np.eye(4)
-            if joint.kind == "prismatic":
-                motion = tf.translation_matrix([values[joint.name], 0.0, 0.0])
-            elif joint.kind in ("revolute", "continuous"):
-                motion = tf.rotation_matrix(values[joint.name], [0.0, 0.0, 1.0])
-            frames[joint.child] = frames[joint.parent] @ joint.origin @ motion
-        return frames
-
-
-def _pose(element: ET.Element | None) -> np.ndarray:
-    if element is None:
-        return np.eye(4)
-    xyz = [float(v) for v in element.get("xyz", "0 0 0").split()]
-    rpy = [float(v) for v in element.get("rpy", "0 0 0").split()]
-    return tf.translation_matrix(xyz) @ tf.euler_matrix(*rpy, axes="sxyz")
-
-
-def _visuals(root: ET.Element) -> dict[str, tuple[LinkVisual, ...]]:
-    colours = {
-        m.get("name"): tuple(float(c) for c in m.find("color").get("rgba").split())
-        for m in root.iter("material")
-        if m.find("color") is not None
-    }
-    out = {}
-    for link in root.findall("link"):
-        items = []
-        for visual in link.findall("visual"):
-            geom = visual.find("geometry")
-            material = visual.find("material")
-            rgba = (0.7, 0.7, 0.7, 1.0)
-            if material is not None:
-                colour = material.find("color")
-                rgba = (
-                    tuple(float(c) for c in colour.get("rgba").split())
-                    if colour is not None
-                    else colours.get(material.get("name"), rgba)
-                )
-            origin = _pose(visual.find("origin"))
-            if geom.find("box") is not None:
-                size = tuple(float(v) for v in geom.find("box").get("size").split())
-                items.append(LinkVisual("box", size, origin, rgba))
-            elif geom.find("sphere") is not None:
-                items.append(LinkVisual("sphere", (float(geom.find("sphere").get("radius")),), origin, rgba))
-        out[link.get("name")] = tuple(items)
-    return out
-
-
-def read_urdf_scene(path: str | Path) -> URDFScene:
-    """The joint chain and the visuals of a URDF (boxes and spheres)."""
-    root = ET.parse(path).getroot()
-    joints = {
-        j.find("child").get("link"): ChainJoint(
-            j.get("name"),
-            j.get("type"),
-            j.find("parent").get("link"),
-            j.find("child").get("link"),
-            _pose(j.find("origin")),
-        )
-        for j in root.findall("joint")
-    }
-    children = set(joints)
-    links = [link.get("name") for link in root.findall("link")]
-    root_link = next(name for name in links if name not in children)
-    order, frontier = [], [root_link]
-    while frontier:  # breadth first from the root: parents before children
-        parent = frontier.pop(0)
-        for joint in joints.values():
-            if joint.parent == parent:
-                order.append(joint)
-                frontier.append(joint.child)
-    return URDFScene(tuple(order), _visuals(root), root_link)
+# ------------------------------------------------------------------ posing the URDF's links
+def link_frames(urdf: URDFModel, q: np.ndarray) -> dict[str, np.ndarray]:
+    """World 4x4 pose of every link of ``urdf`` for the joint vector q (slider, shoulder,
+    elbow): T_child = T_parent @ origin @ motion, the motion a translation along the joint's
+    axis (prismatic) or a rotation about it (revolute, continuous); fixed joints do not move."""
+    values = dict(zip(JOINT_NAMES, np.asarray(q, dtype=float), strict=False))
+    frames = {urdf.root: np.eye(4)}
+    for joint in urdf.joints:
+        motion = np.eye(4)
+        if joint.kind == "prismatic":
+            motion = tf.translation_matrix(values[joint.name] * joint.axis)
+        elif joint.kind in ("revolute", "continuous"):
+            motion = tf.rotation_matrix(values[joint.name], joint.axis)
+        frames[joint.child] = frames[joint.parent] @ joint.origin @ motion
+    return frames
 
 
 def ball_visual() -> LinkVisual:
     """The ball's sphere and colour, from its URDF."""
-    visuals = _visuals(ET.parse(urdf_path(BALL_URDF)).getroot())
-    return next(v for items in visuals.values() for v in items)
+    return next(v for items in read_urdf(urdf_path(BALL_URDF)).visuals.values() for v in items)
 
 
 # ------------------------------------------------------------------ the scene
@@ -302,7 +112,7 @@ class ArmScene:
 
     def __init__(self, arm: ArmModel | None = None, vis: meshcat.Visualizer | None = None, camera: str = "side"):
         self.arm = arm if arm is not None else load_arm()
-        self.urdf = read_urdf_scene(self.arm.urdf)
+        self.urdf = read_urdf(self.arm.urdf)
         self.vis = vis if vis is not None else static_visualizer()
         self.ball_look = ball_visual()
         self._build()
@@ -351,7 +161,7 @@ class ArmScene:
 
     # -------------------------------------------------------------- posing
     def link_frames(self, q: np.ndarray) -> dict[str, np.ndarray]:
-        return self.urdf.link_frames(q)
+        return link_frames(self.urdf, q)
 
     def set_arm(self, q: np.ndarray) -> None:
         for link, frame in self.link_frames(q).items():
@@ -478,8 +288,6 @@ def write_episode_html(episode: Any, path: Path) -> Path:
 def iframe(page: str, height: int = 420) -> Any:
     """A page shown inside a notebook: an iframe whose ``srcdoc`` holds the whole page, so
     the notebook needs no server and the output names no port or path."""
-    import warnings
-
     from IPython.display import HTML
 
     with warnings.catch_warnings():  # IPython suggests IFrame, which needs a URL: srcdoc is the point here

@@ -5,12 +5,14 @@ one line of plotting."""
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from lesson_lib.core.robot import JOINT_NAMES, ArmModel
-from lesson_lib.loop.episode import EpisodeRecord
+
+if TYPE_CHECKING:
+    from lesson_lib.loop.episode import EpisodeRecord
 
 JOINT_UNITS = ("m", "rad", "rad")
 OUTCOME_COLOURS = {
