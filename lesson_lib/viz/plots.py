@@ -15,13 +15,6 @@ if TYPE_CHECKING:
     from lesson_lib.loop.episode import EpisodeRecord
 
 JOINT_UNITS = ("m", "rad", "rad")
-OUTCOME_COLOURS = {
-    "intercepted": "tab:green",
-    "missed": "tab:red",
-    "skipped": "tab:gray",
-    "abandoned": "tab:orange",
-    "error": "black",
-}
 
 
 def _axes(ax: Any = None, figsize: tuple[float, float] = (6, 4)) -> Any:

@@ -41,11 +41,10 @@ DAMPING_RATIO = 1.0  # zeta: critically damped, no overshoot
 
 @dataclass(frozen=True)
 class TorqueCommand:
-    """The torques sent to the motors (after clipping), the torques asked for before it,
-    and whether any joint asked for more than its effort (and was clipped)."""
+    """The torques sent to the motors (after clipping) and whether any joint asked for more
+    than its effort (and was clipped)."""
 
     tau: np.ndarray
-    tau_wanted: np.ndarray
     saturated: bool
 
 
@@ -82,7 +81,7 @@ class TorqueController:
             tau = self.M0 * (self.Kp * e + self.Kd * e_dot)
         tau = np.asarray(tau, dtype=float)
         clipped = np.minimum(np.maximum(tau, -self.effort), self.effort)
-        return TorqueCommand(clipped, tau, bool((np.abs(tau) > self.effort).any()))
+        return TorqueCommand(clipped, bool((np.abs(tau) > self.effort).any()))
 
 
 def mass_matrix(inverse_dynamics: InverseDynamics, q: np.ndarray) -> np.ndarray:
