@@ -16,7 +16,8 @@ Each sub-package is one role; imports run one way, from the top of this list dow
                  solver back-ends; the feasibility check
     estimation/  the ball's trajectory from observations: batch fit, Kalman filter, drag model
     sensing/     the sensor: noisy observations, the camera's rate, delay and lost frames
-    core/        the vocabulary: scenarios, outcomes, the arm from its URDF, dynamics, ballistics, files
+    core/        the vocabulary: scenarios, outcomes, the URDF reader and the arm from its URDF,
+                 dynamics, ballistics, files
 """
 
 from lesson_lib.core.robot import ArmModel, IKResult, JointLimits, load_arm, urdf_path

@@ -1,5 +1,7 @@
-"""The layout holds: the controller cannot reach the truth, modules import without cycles,
-the code is clean under ruff, and no file leans on a document outside the repository."""
+"""The layout holds: the controller cannot reach the truth, modules import without cycles
+and only down the declared layers of sub-packages, no module takes another's private
+names, no file is over 400 lines, the module map names every sub-package, the code is
+clean under ruff, and no file leans on a document outside the repository."""
 
 from __future__ import annotations
 
@@ -184,32 +186,202 @@ def test_the_cycle_finder_finds_a_cycle():
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": set()}) is None
 
 
-def test_data_flows_one_way():
-    """The estimator knows nothing of the arm or the MPC; the MPC nothing of the simulator;
-    the visualiser only reads records (it never imports the loop's moving parts)."""
+# ------------------------------------------------------------------ the layers
+#: The sub-packages from the top down (one tuple a layer): a module may import only from
+#: layers below its own (or from its own sub-package).
+LAYERS = (
+    ("cli",),
+    ("course",),
+    ("grading",),
+    ("campaign",),
+    ("viz",),
+    ("loop",),
+    ("world", "control"),
+    ("mpc", "estimation"),
+    ("sensing",),
+    ("core",),
+)
+
+#: What each sub-package imports from the others, as declared (the package's front door
+#: ``lesson_lib/__init__.py`` and ``__main__`` are "lesson_lib" and "__main__").  A new
+#: arrow between sub-packages is a change of this table, which LAYERS bounds.
+ALLOWED_IMPORTS = {
+    "__main__": {"cli"},
+    "lesson_lib": {"core"},
+    "cli": {"course", "grading", "campaign", "viz", "loop", "mpc", "core"},
+    "course": set(),
+    "grading": {"viz", "loop", "world", "control", "mpc", "estimation", "core"},
+    "campaign": {"loop", "mpc", "estimation", "core"},
+    "viz": {"core"},  # it reads records: the loop's (``loop.episode``) only for typing
+    "loop": {"world", "control", "mpc", "estimation", "sensing", "core"},
+    "world": {"mpc", "core"},
+    "control": {"mpc", "estimation", "core"},
+    "mpc": {"core"},
+    "estimation": {"core"},
+    "sensing": {"core"},
+    "core": set(),
+}
+
+
+def sub_package(module: str) -> str:
+    """``lesson_lib.core.robot`` -> "core"; the top-level modules are themselves."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else parts[0]
+
+
+def layering_breaks(graph: dict[str, set[str]], allowed: dict[str, set[str]]) -> list[str]:
+    """Every import from one sub-package into another that ``allowed`` does not declare,
+    as "module -> module"."""
+    return sorted(
+        f"{a} -> {b}"
+        for a, imported in graph.items()
+        for b in imported
+        if sub_package(a) != sub_package(b) and sub_package(b) not in allowed.get(sub_package(a), set())
+    )
+
+
+def test_every_sub_package_is_in_the_table_and_the_table_runs_down_the_layers():
+    packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    layered = [name for layer in LAYERS for name in layer]
+    assert sorted(layered) == sorted(packages), "LAYERS must name each sub-package once"
+    assert set(ALLOWED_IMPORTS) == packages | {"lesson_lib", "__main__"}
+    depth = {name: i for i, layer in enumerate(LAYERS) for name in layer}
+    upward = {(a, b) for a, targets in ALLOWED_IMPORTS.items() if a in depth for b in targets if depth[b] <= depth[a]}
+    assert not upward, f"the table lets these import sideways or up the layers: {sorted(upward)}"
+
+
+def test_imports_between_sub_packages_follow_the_table():
+    """Every module's imports (but those under ``if TYPE_CHECKING:``) against the table."""
     graph = import_graph()
+    assert sub_package("lesson_lib.core.robot") == "core" and len(graph) > 50
+    breaks = layering_breaks(graph, ALLOWED_IMPORTS)
+    assert not breaks, "imports the table does not allow:\n" + "\n".join(breaks)
+
+
+def test_the_layering_check_sees_a_wrong_import():
+    graph = {"lesson_lib.core.robot": {"lesson_lib.world.sim"}, "lesson_lib.world.sim": {"lesson_lib.core.robot"}}
+    assert layering_breaks(graph, ALLOWED_IMPORTS) == ["lesson_lib.core.robot -> lesson_lib.world.sim"]
+
+
+def reaches(graph: dict[str, set[str]], module: str) -> set[str]:
+    """Every lesson_lib module that importing ``module`` runs: its imports, and theirs, and
+    the packages above each (importing ``a.b.c`` runs ``a.b``), but the top-level package,
+    the library's front door, which every module runs."""
 
     def with_packages(name: str) -> set[str]:
-        """What importing ``name`` runs: the module and every package above it (but the
-        top-level package, the library's front door, which every module runs)."""
         return {name.rsplit(".", k)[0] for k in range(name.count(".") + 1)} - {"lesson_lib"}
 
-    def reaches(a: str) -> set[str]:
-        seen, todo = set(), [a]
-        while todo:
-            here = todo.pop()
-            for nxt in set().union(*(graph.get(m, set()) for m in with_packages(here))):
-                if nxt not in seen:
+    seen: set[str] = set()
+    todo = [module]
+    while todo:
+        for here in with_packages(todo.pop()):
+            for nxt in graph.get(here, set()) | with_packages(here):
+                if nxt not in seen and nxt != module:
                     seen.add(nxt)
                     todo.append(nxt)
-        return seen
+    return seen
 
-    assert not reaches("lesson_lib.estimation") & {"lesson_lib.core.robot", "lesson_lib.mpc", "lesson_lib.world.sim"}
-    assert "lesson_lib.world.sim" not in reaches("lesson_lib.mpc") and "lesson_lib.world.sim" not in reaches(
-        "lesson_lib.control"
+
+#: Sub-packages that no module of a sub-package may reach, even through others.
+NEVER_REACHES = {
+    "core": {name for layer in LAYERS[:-1] for name in layer},
+    "estimation": {"mpc", "world", "control", "loop"},
+    "control": {"world", "loop"},
+    "mpc": {"world", "control", "loop", "estimation"},
+    "viz": {"world", "loop", "control", "campaign", "grading"},
+}
+
+
+def test_data_flows_one_way():
+    """The estimator knows nothing of the MPC, the controller nothing of the world nor the
+    loop, the MPC nothing of the simulator, the visualiser only reads records (it reaches
+    no simulator), and core reaches nothing above it."""
+    graph = import_graph()
+    assert "lesson_lib.world.sim" in reaches(graph, "lesson_lib.loop.interception")  # the check sees through packages
+    found = []
+    for module in sorted(graph):
+        forbidden = NEVER_REACHES.get(sub_package(module), set())
+        found += [f"{module} reaches {m}" for m in sorted(reaches(graph, module)) if sub_package(m) in forbidden]
+    estimation = [m for m in graph if sub_package(m) == "estimation"]
+    found += [f"{m} reaches the arm" for m in estimation if "lesson_lib.core.robot" in reaches(graph, m)]
+    assert not found, "\n".join(found)
+
+
+def test_the_reach_check_sees_through_a_package():
+    graph = {
+        "lesson_lib.viz.plots": {"lesson_lib.loop.episode"},
+        "lesson_lib.loop": {"lesson_lib.loop.interception"},
+        "lesson_lib.loop.interception": {"lesson_lib.world.sim"},
+    }
+    assert {"lesson_lib.loop", "lesson_lib.world.sim", "lesson_lib.world"} <= reaches(graph, "lesson_lib.viz.plots")
+
+
+# ------------------------------------------------------------------ private names, file sizes
+def private_uses(path: Path) -> list[str]:
+    """Private names (``_x``, not dunders) this file takes from another lesson_lib module:
+    ``from lesson_lib.m import _x``, or ``m._x`` on a name an import bound to a lesson_lib module."""
+    tree = ast.parse(path.read_text())
+    is_private = lambda name: name.startswith("_") and not name.startswith("__")  # noqa: E731
+    modules: set[str] = set()
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("lesson_lib"):
+            for alias in node.names:
+                if is_private(alias.name):
+                    found.append(f"{path.relative_to(ROOT)}:{node.lineno} from {node.module} import {alias.name}")
+                elif (ROOT / Path(*f"{node.module}.{alias.name}".split("."))).with_suffix(".py").exists() or (
+                    ROOT / Path(*f"{node.module}.{alias.name}".split(".")) / "__init__.py"
+                ).exists():
+                    modules.add(alias.asname or alias.name)
+        elif isinstance(node, ast.Import):
+            modules |= {a.asname or a.name.split(".")[0] for a in node.names if a.name.startswith("lesson_lib")}
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and is_private(node.attr):
+            root = node.value
+            while isinstance(root, ast.Attribute):
+                root = root.value
+            if isinstance(root, ast.Name) and root.id in modules:
+                found.append(f"{path.relative_to(ROOT)}:{node.lineno} {ast.unparse(node)}")
+    return found
+
+
+def test_no_module_takes_a_private_name_from_another():
+    found = [use for path in sorted(PACKAGE.rglob("*.py")) for use in private_uses(path)]
+    assert not found, "\n".join(found)
+
+
+def test_the_private_name_check_sees_both_ways_of_taking_one(tmp_path, monkeypatch):
+    """On a scratch lesson_lib: a private name imported, and taken as an attribute of an
+    imported lesson_lib module; ``os._exit`` (not lesson_lib's) and dunders are not flagged."""
+    source = (
+        "import lesson_lib.core.robot\n"
+        "from lesson_lib.core import robot as r\n"
+        "from lesson_lib.core.robot import _limit_violation, load_arm\n"
+        "import os\n"
+        "lesson_lib.core.robot._limit_violation, r._limit_violation, os._exit, r.__name__, load_arm\n"
     )
-    for viz in ("lesson_lib.viz", "lesson_lib.viz.plots", "lesson_lib.viz.meshcat_scene", "lesson_lib.viz.panel"):
-        assert not reaches(viz) & {"lesson_lib.loop", "lesson_lib.control", "lesson_lib.campaign"}, viz
+    path = tmp_path / "lesson_lib" / "scratch.py"
+    path.parent.mkdir()
+    path.write_text(source)
+    monkeypatch.setattr(sys.modules[__name__], "ROOT", tmp_path)
+    (tmp_path / "lesson_lib" / "core").mkdir()
+    (tmp_path / "lesson_lib" / "core" / "__init__.py").write_text("")
+    (tmp_path / "lesson_lib" / "core" / "robot.py").write_text("")
+    assert private_uses(path) == [
+        "lesson_lib/scratch.py:3 from lesson_lib.core.robot import _limit_violation",
+        "lesson_lib/scratch.py:5 lesson_lib.core.robot._limit_violation",
+        "lesson_lib/scratch.py:5 r._limit_violation",
+    ]
+
+
+MAX_LINES = 400
+
+
+def test_no_file_is_over_400_lines():
+    sizes = {str(p.relative_to(ROOT)): len(p.read_text().splitlines()) for p in PACKAGE.rglob("*.py")}
+    assert len(sizes) > 50
+    long = {p: n for p, n in sorted(sizes.items()) if n > MAX_LINES}
+    assert not long, f"split these by role (over {MAX_LINES} lines): {long}"
 
 
 # ------------------------------------------------------------------ style and self-containment
@@ -231,12 +403,17 @@ def test_no_file_cites_the_design_notes_outside_the_repository():
     assert not leaning, leaning
 
 
-def test_the_package_docstring_names_every_module():
-    doc = lesson_lib.__doc__ or ""
-    modules = {p.stem for p in PACKAGE.glob("*.py") if not p.stem.startswith("_")}
-    modules |= {p.name + "/" for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
-    missing = {m for m in modules if f"    {m}" not in doc}
-    assert not missing, missing
+def module_map(doc: str) -> set[str]:
+    """The sub-packages the docstring's module map names: its lines "    name/   what it is"."""
+    return set(re.findall(r"^    (\w+)/\s", doc, flags=re.MULTILINE))
+
+
+def test_the_module_map_names_every_sub_package_and_no_other():
+    packages = {p.name for p in PACKAGE.iterdir() if (p / "__init__.py").exists()}
+    named = module_map(lesson_lib.__doc__ or "")
+    assert not packages - named, f"sub-packages the module map in lesson_lib/__init__.py leaves out: {packages - named}"
+    assert not named - packages, f"the module map names sub-packages that are gone: {named - packages}"
+    assert module_map("    core/    the vocabulary\n    gone/ x\n  notindented/ x\n") == {"core", "gone"}
 
 
 CITATION = re.compile(r"\[([A-Z][\w\-]+(?: and [A-Z]\w+)? (?:19|20)\d\d[a-z]?)\]")
