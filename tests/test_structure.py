@@ -212,7 +212,7 @@ ALLOWED_IMPORTS = {
     "course": set(),
     "grading": {"viz", "loop", "world", "control", "mpc", "estimation", "core"},
     "campaign": {"loop", "mpc", "estimation", "core"},
-    "viz": {"core"},  # it reads records: the loop's (``loop.episode``) only for typing
+    "viz": {"loop", "mpc", "estimation", "core"},  # it reads records (of the loop: ``loop.episode`` only)
     "loop": {"world", "control", "mpc", "estimation", "sensing", "core"},
     "world": {"mpc", "core"},
     "control": {"mpc", "estimation", "core"},
@@ -255,6 +255,12 @@ def test_imports_between_sub_packages_follow_the_table():
     graph = import_graph()
     assert sub_package("lesson_lib.core.robot") == "core" and len(graph) > 50
     breaks = layering_breaks(graph, ALLOWED_IMPORTS)
+    breaks += [
+        f"{a} -> {b} (only {sorted(ONLY_THROUGH[sub_package(a), sub_package(b)])})"
+        for a, imported in sorted(graph.items())
+        for b in sorted(imported)
+        if b not in ONLY_THROUGH.get((sub_package(a), sub_package(b)), {b})
+    ]
     assert not breaks, "imports the table does not allow:\n" + "\n".join(breaks)
 
 
@@ -288,8 +294,11 @@ NEVER_REACHES = {
     "estimation": {"mpc", "world", "control", "loop"},
     "control": {"world", "loop"},
     "mpc": {"world", "control", "loop", "estimation"},
-    "viz": {"world", "loop", "control", "campaign", "grading"},
+    "viz": {"world", "control", "campaign", "grading"},
 }
+
+#: The only modules of these sub-packages that others may import (the records a reader reads).
+ONLY_THROUGH = {("viz", "loop"): {"lesson_lib.loop.episode"}}
 
 
 def test_data_flows_one_way():
