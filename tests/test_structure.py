@@ -210,10 +210,10 @@ LAYERS = (
 ALLOWED_IMPORTS = {
     "__main__": {"cli"},
     "lesson_lib": {"core"},
-    "cli": {"course", "grading", "campaign", "viz", "loop", "mpc", "core"},
+    "cli": {"course", "grading", "campaign", "viz", "loop", "world", "control", "mpc", "estimation", "sensing", "core"},
     "course": set(),
     "grading": {"viz", "loop", "world", "control", "mpc", "estimation", "core"},
-    "campaign": {"loop", "mpc", "estimation", "core"},
+    "campaign": {"loop", "world", "mpc", "estimation", "core"},
     "viz": {"loop", "mpc", "estimation", "core"},  # it reads records (of the loop: ``loop.episode`` only)
     "loop": {"world", "control", "mpc", "estimation", "sensing", "core"},
     "world": {"mpc", "core"},

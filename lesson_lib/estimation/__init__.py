@@ -18,6 +18,7 @@ from lesson_lib.estimation.crossing import (
     approaching,
     crossing_covariance,
     crossing_of,
+    crossing_samples,
     flies_in_plane,
     predict_crossing,
 )
@@ -75,6 +76,7 @@ __all__ = [
     "crossing_of",
     "approaching",
     "flies_in_plane",
+    "crossing_samples",
     "Estimator",
     "BatchEstimator",
     "transition",

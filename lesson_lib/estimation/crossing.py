@@ -77,7 +77,7 @@ class PredictedCrossing:
 
     def samples(self) -> list[PredictedCrossing | None]:
         """Crossings of 16 trajectories drawn from the fit's own distribution
-        (``TrajectoryFit.crossing_samples``, or the estimator's ``sampler``), None for a drawn
+        (``crossing_samples``, or the estimator's ``sampler``), None for a drawn
         ball that never reaches the plane.  Empty when the crossing was predicted with
         neither covariances nor a sampler.  Computed once, when first asked."""
         return self._samples
@@ -88,7 +88,7 @@ class PredictedCrossing:
             return self.sampler()
         if self.fit is None or self.fit.cov_xy is None or self.fit.cov_z is None:
             return []
-        return self.fit.crossing_samples(self.y_plane)
+        return crossing_samples(self.fit, self.y_plane)
 
     def plausible_crossings(self, k: float = 2.0, per_axis: int = 4) -> list[PredictedCrossing]:
         """Crossings out to k standard deviations along the covariance's principal axes:
@@ -196,3 +196,23 @@ def flies_in_plane(fit: TrajectoryFit, y_plane: float = 0.0, k: float = VY_SIGNI
     if not all(math.isfinite(v) for v in (y_gap, vy, y_std, vy_std)):
         raise EstimationError(f"the fit is not finite (y - y_plane = {y_gap}, vy = {vy}): no plane test on it")
     return abs(vy) <= k * vy_std and abs(y_gap) <= k * y_std  # <=: with sigma = 0, y = vy = 0 is in the plane
+
+
+def crossing_samples(
+    fit: TrajectoryFit, y_plane: float = 0.0, draws: np.ndarray | None = None
+) -> list[PredictedCrossing | None]:
+    """The exact crossing of each state drawn from the fit (``TrajectoryFit.state_draws``): tau = (y_plane - y) / vy,
+    then (t_last + tau, x + vx tau, z + vz tau + a tau^2 / 2); None where the drawn ball
+    moves away from the plane.  Exact per draw, so it holds where the first-order
+    covariance of ``predict_crossing`` does not (a handful of observations, vy barely
+    known)."""
+    out: list[PredictedCrossing | None] = []
+    for x, vx, y, vy, z, vz, a in fit.state_draws(draws):
+        gap = y_plane - y
+        tau = gap / vy if vy != 0.0 else math.inf
+        if not (math.isfinite(tau) and tau >= 0.0):
+            out.append(None)
+            continue
+        point = np.array([x + vx * tau, y_plane, z + vz * tau + 0.5 * a * tau * tau])
+        out.append(PredictedCrossing(fit.t_last + tau, point, velocity=np.array([vx, vy, vz + a * tau])))
+    return out

@@ -26,15 +26,11 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lesson_lib.core.ballistics import STANDARD_GRAVITY, NoCrossing
 from lesson_lib.core.scenarios import OBSERVATION_SIGMA
-
-if TYPE_CHECKING:
-    from lesson_lib.estimation.crossing import PredictedCrossing
 
 # 16 fixed standard-normal draws of the 7 state errors, in antithetic pairs (z, -z): the
 # samples of a crossing are reproducible and centred on the estimate
@@ -105,25 +101,6 @@ class TrajectoryFit:
             lam, E = np.linalg.eigh(cov)
             L[block, block] = E * np.sqrt(np.maximum(lam, 0.0))
         return mean + z @ L.T
-
-    def crossing_samples(self, y_plane: float = 0.0, draws: np.ndarray | None = None) -> list[PredictedCrossing | None]:
-        """The exact crossing of each drawn state (``state_draws``): tau = (y_plane - y) / vy,
-        then (t_last + tau, x + vx tau, z + vz tau + a tau^2 / 2); None where the drawn ball
-        moves away from the plane.  Exact per draw, so it holds where the first-order
-        covariance of ``predict_crossing`` does not (a handful of observations, vy barely
-        known)."""
-        from lesson_lib.estimation.crossing import PredictedCrossing  # the crossing is built on the fit
-
-        out: list[PredictedCrossing | None] = []
-        for x, vx, y, vy, z, vz, a in self.state_draws(draws):
-            gap = y_plane - y
-            tau = gap / vy if vy != 0.0 else math.inf
-            if not (math.isfinite(tau) and tau >= 0.0):
-                out.append(None)
-                continue
-            point = np.array([x + vx * tau, y_plane, z + vz * tau + 0.5 * a * tau * tau])
-            out.append(PredictedCrossing(self.t_last + tau, point, velocity=np.array([vx, vy, vz + a * tau])))
-        return out
 
     @property
     def vy_std(self) -> float | None:

@@ -27,7 +27,6 @@ from lesson_lib.loop.config import (
 from lesson_lib.loop.episode import (
     Episode,
     EpisodeRecord,
-    TrueCrossing,
     format_episode,
 )
 from lesson_lib.loop.interception import (
@@ -53,7 +52,6 @@ __all__ = [
     "WORLDS",
     "describe_world",
     "world_json",
-    "TrueCrossing",
     "EpisodeRecord",
     "Episode",
     "format_episode",

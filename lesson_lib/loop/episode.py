@@ -21,25 +21,11 @@ from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.loop.config import describe_world, policy_name
 from lesson_lib.mpc.feasibility import Feasibility
 from lesson_lib.mpc.plans import MPCResult
+from lesson_lib.world.referee import TrueCrossing
 
 if TYPE_CHECKING:
     from lesson_lib.loop.config import LoopConfig
     from lesson_lib.world.catch_judge import CatchVerdict
-
-
-@dataclass(frozen=True)
-class TrueCrossing:
-    """The ball's real crossing of the plane and where the end effector was then."""
-
-    t: float
-    ball: np.ndarray
-    ee: np.ndarray
-    q: np.ndarray
-
-    @property
-    def miss(self) -> float:
-        """In-plane distance between end effector and ball: |(x, z)_ee - (x, z)_ball|."""
-        return float(np.linalg.norm(self.ee[[0, 2]] - self.ball[[0, 2]]))
 
 
 @dataclass(frozen=True)

@@ -22,11 +22,25 @@ from lesson_lib.core.ballistics import crossing_fraction
 from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.core.robot import ArmModel
 from lesson_lib.core.scenarios import BALL_RADIUS
-from lesson_lib.loop.episode import TrueCrossing
 from lesson_lib.mpc.config import MPCConfig
 from lesson_lib.mpc.feasibility import Feasibility, check_interception
 
 FALLEN_BELOW_Z = -5.0  # m: a ball this far under the ground and moving away will not come back
+
+
+@dataclass(frozen=True)
+class TrueCrossing:
+    """The ball's real crossing of the plane and where the end effector was then."""
+
+    t: float
+    ball: np.ndarray
+    ee: np.ndarray
+    q: np.ndarray
+
+    @property
+    def miss(self) -> float:
+        """In-plane distance between end effector and ball: |(x, z)_ee - (x, z)_ball|."""
+        return float(np.linalg.norm(self.ee[[0, 2]] - self.ball[[0, 2]]))
 
 
 @dataclass(frozen=True)
