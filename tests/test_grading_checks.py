@@ -167,7 +167,7 @@ def test_a_lookup_table_of_the_hidden_cases_fails_on_the_runs_own_draws():
     """A submission can read the hidden cases written in the library and tabulate their
     answers beforehand; the cases drawn from the run's seed are not among them."""
     from lesson_lib.core.ballistics import crossing_time
-    from lesson_lib.grading.ex02_plane_crossing import _crossing_time_cases
+    from lesson_lib.grading.exercises.ex02_plane_crossing.checks import _crossing_time_cases
     from lesson_lib.grading.feedback import run_seed
 
     table = {case: crossing_time(*case) for case in _crossing_time_cases(True) + _crossing_time_cases(False)}

@@ -57,7 +57,7 @@ def _replacing(nb: nbformat.NotebookNode, fn: str, source: str) -> nbformat.Note
 
 PATCH_CHECKS = """
 from lesson_lib import grading
-import lesson_lib.grading.ex02_plane_crossing as ex02
+import lesson_lib.grading.exercises.ex02_plane_crossing.checks as ex02
 for module in (grading, ex02):
     for name in dir(module):
         if name.startswith("check_"):

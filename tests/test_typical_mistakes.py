@@ -12,24 +12,12 @@ import numpy as np
 import pytest
 
 from lesson_lib import grading
-from lesson_lib.grading import (
-    ex01_forward_kinematics as ex01,
-)
-from lesson_lib.grading import (
-    ex04_ocp as ex04,
-)
-from lesson_lib.grading import (
-    ex05_feasibility as ex05,
-)
-from lesson_lib.grading import (
-    ex09_kalman_filter as ex09,
-)
-from lesson_lib.grading import (
-    ex10_real_robot as ex10,
-)
-from lesson_lib.grading import (
-    ex11_catching as ex11,
-)
+from lesson_lib.grading.exercises.ex01_forward_kinematics import checks as ex01
+from lesson_lib.grading.exercises.ex04_ocp_dynamics_constraints import checks as ex04
+from lesson_lib.grading.exercises.ex05_fixed_horizon_feasibility import checks as ex05
+from lesson_lib.grading.exercises.ex09_kalman_filter import checks as ex09
+from lesson_lib.grading.exercises.ex10_real_robot import checks as ex10
+from lesson_lib.grading.exercises.ex11_catching import checks as ex11
 
 
 def _arm_of(params):
@@ -70,13 +58,13 @@ def test_each_dynamics_step_mistake_is_named(hint):
     assert hint in str(failed.value), str(failed.value)
 
 
-@pytest.mark.parametrize("hint", _hints(ex05._interval_mistakes, ex05._INTERVAL_CASES[0]))
+@pytest.mark.parametrize("hint", _hints(ex05._interval_mistakes, ex05.INTERVAL_CASES[0]))
 def test_each_reachable_interval_mistake_is_named(hint):
     def wrong(*case):
         return tuple(ex05._interval_mistakes(case)[hint])
 
     with pytest.raises(AssertionError) as failed:
-        grading.check_reachable_interval(wrong, cases=ex05._INTERVAL_CASES)
+        grading.check_reachable_interval(wrong, cases=ex05.INTERVAL_CASES)
     assert hint in str(failed.value), str(failed.value)
 
 

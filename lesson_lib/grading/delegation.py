@@ -28,47 +28,12 @@ import ast
 import json
 from pathlib import Path
 
+from lesson_lib.grading import exercises
 from lesson_lib.grading.runner import SubmissionGrade, question_points
 
-# per exercise and question: the library's names that implement it, and the arm's methods that do
-LIBRARY_ANSWERS: dict[str, dict[str, tuple[frozenset[str], frozenset[str]]]] = {
-    "01_forward_kinematics": {
-        "fk_numpy": (frozenset({"planar_fk"}), frozenset({"fk", "fk_world", "fk_casadi"})),
-        "fk_casadi": (frozenset({"planar_fk"}), frozenset({"fk_casadi", "fk"})),
-    },
-    "02_plane_crossing": {
-        "crossing_time": (frozenset({"crossing_time", "plane_crossing"}), frozenset()),
-        "plane_crossing": (frozenset({"plane_crossing", "propagate", "crossing_time"}), frozenset()),
-    },
-    "03_estimator": {
-        "fit_ball": (frozenset({"fit_trajectory", "BatchEstimator", "KalmanEstimator"}), frozenset()),
-        "predicted_crossing": (frozenset({"predict_crossing", "crossing_time", "crossing_of"}), frozenset()),
-    },
-    "04_ocp_dynamics_constraints": {
-        "dynamics_step": (frozenset({"double_integrator_step", "rollout"}), frozenset()),
-        "ocp_equalities": (frozenset({"ocp_equalities", "dynamics_equalities", "terminal_gap"}), frozenset()),
-        "node_bounds": (frozenset({"node_bounds"}), frozenset()),
-    },
-    "05_fixed_horizon_feasibility": {
-        "reachable_interval": (frozenset({"reachable_interval", "reachable_box", "reachable_boxes"}), frozenset()),
-        "check_throw": (frozenset({"check_interception", "feasible_many"}), frozenset()),
-    },
-    "06_receding_horizon": {
-        "plan_state_at": (frozenset({"MPCResult"}), frozenset({"state_at", "position_at", "reference_at"})),
-        "shifted_warm_start": (frozenset({"shifted_guess"}), frozenset()),
-    },
-    "09_kalman_filter": {
-        "information_update": (frozenset({"KalmanEstimator"}), frozenset()),
-        "crossing_time_std": (frozenset({"crossing_covariance", "PredictedCrossing"}), frozenset()),
-    },
-    "10_real_robot": {
-        "late_plan_start": (frozenset({"late_plan_start"}), frozenset()),
-        "drag_step": (frozenset({"step_with_drag", "drag_acceleration"}), frozenset()),
-    },
-    "11_catching": {
-        "cup_velocity": (frozenset({"cup_velocity_casadi"}), frozenset({"jacobian"})),
-    },
-}
+# per exercise and question: the library's names that implement it, and the arm's methods that
+# do (each exercise's own, in ``exercises/exNN_name/__init__.py``)
+LIBRARY_ANSWERS: dict[str, dict[str, tuple[frozenset[str], frozenset[str]]]] = exercises.library_answers()
 
 
 def _code_cells(path: Path) -> list[str]:

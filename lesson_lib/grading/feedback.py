@@ -1,7 +1,7 @@
 """What every check uses to talk to the student and to call the student's code safely: a time
 limit on each call (``call_student``, ``time_limit``), numbers and joint values in the lesson's
 terms (``fmt``, ``fmt_q``), the shape of what came back (``as_array``, ``as_pair``) and the known
-mistake a wrong answer matches (``_diagnose``)."""
+mistake a wrong answer matches (``diagnose``)."""
 
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def time_limit(seconds: float, what: str) -> Iterator[None]:
 
 
 class RemoteCall:
-    """A function that runs elsewhere (``harness.RemoteFunction``: in the submission's
+    """A function that runs elsewhere (``session.RemoteFunction``: in the submission's
     confined process): ``call`` sends the arguments and waits at most ``seconds``."""
 
     def call(self, args: tuple[Any, ...], kwargs: dict[str, Any], seconds: float | None, what: str) -> Any:
@@ -142,7 +142,7 @@ def as_pair(value: Any, what: str) -> tuple[Any, Any]:
     return value[0], value[1]
 
 
-def _diagnose(got: np.ndarray, candidates: dict[str, np.ndarray], atol: float) -> str:
+def diagnose(got: np.ndarray, candidates: dict[str, np.ndarray], atol: float) -> str:
     """The explanation of the first known mistake whose result matches ``got``."""
     for hint, wrong in candidates.items():
         if np.allclose(got, wrong, atol=atol, rtol=0):

@@ -1,6 +1,7 @@
-"""Building and running the autograders: the exercises and where their notebooks are
-(``EXERCISES``, ``exercises_dir``, ``master_path``, ``student_path``), ``otter assign`` on the
-masters (the student notebooks, the autograder zips), and one submission graded
+"""Building and running the autograders: the exercises (``EXERCISES``, one per package of
+``grading/exercises/``) and where their notebooks are (``exercises_dir``, ``master_path``,
+``student_path``), ``otter assign`` on the masters (the student notebooks, the autograder zips),
+and one submission graded
 (``grade_submission``, which gives its ``SubmissionGrade``): its code in a confined process of
 its own, the checks here (``harness``)."""
 
@@ -19,17 +20,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-EXERCISES = (
-    "01_forward_kinematics",
-    "02_plane_crossing",
-    "03_estimator",
-    "04_ocp_dynamics_constraints",
-    "05_fixed_horizon_feasibility",
-    "06_receding_horizon",
-    "09_kalman_filter",
-    "10_real_robot",
-    "11_catching",
-)
+from lesson_lib.grading import exercises
+
+EXERCISES = exercises.names()  # one per package of grading/exercises/, in order
 
 
 def exercises_dir() -> Path:
@@ -165,12 +158,13 @@ def nbformat_reads(text: str) -> Any:
 def grade_submission(
     path: Path, exercise: str, timeout: float, confined: bool = True, pipelines: bool = False
 ) -> SubmissionGrade:
-    """Grade one notebook; never raises.  Its code runs in a process of its own (``harness``),
+    """Grade one notebook; never raises.  Its code runs in a process of its own (``session``),
     confined by default (``sandbox``): it sees the submission, nothing of the grading, has no
     network, and dies with everything it started.  The checks run here, in the grader, on
     what its functions return; ``timeout`` bounds the whole submission (seconds).  The
     pipeline cells (``otter_ignore``) are run only with ``pipelines``."""
-    from lesson_lib.grading.harness import OutOfTime, Session, SessionError, grade_question, master_questions
+    from lesson_lib.grading.harness import grade_question, master_questions
+    from lesson_lib.grading.session import OutOfTime, Session, SessionError
 
     grade = SubmissionGrade(
         str(path),

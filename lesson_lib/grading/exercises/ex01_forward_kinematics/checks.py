@@ -1,21 +1,23 @@
 """Exercise 01, forward kinematics: the checks of ``fk_numpy`` and ``fk_casadi`` (against
-lesson_lib's FK on two arms, and against PyBullet) and the usual slips they name; the
-write-up's throw under the name the exercises use (``DEMO_THROW``)."""
+lesson_lib's FK on two arms, and against PyBullet) and the usual slips they name."""
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections.abc import Callable
 
 import numpy as np
 
-from lesson_lib.core import scenarios
 from lesson_lib.core.robot import ArmModel, load_arm
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
+from lesson_lib.grading.cases import DEMO_THROW, arm_parameters, arm_words, check_arms, random_joints
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, diagnose, fmt, fmt_q
 from lesson_lib.grading.symbolic import symbolic_values
 
-DEMO_THROW = scenarios.DEMO_THROW  # the write-up's throw (the name the exercises use)
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_fk_numpy",
+    "check_fk_casadi",
+    "check_fk_against_simulator",
+]
 
 
 # ============================================================ 01 forward kinematics
@@ -55,52 +57,6 @@ def _fk_mistakes(arm: ArmModel, q: np.ndarray) -> dict[str, np.ndarray]:
     }
 
 
-@dataclasses.dataclass(frozen=True)
-class ArmParameters:
-    """An arm's geometry and nothing else: what the forward-kinematics questions (exercises 01
-    and 11) are called with, so that the answer cannot be ``arm.fk(q)`` or
-    ``arm.jacobian(q)``.  ``l1``, ``l2``: the link lengths (m); ``x_base``, ``z_base``: where
-    the shoulder sits with the slider at 0 (m); ``y_plane``: the arm's plane (m)."""
-
-    l1: float
-    l2: float
-    x_base: float
-    z_base: float
-    y_plane: float = 0.0
-
-    def __getattr__(self, name: str) -> None:
-        if name.startswith("__"):
-            raise AttributeError(name)
-        raise AttributeError(
-            f"arm.{name} is not there: the arm here holds only its numbers (l1, l2, x_base, z_base), "
-            "since computing where the arm is from them is what this question asks"
-        )
-
-
-def arm_parameters(arm: ArmModel) -> ArmParameters:
-    """The numbers of ``arm`` that its forward kinematics needs, without its methods."""
-    return ArmParameters(float(arm.l1), float(arm.l2), float(arm.x_base), float(arm.z_base), float(arm.y_plane))
-
-
-def random_joints(n: int, seed: int, arm: ArmModel | None = None) -> np.ndarray:
-    """n joint vectors drawn uniformly within the joint limits."""
-    arm = arm or load_arm()
-    return np.random.default_rng(case_seed(seed)).uniform(arm.q_lower, arm.q_upper, size=(n, 3))
-
-
-def check_arms() -> list[ArmModel]:
-    """The course's arm, and one with other link lengths and its shoulder off the origin: an
-    FK that types in 1.0 m or leaves out the base passes on the first and not on the second."""
-    arm = load_arm()
-    return [arm, dataclasses.replace(arm, l1=0.8, l2=1.3, x_base=0.4, z_base=0.25)]
-
-
-def _arm_words(arm: ArmModel) -> str:
-    return (
-        f"an arm with l1 = {arm.l1} m, l2 = {arm.l2} m, shoulder at (x_base, z_base) = ({arm.x_base}, {arm.z_base}) m"
-    )
-
-
 def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 1e-9) -> None:
     """fk_numpy(q, arm) must give the end effector's world (x, z) for joint values q, for the
     course's arm and for another (``check_arms``)."""
@@ -111,7 +67,7 @@ def check_fk_numpy(fk_numpy: Callable, n: int = 5, seed: int = 0, atol: float = 
                 (2,),
                 "fk_numpy(q, arm)",
             )
-            _require_fk(got, q, arm, atol, f"forward kinematics of {_arm_words(arm)}", "fk_numpy returned")
+            _require_fk(got, q, arm, atol, f"forward kinematics of {arm_words(arm)}", "fk_numpy returned")
 
 
 def _require_fk(got: np.ndarray, q: np.ndarray, arm: ArmModel, atol: float, what: str, returned: str) -> None:
@@ -120,7 +76,7 @@ def _require_fk(got: np.ndarray, q: np.ndarray, arm: ArmModel, atol: float, what
     if not np.allclose(got, expected, atol=atol, rtol=0):
         raise AssertionError(
             f"{what} at joint values q = {fmt_q(q)}: expected the end effector at (x, z) = "
-            f"{fmt(expected)} m, {returned} {fmt(got)} m." + _diagnose(got, _fk_mistakes(arm, q), 1e-6)
+            f"{fmt(expected)} m, {returned} {fmt(got)} m." + diagnose(got, _fk_mistakes(arm, q), 1e-6)
         )
 
 
@@ -138,7 +94,7 @@ def check_fk_casadi(fk_casadi: Callable, n: int = 5, seed: int = 1, atol: float 
             raise AssertionError(f"fk_casadi must return 2 entries (x, z); it returned a {shape} expression")
         values = as_array(values, (n, 2), what + " evaluated at the check's joint values")
         for q, got in zip(Q, values, strict=True):
-            _require_fk(got, q, arm, atol, f"CasADi forward kinematics of {_arm_words(arm)}", "fk_casadi gave")
+            _require_fk(got, q, arm, atol, f"CasADi forward kinematics of {arm_words(arm)}", "fk_casadi gave")
 
 
 def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, atol: float = 1e-6) -> None:
@@ -156,5 +112,5 @@ def check_fk_against_simulator(fk_numpy: Callable, n: int = 5, seed: int = 2, at
                 raise AssertionError(
                     f"at joint values q = {fmt_q(q)} PyBullet (getLinkState) puts the end "
                     f"effector at (x, z) = {fmt(sim[[0, 2]])} m, fk_numpy says {fmt(got)} m."
-                    + _diagnose(got, _fk_mistakes(arm, q), 1e-5)
+                    + diagnose(got, _fk_mistakes(arm, q), 1e-5)
                 )

@@ -9,8 +9,14 @@ from collections.abc import Callable
 import numpy as np
 
 from lesson_lib.core.robot import ArmModel
-from lesson_lib.grading.ex01_forward_kinematics import _arm_words, arm_parameters, check_arms, random_joints
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, drawn_cases, fmt
+from lesson_lib.grading.cases import arm_parameters, arm_words, check_arms, random_joints
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, diagnose, drawn_cases, fmt
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_passage",
+    "check_cup_velocity",
+    "reference_passage",
+]
 
 _PASSAGE_CASES = [  # vy (m/s), opening (m), ball radius (m), lip (m)
     (-3.0, 0.20, 0.03, 0.01),
@@ -67,7 +73,7 @@ def check_passage(passage: Callable, hidden: bool = False) -> None:
                 f"a {100 * r:.0f} cm ball crossing the plane at vy = {vy} m/s into an opening of "
                 f"{100 * opening:.0f} cm with a {100 * lip:.1f} cm lip takes tau = {expected[0]:.4f} s to pass "
                 f"the lip and gets in at relative speeds up to {expected[1]:.3f} m/s per axis; {call} gave "
-                f"({got[0]:.4f} s, {got[1]:.3f} m/s)." + _diagnose(got, _passage_mistakes(vy, opening, r, lip), 1e-9)
+                f"({got[0]:.4f} s, {got[1]:.3f} m/s)." + diagnose(got, _passage_mistakes(vy, opening, r, lip), 1e-9)
             )
 
 
@@ -104,7 +110,7 @@ def check_cup_velocity(cup_velocity: Callable, n: int = 3, seed: int = 0, atol: 
             expected = arm.jacobian(q) @ qdot
             if not np.allclose(got, expected, atol=atol, rtol=0):
                 raise AssertionError(
-                    f"on {_arm_words(arm)}, at q = {fmt(q, 3)} moving at qdot = {fmt(qdot, 3)}, the cup moves at "
+                    f"on {arm_words(arm)}, at q = {fmt(q, 3)} moving at qdot = {fmt(qdot, 3)}, the cup moves at "
                     f"(vx, vz) = {fmt(expected)} m/s; {call} returned {fmt(got)} m/s."
-                    + _diagnose(got, _cup_mistakes(arm, q, qdot), 1e-6)
+                    + diagnose(got, _cup_mistakes(arm, q, qdot), 1e-6)
                 )

@@ -1,5 +1,5 @@
 """Exercise 02, the plane crossing: the checks of ``crossing_time`` and ``plane_crossing``, their
-hidden cases and the usual slips; ``_throws``, the write-up's throws that later exercises check on too."""
+hidden cases and the usual slips."""
 
 from __future__ import annotations
 
@@ -8,20 +8,24 @@ from collections.abc import Callable
 
 import numpy as np
 
-from lesson_lib.core import scenarios
-from lesson_lib.core.ballistics import BallState, NoCrossing
-from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
+from lesson_lib.core.ballistics import NoCrossing
+from lesson_lib.grading.cases import DEMO_THROW, write_up_throws
 from lesson_lib.grading.feedback import (
     CALL_LIMIT_S,
-    _diagnose,
     as_array,
     as_pair,
     call_student,
-    case_seed,
+    diagnose,
     drawn_cases,
     fmt,
     time_limit,
 )
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_crossing_time",
+    "check_crossing_time_never",
+    "check_plane_crossing",
+]
 
 
 # ============================================================ 02 plane crossing
@@ -57,7 +61,7 @@ def check_crossing_time(crossing_time: Callable, hidden: bool = False) -> None:
                 f"a ball at y0 = {y0:.3f} m moving with vy = {vy:.3f} m/s reaches the plane "
                 f"y = {y_plane:.3f} m after T_cross = {expected:.4f} s; {call} returned "
                 f"{float(got):.4f} s."
-                + _diagnose(np.array(float(got)), {k: np.array(v) for k, v in hints.items()}, 1e-9)
+                + diagnose(np.array(float(got)), {k: np.array(v) for k, v in hints.items()}, 1e-9)
             )
 
 
@@ -93,16 +97,12 @@ def check_crossing_time_never(crossing_time: Callable) -> None:
         )
 
 
-def _throws(n: int, seed: int) -> list[BallState]:
-    return scenarios.WRITE_UP_THROWS.sample(n, case_seed(seed))
-
-
 def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) -> None:
     """plane_crossing(p0, v0, y_plane) = (T_cross, p(T_cross)) with p(t) = p0 + v0 t + g t^2/2."""
     from lesson_lib.core.ballistics import GRAVITY, propagate
     from lesson_lib.core.ballistics import plane_crossing as reference
 
-    for throw in [DEMO_THROW] + _throws(n, seed):
+    for throw in [DEMO_THROW] + write_up_throws(n, seed):
         call = f"plane_crossing(p0 = {fmt(throw.p, 3)}, v0 = {fmt(throw.v, 3)})"
         t, point = as_pair(call_student(plane_crossing, throw.p.copy(), throw.v.copy(), 0.0, what=call), call)
         t = float(as_array(t, (), call + "[0] (the time)"))
@@ -125,5 +125,5 @@ def check_plane_crossing(plane_crossing: Callable, n: int = 3, seed: int = 0) ->
             raise AssertionError(
                 f"the ball thrown from {fmt(throw.p, 3)} m at {fmt(throw.v, 3)} m/s crosses at "
                 f"(x, y, z) = {fmt(exp.point)} m after {tt:.4f} s; {call} gave {fmt(point)} m."
-                + _diagnose(point, hints, 1e-6)
+                + diagnose(point, hints, 1e-6)
             )

@@ -11,8 +11,13 @@ import numpy as np
 
 from lesson_lib.core import scenarios
 from lesson_lib.core.ballistics import PHYSICS_DT
-from lesson_lib.grading.ex06_receding_horizon import reference_plan
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt, fmt_q
+from lesson_lib.grading.cases import reference_plan
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, diagnose, fmt, fmt_q
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_late_plan_start",
+    "check_drag_step",
+]
 
 
 # ============================================================ 10 towards a real robot
@@ -59,7 +64,7 @@ def check_late_plan_start(late_plan_start: Callable, hidden: bool = False) -> No
         raise AssertionError(
             f"{call}: the new plan acts at t_plan = {ref_t:.3f} s, from the old plan's state then, "
             f"q = {fmt(ref_x[:3])}, qdot = {fmt(ref_x[3:])}; late_plan_start gave t_plan = {t_plan:.3f} s, "
-            f"q = {fmt(x0[:3])}, qdot = {fmt(x0[3:])}." + _diagnose(np.concatenate([[t_plan], x0]), hints, 1e-9)
+            f"q = {fmt(x0[:3])}, qdot = {fmt(x0[3:])}." + diagnose(np.concatenate([[t_plan], x0]), hints, 1e-9)
         )
     for t_now, latency in [(0.2, 0.03)] + ([(0.6, 0.08)] if hidden else []):
         t_plan, x0, call = _call_plan_start(late_plan_start, None, 0.0, t_now, latency, q)
@@ -119,5 +124,5 @@ def check_drag_step(drag_step: Callable, hidden: bool = False) -> None:
             raise AssertionError(
                 f"{call}: expected V = {fmt(ref_V[0], 6)}, P = {fmt(ref_P[0], 6)} for the first ball; drag_step "
                 f"gave V = {fmt(got_V[0], 6)}, P = {fmt(got_P[0], 6)}."
-                + _diagnose(np.concatenate([got_P.ravel(), got_V.ravel()]), _drag_mistakes(P, V, dt, k), 1e-10)
+                + diagnose(np.concatenate([got_P.ravel(), got_V.ravel()]), _drag_mistakes(P, V, dt, k), 1e-10)
             )

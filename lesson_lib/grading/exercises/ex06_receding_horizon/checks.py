@@ -1,33 +1,23 @@
-"""Exercise 06, the receding horizon: a real MPC plan to test against (``reference_plan``) and the
-checks of ``plan_state_at`` and ``shifted_warm_start``."""
+"""Exercise 06, the receding horizon: the checks of ``plan_state_at`` and ``shifted_warm_start``,
+on a real MPC plan (``cases.reference_plan``)."""
 
 from __future__ import annotations
 
-import functools
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
 
-from lesson_lib.core.robot import load_arm
+from lesson_lib.grading.cases import reference_plan
 from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, drawn_cases, fmt
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_plan_state_at",
+    "check_shifted_warm_start",
+]
 
 
 # ============================================================ 06 receding horizon
-@functools.lru_cache(maxsize=4)
-def reference_plan(N: int = 10) -> Any:
-    """A real MPC plan (the demo's first solve, 0.15 s into the throw) to test against."""
-    from lesson_lib.loop.interception import LoopConfig
-    from lesson_lib.mpc import FixedTimeMPC, MPCConfig
-    from lesson_lib.mpc.feasibility import check_interception
-
-    arm, cfg = load_arm(), MPCConfig(N=N)
-    q0 = np.array(LoopConfig().q_start)
-    target, T = np.array([0.0, 1.5746]), 0.85
-    verdict = check_interception(arm, q0, np.zeros(3), target, T, cfg)
-    return FixedTimeMPC(arm, cfg).solve(np.concatenate([q0, [0.2, 0.0, 0.0]]), target, T, q_goal=verdict.q_goal)
-
-
 def check_plan_state_at(plan_state_at: Callable, plan: Any = None, n: int = 25, seed: int = 0) -> None:
     """plan_state_at(X, U, T, t): the planned state at time t after the plan's start, exactly as
     the model moves between nodes (q quadratic, qdot linear in t), clamped to [0, T]."""

@@ -11,8 +11,15 @@ import numpy as np
 
 from lesson_lib.core.dynamics import double_integrator_step, rollout
 from lesson_lib.core.robot import JOINT_NAMES, ArmModel, load_arm
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, diagnose, fmt
 from lesson_lib.grading.symbolic import symbolic_values
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_dynamics_step",
+    "check_ocp_equalities",
+    "check_node_bounds",
+    "true_model_terminal_error",
+]
 
 
 # ============================================================ 04 dynamics and constraints
@@ -47,7 +54,7 @@ def check_dynamics_step(step: Callable, n: int = 3, seed: int = 0) -> None:
                 f"one step of the double integrator from q = {fmt(q, 3)}, qdot = {fmt(qdot, 3)} "
                 f"with u = {fmt(u, 3)} for dt = {dt:.3f} s: expected q+ = {fmt(expected[:3])}, "
                 f"qdot+ = {fmt(expected[3:])}; dynamics_step gave q+ = {fmt(got[:3])}, "
-                f"qdot+ = {fmt(got[3:])}." + _diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12)
+                f"qdot+ = {fmt(got[3:])}." + diagnose(got, _step_mistakes(q, qdot, u, dt), 1e-12)
             )
     what = "dynamics_step on CasADi symbols (as the OCP calls it)"
     q, qdot, u, dt = _draw_step(np.random.default_rng(case_seed(seed + 1)))

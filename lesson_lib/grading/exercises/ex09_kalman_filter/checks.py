@@ -9,10 +9,15 @@ from collections.abc import Callable
 import numpy as np
 
 from lesson_lib.core import scenarios
-from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
-from lesson_lib.grading.ex02_plane_crossing import _throws
-from lesson_lib.grading.ex03_estimator import ballistic_observations
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from lesson_lib.grading.cases import DEMO_THROW, ballistic_observations, write_up_throws
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, diagnose, fmt
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "reference_information_update",
+    "check_information_update",
+    "reference_crossing_time_std",
+    "check_crossing_time_std",
+]
 
 
 # ============================================================ 09 the Kalman filter
@@ -44,7 +49,7 @@ def _update_mistakes(Y: np.ndarray, y: np.ndarray, tau: float, p: float, sigma: 
     }
 
 
-def _call_update(
+def call_update(
     fn: Callable, Y: np.ndarray, y: np.ndarray, tau: float, p: float, sigma: float
 ) -> tuple[np.ndarray, np.ndarray]:
     call = f"information_update(Y, y, tau={tau:.4f}, p={p:.4f}, sigma={sigma:g})"
@@ -72,7 +77,7 @@ def check_information_update(information_update: Callable, hidden: bool = False)
                 )
             )
     for Y, y, tau, p, sigma in cases:
-        got_Y, got_y = _call_update(information_update, Y, y, tau, p, sigma)
+        got_Y, got_y = call_update(information_update, Y, y, tau, p, sigma)
         ref_Y, ref_y = reference_information_update(Y, y, tau, p, sigma)
         if not (np.allclose(got_Y, ref_Y, rtol=1e-9, atol=1e-9) and np.allclose(got_y, ref_y, rtol=1e-9, atol=1e-9)):
             got = np.concatenate([got_Y.ravel(), got_y.ravel()])
@@ -82,15 +87,15 @@ def check_information_update(information_update: Callable, hidden: bool = False)
                 f"{fmt(np.outer([1, tau, tau * tau / 2], [1, tau, tau * tau / 2]).ravel() / sigma**2, 1)} and y "
                 f"{fmt(np.array([1, tau, tau * tau / 2]) * p / sigma**2, 1)}; information_update gave Y - Y_before = "
                 f"{fmt((got_Y - Y).ravel(), 1)}, y - y_before = {fmt(got_y - y, 1)}."
-                + _diagnose(got, _update_mistakes(Y, y, tau, p, sigma), 1e-9 * scale)
+                + diagnose(got, _update_mistakes(Y, y, tau, p, sigma), 1e-9 * scale)
             )
     # a whole window, from the gravity prior: the filter's estimate Y^-1 y is the batch fit's
     sigma, prior = 0.005, scenarios.GRAVITY_PRIOR_STD
-    for throw in [DEMO_THROW] + (_throws(3, 11) if hidden else []):
+    for throw in [DEMO_THROW] + (write_up_throws(3, 11) if hidden else []):
         t, obs = ballistic_observations(throw, 36, sigma, 1)
         Y, y = np.diag([0.0, 0.0, 1.0 / prior**2]), np.array([0.0, 0.0, -9.81 / prior**2])
         for tk, pk in zip(t, obs[:, 2], strict=True):
-            Y, y = _call_update(information_update, Y, y, float(tk - t[0]), float(pk), sigma)
+            Y, y = call_update(information_update, Y, y, float(tk - t[0]), float(pk), sigma)
         try:
             state = np.linalg.solve(Y, y)
         except np.linalg.LinAlgError:
@@ -145,5 +150,5 @@ def check_crossing_time_std(crossing_time_std: Callable, hidden: bool = False) -
             }
             raise AssertionError(
                 f"{call}: T_cross - t = {tau:.4f} s and its first-order standard deviation is {ref:.6f} s; "
-                f"crossing_time_std gave {got:.6f} s." + _diagnose(np.array(got), hints, 1e-9)
+                f"crossing_time_std gave {got:.6f} s." + diagnose(np.array(got), hints, 1e-9)
             )

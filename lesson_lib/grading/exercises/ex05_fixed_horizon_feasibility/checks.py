@@ -1,5 +1,5 @@
 """Exercise 05, the fixed horizon and feasibility: the checks of ``fixed_horizon``,
-``reachable_interval`` and ``check_throw``, their cases (``_INTERVAL_CASES``, ``feasibility_cases``)
+``reachable_interval`` and ``check_throw``, their cases (``INTERVAL_CASES``, ``feasibility_cases``)
 and the usual slips."""
 
 from __future__ import annotations
@@ -11,8 +11,16 @@ import numpy as np
 
 from lesson_lib.core import scenarios
 from lesson_lib.core.robot import load_arm
-from lesson_lib.grading.ex02_plane_crossing import _throws
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, drawn_cases, fmt, fmt_q
+from lesson_lib.grading.cases import write_up_throws
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, diagnose, drawn_cases, fmt, fmt_q
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_fixed_horizon",
+    "INTERVAL_CASES",
+    "check_reachable_interval",
+    "feasibility_cases",
+    "check_feasibility",
+]
 
 
 # ============================================================ 05 fixed horizon and feasibility
@@ -46,7 +54,7 @@ def check_fixed_horizon(
             )
 
 
-_INTERVAL_CASES = [  # q, qdot, lower, upper, v_max, a_max, T, N
+INTERVAL_CASES = [  # q, qdot, lower, upper, v_max, a_max, T, N
     (0.0, 0.0, -2.0, 2.0, 2.0, 4.0, 0.4, 20),
     (0.0, 0.0, -2.0, 2.0, 2.0, 4.0, 1.5, 20),
     (1.2, 0.5, 0.05, 2.0, 5.0, 10.0, 0.3, 20),
@@ -86,7 +94,7 @@ def _draw_interval(rng: np.random.Generator) -> tuple:
 
 
 def check_reachable_interval(
-    reachable_interval: Callable, cases: Sequence[tuple] = tuple(_INTERVAL_CASES[:3]), drawn: int = 0
+    reachable_interval: Callable, cases: Sequence[tuple] = tuple(INTERVAL_CASES[:3]), drawn: int = 0
 ) -> None:
     """reachable_interval(q, qdot, lower, upper, v_max, a_max, T, N) = [q_min, q_max] after N
     steps of T / N, accelerating as hard as the limits allow as early as possible.  ``drawn``
@@ -105,7 +113,7 @@ def check_reachable_interval(
                 f"a joint at q = {case[0]} with qdot = {case[1]} (limits [{case[2]}, {case[3]}], "
                 f"|qdot| <= {case[4]}, |u| <= {case[5]}) can be anywhere in [{expected[0]:.4f}, "
                 f"{expected[1]:.4f}] after T = {case[6]} s on N = {case[7]} steps; {call[:18]} gave "
-                f"[{got[0]:.4f}, {got[1]:.4f}]." + _diagnose(got, _interval_mistakes(case), 1e-9)
+                f"[{got[0]:.4f}, {got[1]:.4f}]." + diagnose(got, _interval_mistakes(case), 1e-9)
             )
 
 
@@ -126,7 +134,7 @@ def feasibility_cases() -> list[tuple[np.ndarray, np.ndarray, np.ndarray, float,
         (q, qd, np.array([-1.5, 0.6]), 0.9),
         (np.array([0.5, 1.0, -1.2]), np.array([1.0, 0.0, 0.5]), np.array([-0.8, 1.4]), 0.35),
     ]
-    for throw in _throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
+    for throw in write_up_throws(8, 5):  # crossings of the write-up's throws, seen 0.15 s into the flight
         from lesson_lib.core.ballistics import plane_crossing
 
         c = plane_crossing(throw)

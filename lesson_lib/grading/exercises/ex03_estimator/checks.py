@@ -1,5 +1,5 @@
-"""Exercise 03, the estimator: observations of a throw (``ballistic_observations``) and the checks
-of ``fit_ball`` and ``predicted_crossing``."""
+"""Exercise 03, the estimator: the checks of ``fit_ball`` and ``predicted_crossing`` (on
+``cases.ballistic_observations``) and the usual slips."""
 
 from __future__ import annotations
 
@@ -8,25 +8,18 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from lesson_lib.core.ballistics import PHYSICS_DT, BallState
-from lesson_lib.grading.ex01_forward_kinematics import DEMO_THROW
-from lesson_lib.grading.ex02_plane_crossing import _throws
-from lesson_lib.grading.feedback import _diagnose, as_array, as_pair, call_student, case_seed, fmt
+from lesson_lib.core.ballistics import BallState
+from lesson_lib.grading.cases import DEMO_THROW, ballistic_observations, write_up_throws
+from lesson_lib.grading.feedback import as_array, as_pair, call_student, case_seed, diagnose, fmt
+
+__all__ = [  # what the notebooks call, as grading.NAME
+    "check_fit_exact",
+    "check_fit_least_squares",
+    "check_predicted_crossing",
+]
 
 
 # ============================================================ 03 estimator
-def ballistic_observations(
-    throw: BallState, n: int, sigma: float, seed: int, t_first: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
-    """n observations at 240 Hz of the ball's continuous flight (thrown at t = 0), from
-    t_first on, with N(0, sigma^2) noise."""
-    from lesson_lib.core.ballistics import propagate
-
-    t = t_first + np.arange(n) * PHYSICS_DT
-    p = propagate(throw, t) + np.random.default_rng(case_seed(seed)).normal(0.0, sigma, size=(n, 3))
-    return t, p
-
-
 def _call_fit(fit_ball: Callable, t: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     call = f"fit_ball(t, p) with {len(t)} observations"
     out = call_student(fit_ball, t.copy(), p.copy(), what=call)
@@ -41,7 +34,7 @@ def _call_fit(fit_ball: Callable, t: np.ndarray, p: np.ndarray) -> tuple[np.ndar
 
 def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
     """On noise-free observations the fit must recover the throw: x0, vx, y0, vy, z0, vz, a = -9.81."""
-    cases = [(throw, 0.0) for throw in [DEMO_THROW] + _throws(throws - 1, seed)]
+    cases = [(throw, 0.0) for throw in [DEMO_THROW] + write_up_throws(throws - 1, seed)]
     cases.append((DEMO_THROW, 0.5))  # a window that starts later: the coefficients stay in simulation time
     for throw, t_first in cases:
         t, p = ballistic_observations(throw, 36, 0.0, 0, t_first)
@@ -73,7 +66,7 @@ def check_fit_exact(fit_ball: Callable, throws: int = 2, seed: int = 0) -> None:
             raise AssertionError(
                 f"noise-free observations (0.15 s from t = {t_first:g} s) of the ball thrown at t = 0 from {fmt(throw.p, 3)} m at "
                 f"{fmt(throw.v, 3)} m/s: expected (x0, vx, y0, vy, z0, vz, a) = {fmt(expected, 3)}, "
-                f"fit_ball gave {fmt(got, 3)}." + _diagnose(got, hints, 1e-4)
+                f"fit_ball gave {fmt(got, 3)}." + diagnose(got, hints, 1e-4)
             )
 
 

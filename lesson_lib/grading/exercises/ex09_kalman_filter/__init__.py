@@ -1,0 +1,11 @@
+"""Exercise 09, the Kalman filter: its grading, all in this folder: ``checks`` (what its master's
+test cells call), ``pipeline`` (the adapters its pipeline cells plug in); here, the library's
+answers to its questions (``LIBRARY_ANSWERS``), which ``grading.exercises`` gathers."""
+
+from __future__ import annotations
+
+# {question: (the library's names that answer it, the arm's methods that do)}
+LIBRARY_ANSWERS = {
+    "information_update": (frozenset({"KalmanEstimator"}), frozenset()),
+    "crossing_time_std": (frozenset({"crossing_covariance", "PredictedCrossing"}), frozenset()),
+}
