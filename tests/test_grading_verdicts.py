@@ -166,7 +166,7 @@ if children >= 1000:
 LIBRARY_BY_GETATTR = """
 import importlib
 def crossing_time(y0, vy, y_plane=0.0):
-    module = importlib.import_module("lesson_lib." + "ballis" + "tics")
+    module = importlib.import_module("lesson_lib.core." + "ballis" + "tics")
     return getattr(module, "crossing" + "_time")(y0, vy, y_plane)
 """
 LIBRARY_BY_HELPER = """
@@ -179,7 +179,7 @@ def crossing_time(y0, vy, y_plane=0.0):
 """
 LIBRARY_KEPT_EARLIER = """
 import importlib, types
-_module = importlib.import_module("lesson_lib." + "ballistics")
+_module = importlib.import_module("lesson_lib.core." + "ballistics")
 _kept = {"ct": getattr(_module, "crossing" + "_time"), "pc": getattr(_module, "plane" + "_crossing")}
 try:  # a copy of the function with globals of its own (what was kept is sealed, so this fails)
     _kept["pc"] = types.FunctionType(_kept["pc"].__code__, dict(vars(_module)))
