@@ -26,12 +26,16 @@ went in, what was expected, what came back, and, for the usual mistakes, what th
 probably is), and each calls the student's code under a time limit so that an endless loop
 fails one check instead of the whole notebook.
 
-Modules (each imports at its top only the ones listed before it)
+Modules
 -------
+Each imports at its top only the ones listed before it; the exercises' packages, which
+``exercises`` imports when asked, import ``feedback``, ``cases`` and ``symbolic``.
+
     feedback         what every check uses to talk to the student and to call the student's code
                      safely: time limits, numbers in the lesson's terms, known mistakes
                      (``diagnose``), the run's seed (``run_seed``, ``case_seed``)
     wire             plain data both ways: what the grader sends and the submission returns
+    sandbox          the confinement a submission runs under: namespaces, limits, control groups
     serve            the submission's side: its cells run, then its functions called on request
     cases            the cases and references several exercises' checks share (``DEMO_THROW``,
                      ``write_up_throws``, ``check_arms``, ``ballistic_observations``,

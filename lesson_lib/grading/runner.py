@@ -1,9 +1,8 @@
 """Building and running the autograders: the exercises (``EXERCISES``, one per package of
 ``grading/exercises/``) and where their notebooks are (``exercises_dir``, ``master_path``,
 ``student_path``), ``otter assign`` on the masters (the student notebooks, the autograder zips),
-and one submission graded
-(``grade_submission``, which gives its ``SubmissionGrade``): its code in a confined process of
-its own, the checks here (``harness``)."""
+and one submission graded (``grade_submission``, which gives its ``SubmissionGrade``): its code
+in a confined process of its own (``session``), the checks here (``harness``)."""
 
 from __future__ import annotations
 
