@@ -9,10 +9,7 @@ registry  the estimators by name (``LoopConfig.estimator``): ESTIMATORS
 """
 
 from lesson_lib.core.ballistics import NoCrossing
-from lesson_lib.estimation.batch import (
-    BatchEstimator,
-    Estimator,
-)
+from lesson_lib.estimation.batch import BatchEstimator, Estimator
 from lesson_lib.estimation.crossing import (
     PredictedCrossing,
     approaching,
