@@ -35,6 +35,6 @@ def test_bench_reports_every_backend(tmp_path):
     assert loop["realtime_factor_min"] <= loop["realtime_factor"] <= loop["realtime_factor_max"]
     for c in data["campaign"]:
         assert c["throws"] == 8 and c["throws_per_min"] == pytest.approx(60.0 * 8 / c["wall_s"])
-        peaks = c["peak_rss_mb_per_worker"]  # 8 throws make one chunk: one worker may do them all
+        peaks = c["peak_rss_mb_per_worker"]  # one worker may run every chunk of so few throws
         assert 1 <= len(peaks) <= c["workers"] and all(mb > 50 for mb in peaks), peaks
     assert "speed-up" in proc.stdout and "throws/min" in proc.stdout

@@ -1,43 +1,55 @@
 """Many throws: serial, worker processes or Dask; their summary and tables; the benchmark.  Lesson 07.
 
-run      jobs and seeding, the executors, CampaignSummary, the comparison tables
-workers  the worker-process pool that survives a worker's death and stops on a signal
-bench    the benchmark command
+jobs       a campaign's throws as jobs, each with its own noise seed
+executors  one interface (``Executor.run``: jobs and a LoopConfig in, batches of records out),
+           three executors: serial, worker processes, Dask
+workers    the worker-process pool that survives a worker's death and stops on a signal
+summary    ``CampaignSummary`` and ``CampaignResult``: a campaign in numbers, and its table
+tables     the comparison, degradation and catch tables: their rows and their Markdown
+run        ``run_campaign``, and the campaigns of each table
+replays    recorded MPC problems re-solved: warm versus cold (lesson 06), the back-ends (bench)
+bench      the benchmark command
 """
 
+from lesson_lib.campaign.executors import (
+    DaskExecutor,
+    Executor,
+    PoolExecutor,
+    SchedulerUnreachable,
+    SerialExecutor,
+    check_scheduler,
+    executor_for,
+    lost_record,
+)
+from lesson_lib.campaign.jobs import Job, chunks, episode_seed, iter_jobs, make_jobs
 from lesson_lib.campaign.run import (
-    CATCH_ROWS,
+    catch_table,
+    compare_policies,
+    degradation_table,
+    iter_campaign,
+    run_campaign,
+    world_of,
+)
+from lesson_lib.campaign.summary import (
     CampaignResult,
     CampaignSummary,
-    CatchRow,
     CountStats,
-    Job,
     MissStats,
-    PolicyRow,
-    SchedulerUnreachable,
     TimeStats,
+    format_summary,
+    summarize,
+)
+from lesson_lib.campaign.tables import (
+    CATCH_ROWS,
+    CatchRow,
+    PolicyRow,
     catch_row,
-    catch_table,
-    check_scheduler,
-    chunks,
-    compare_policies,
     degradation_configs,
-    degradation_table,
-    episode_seed,
     format_catch_table,
     format_comparison,
     format_degradation,
-    format_summary,
-    init_worker,
-    iter_campaign,
-    iter_jobs,
-    lost_record,
-    make_jobs,
+    markdown_table,
     policy_row,
-    run_campaign,
-    run_jobs,
-    summarize,
-    world_of,
 )
 
 __all__ = [
@@ -45,9 +57,12 @@ __all__ = [
     "Job",
     "iter_jobs",
     "make_jobs",
-    "init_worker",
-    "run_jobs",
     "chunks",
+    "Executor",
+    "SerialExecutor",
+    "PoolExecutor",
+    "DaskExecutor",
+    "executor_for",
     "iter_campaign",
     "lost_record",
     "SchedulerUnreachable",
@@ -59,6 +74,7 @@ __all__ = [
     "TimeStats",
     "CampaignSummary",
     "summarize",
+    "markdown_table",
     "PolicyRow",
     "policy_row",
     "compare_policies",

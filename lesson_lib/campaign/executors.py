@@ -1,0 +1,183 @@
+"""Where a campaign's throws run: one interface, three executors.
+
+An ``Executor`` runs jobs under one ``LoopConfig`` and yields the records in batches:
+
+``SerialExecutor``  in this process, one InterceptionLoop, a batch per throw, in job order;
+``PoolExecutor``    on local worker processes (``workers.WorkerPool``), a batch per chunk as
+                    chunks finish (not in job order); a worker that dies is replaced and its
+                    throws re-run, a throw whose worker dies twice is recorded as
+                    ``worker_died``; it notes each worker's peak memory (the benchmark's figure);
+``DaskExecutor``    on a Dask cluster, a batch per chunk, in job order.
+
+``executor_for(workers, scheduler)`` picks one the way the command line asks for it.
+"""
+
+from __future__ import annotations
+
+import functools
+import os
+import resource
+from collections.abc import Iterable, Iterator, Sequence
+from dataclasses import dataclass
+from typing import ClassVar, Protocol
+
+from lesson_lib.campaign.jobs import Job, chunks, require_count
+from lesson_lib.campaign.workers import WorkerLost, WorkerPool, chunk_size
+from lesson_lib.core.outcomes import Outcome, Reason
+from lesson_lib.loop.config import LoopConfig
+from lesson_lib.loop.episode import Episode, EpisodeRecord
+from lesson_lib.loop.interception import InterceptionLoop
+
+__all__ = [
+    "Executor",
+    "SerialExecutor",
+    "PoolExecutor",
+    "DaskExecutor",
+    "executor_for",
+    "run_job",
+    "lost_record",
+    "SchedulerUnreachable",
+    "check_scheduler",
+]
+
+
+class Executor(Protocol):
+    """Runs a campaign's jobs.  ``in_process``: the throws run in this process (so a signal
+    may cut one of their solves short)."""
+
+    in_process: ClassVar[bool]
+
+    def run(self, jobs: Iterable[Job], config: LoopConfig, n_jobs: int | None = None) -> Iterator[list[EpisodeRecord]]:
+        """Yield the records of every job, in batches.  ``n_jobs``, the number of jobs when
+        ``jobs`` is a generator, lets an executor size its chunks."""
+        ...
+
+
+def run_job(loop: InterceptionLoop, job: Job) -> EpisodeRecord:
+    return loop.run(job.throw, job.seed).to_record(index=job.index)
+
+
+def executor_for(workers: int = 1, scheduler: str | None = None) -> Executor:
+    """The Dask cluster at ``scheduler`` if given, else this process (one worker) or a pool
+    of ``workers`` local processes."""
+    workers = require_count("workers", workers, 1)
+    if scheduler is not None:
+        return DaskExecutor(scheduler)
+    return SerialExecutor() if workers == 1 else PoolExecutor(workers)
+
+
+class SerialExecutor:
+    """In this process, one InterceptionLoop for every throw; a batch per throw, in job order."""
+
+    in_process: ClassVar[bool] = True
+
+    def run(self, jobs: Iterable[Job], config: LoopConfig, n_jobs: int | None = None) -> Iterator[list[EpisodeRecord]]:
+        with InterceptionLoop(config=config) as loop:
+            for job in jobs:
+                yield [run_job(loop, job)]
+
+
+# ------------------------------------------------------------------ worker processes
+@dataclass(frozen=True)
+class _ChunkDone:
+    """A chunk's records, from the worker ``pid`` whose peak memory is now ``peak_rss_mb``."""
+
+    records: list[EpisodeRecord]
+    pid: int
+    peak_rss_mb: float
+
+
+def _pool_run(loop: InterceptionLoop, jobs: list[Job]) -> _ChunkDone:
+    records = [run_job(loop, job) for job in jobs]
+    return _ChunkDone(records, os.getpid(), resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+
+
+def lost_record(job: Job, lost: WorkerLost, config: LoopConfig) -> EpisodeRecord:
+    """The record of a throw whose worker process died twice while running it."""
+    episode = Episode(job.throw, job.seed, config)
+    episode.outcome, episode.reason = Outcome.ERROR, Reason.WORKER_DIED
+    episode.message = f"the worker process running this throw died twice ({lost.status})"
+    return episode.to_record(index=job.index)
+
+
+class PoolExecutor:
+    """``workers`` local processes (no more than there are chunks to run), each with its own
+    InterceptionLoop; a batch per chunk as chunks finish.  ``peak_rss_mb`` maps each worker
+    process that finished a chunk (by pid) to its peak resident memory (MB)."""
+
+    in_process: ClassVar[bool] = False
+
+    def __init__(self, workers: int):
+        self.workers = require_count("workers", workers, 1)
+        self.peak_rss_mb: dict[int, float] = {}
+
+    def run(self, jobs: Iterable[Job], config: LoopConfig, n_jobs: int | None = None) -> Iterator[list[EpisodeRecord]]:
+        n = len(jobs) if isinstance(jobs, Sequence) else n_jobs
+        chunk = chunk_size(n, self.workers) if n else 8
+        with WorkerPool(self.workers, functools.partial(InterceptionLoop, config=config), _pool_run) as pool:
+            for done, lost in pool.imap(jobs, chunk):
+                records = self._note(done) if done else []  # nothing done: the chunk's worker died
+                yield records + [lost_record(item.item, item, config) for item in lost]
+
+    def _note(self, done: _ChunkDone) -> list[EpisodeRecord]:
+        self.peak_rss_mb[done.pid] = max(self.peak_rss_mb.get(done.pid, 0.0), done.peak_rss_mb)
+        return done.records
+
+
+# ------------------------------------------------------------------ Dask
+class SchedulerUnreachable(RuntimeError):
+    """No Dask scheduler answers at the address (or dask is not installed)."""
+
+
+def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
+    """Connect to the Dask scheduler once, within ``timeout_s``; SchedulerUnreachable in
+    one line if that fails."""
+    try:
+        from dask.distributed import Client
+    except ImportError:
+        raise SchedulerUnreachable("needs dask.distributed: pip install 'lesson_lib[parallel]'") from None
+    try:
+        with Client(address, timeout=timeout_s):
+            return
+    except Exception as exc:  # OSError, TimeoutError, ValueError for an address dask cannot parse
+        detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise SchedulerUnreachable(
+            f"no Dask scheduler answers at {address} within {timeout_s:g} s ({detail})"
+        ) from None
+
+
+_DASK_LOOP: InterceptionLoop | None = None  # a Dask worker process's loop, built on its first chunk
+
+
+def _dask_run(jobs: Sequence[Job], config: LoopConfig) -> list[EpisodeRecord]:
+    global _DASK_LOOP
+    if _DASK_LOOP is None or _DASK_LOOP.config != config:
+        _DASK_LOOP = InterceptionLoop(config=config)
+    return [run_job(_DASK_LOOP, job) for job in jobs]
+
+
+class DaskExecutor:
+    """The Dask cluster at ``scheduler``: the jobs in chunks (four per worker, at most 8
+    throws), a batch per chunk, in job order."""
+
+    in_process: ClassVar[bool] = False
+
+    def __init__(self, scheduler: str):
+        self.scheduler = scheduler
+
+    def run(self, jobs: Iterable[Job], config: LoopConfig, n_jobs: int | None = None) -> Iterator[list[EpisodeRecord]]:
+        try:
+            from dask.distributed import Client
+        except ImportError as exc:  # pragma: no cover - depends on the environment
+            raise SchedulerUnreachable(
+                "--scheduler needs dask.distributed: pip install 'lesson_lib[parallel]'"
+            ) from exc
+        jobs = list(jobs)
+        with Client(self.scheduler, timeout=10) as client:
+            n_workers = max(1, len(client.scheduler_info().get("workers", {})))
+            futures = [
+                client.submit(_dask_run, part, config, pure=False)
+                for part in chunks(jobs, chunk_size(len(jobs), n_workers))
+            ]
+            for future in futures:  # in job order
+                yield future.result()
