@@ -133,7 +133,7 @@ def run_bench(
     n_episodes: int = 12, n_throws: int = 1000, seed: int = 7, backends: Sequence[str] = tuple(BACKENDS)
 ) -> dict[str, Any]:
     config = LoopConfig()
-    sequences, episodes, jobs = record_problems(n_episodes, seed, config)
+    sequences, jobs = record_problems(n_episodes, seed, config)
     arm = load_arm()
     replayed = replay(sequences, list(backends), arm, config.mpc)
     base_median = float(np.median(replayed[BASELINE]["ms"])) if BASELINE in replayed else float("nan")

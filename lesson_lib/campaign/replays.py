@@ -82,21 +82,20 @@ def warm_versus_cold(episode: Episode, mpc: FixedTimeMPC) -> list[WarmColdPair]:
 
 def record_problems(
     n_episodes: int, seed: int, config: LoopConfig
-) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Episode], list[Job]]:
+) -> tuple[list[tuple[np.ndarray, list[RecordedProblem]]], list[Job]]:
     """Run throws until ``n_episodes`` were attempted; return each one's q_goal and MPC
-    problems, the episodes, and the throws (jobs) they came from."""
-    sequences, episodes, jobs = [], [], []
+    problems, and the throws (jobs) they came from."""
+    sequences, jobs = [], []
     with InterceptionLoop(config=config) as loop:
         for job in make_jobs(20 * n_episodes, seed):
             ep = loop.run(job.throw, job.seed)
             if not ep.solves:
                 continue
-            episodes.append(ep)
             jobs.append(job)
             sequences.append((ep.decision.q_goal, problems_of(ep)))
             if len(sequences) == n_episodes:
                 break
-    return sequences, episodes, jobs
+    return sequences, jobs
 
 
 def replay(
