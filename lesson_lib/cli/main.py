@@ -47,10 +47,10 @@ def _demo(args: argparse.Namespace) -> int:
 
 
 def _campaign(args: argparse.Namespace) -> int:
-    from lesson_lib.campaign.run import format_summary, run_campaign
+    from lesson_lib.campaign import format_summary, run_campaign
 
     if args.scheduler is not None:
-        from lesson_lib.campaign.run import SchedulerUnreachable, check_scheduler
+        from lesson_lib.campaign import SchedulerUnreachable, check_scheduler
 
         try:
             check_scheduler(args.scheduler)
@@ -78,7 +78,7 @@ def _campaign(args: argparse.Namespace) -> int:
 
 
 def _compare(args: argparse.Namespace) -> int:
-    from lesson_lib.campaign.run import compare_policies, format_comparison
+    from lesson_lib.campaign import compare_policies, format_comparison
 
     return _table(
         "compare",
@@ -90,7 +90,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 
 def _degrade(args: argparse.Namespace) -> int:
-    from lesson_lib.campaign.run import degradation_table, format_degradation
+    from lesson_lib.campaign import degradation_table, format_degradation
     from lesson_lib.loop.config import LoopConfig, with_policy
 
     config = with_policy(LoopConfig(backend=args.backend), args.policy)
@@ -104,7 +104,7 @@ def _degrade(args: argparse.Namespace) -> int:
 
 
 def _catches(args: argparse.Namespace) -> int:
-    from lesson_lib.campaign.run import catch_table, format_catch_table
+    from lesson_lib.campaign import catch_table, format_catch_table
     from lesson_lib.loop.config import LoopConfig, with_policy
 
     config = with_policy(LoopConfig(), args.policy)
