@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[1]  # the checkout: notebooks/, exercises/, REFERENCES.md
+ROOT = Path(__file__).resolve().parents[2]  # the checkout (lesson_lib/course/site.py): notebooks/, exercises/, REFERENCES.md
 CELL_TIMEOUT_S = {"full": 900, "test": 120}  # a cell of the full sweeps takes minutes; in test mode, seconds
 ATTEMPTS = 2  # a notebook whose cell times out is run once more, in a fresh kernel (see execute_notebook)
 
