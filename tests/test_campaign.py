@@ -163,19 +163,30 @@ def test_cli_campaign_writes_the_json(tmp_path):
     assert data["stopped_by"] is None and data["summary"]["partial"] is False
 
 
-def documented_fields(header: str) -> set[str]:
-    """The field names of the README's table whose first column is ``header``."""
-    lines = (Path(__file__).resolve().parent.parent / "README.md").read_text().splitlines()
-    start = next(i for i, line in enumerate(lines) if line.startswith(f"| {header} |"))
+REFERENCE_PAGE = Path(__file__).resolve().parent.parent / "docs" / "reference.md"  # on the site
+
+
+def documented_names(header: str, page: Path = REFERENCE_PAGE, pattern: str = r"`([a-z_0-9]+)`") -> set[str]:
+    """The names (the first group of ``pattern`` that matched, in the first column) of the
+    table on ``page`` whose first column's header is ``header``; an error when the page has no
+    such table."""
+    lines = page.read_text().splitlines()
+    start = next((i for i, line in enumerate(lines) if line.startswith(f"| {header} |")), None)
+    assert start is not None, f"{page.name} has no table headed '{header}'"
     names = set()
     for line in lines[start + 2 :]:
         if not line.startswith("|"):
             break
-        names |= set(re.findall(r"`([a-z_0-9]+)`", line.split("|")[1]))
+        names |= {next(g for g in m.groups() if g) for m in re.finditer(pattern, line.split("|")[1])}
     return names
 
 
-def test_the_readme_documents_every_record_field():
+def documented_fields(header: str) -> set[str]:
+    """The field names of the reference page's table whose first column is ``header``."""
+    return documented_names(header)
+
+
+def test_the_reference_page_documents_every_record_field():
     assert documented_fields("record field") == {f.name for f in dataclasses.fields(EpisodeRecord)}
     assert documented_fields("summary field") == {f.name for f in dataclasses.fields(CampaignSummary)}
 

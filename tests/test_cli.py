@@ -254,3 +254,76 @@ def test_workers_die_with_their_parent(tmp_path):
     while _alive(workers) and time.monotonic() < deadline:
         time.sleep(0.1)
     assert _alive(workers) == []
+
+
+REFERENCE_PAGE = Path(__file__).resolve().parent.parent / "docs" / "reference.md"  # the site's command-line page
+WORLD = "WORLD"  # a row of a sub-command's table that stands for the world options
+
+
+def parser_options() -> dict[str, set[str]]:
+    """Each sub-command's options as the parser has them (a positional by its name)."""
+    import argparse
+
+    from lesson_lib.cli.main import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return {
+        name: {
+            next((o for o in a.option_strings if o.startswith("--")), a.dest) if a.option_strings else a.dest
+            for a in command._actions
+            if not isinstance(a, argparse._HelpAction)
+        }
+        for name, command in sub.choices.items()
+    }
+
+
+def world_options() -> set[str]:
+    import argparse
+
+    from lesson_lib.cli.main import add_world_options
+
+    parser = argparse.ArgumentParser(add_help=False)
+    add_world_options(parser)
+    return {a.option_strings[0] for a in parser._actions}
+
+
+def page_options(page: Path, header: str) -> set[str]:
+    """The first column's names (`--option`, `positional`, or WORLD) of the table on ``page``
+    headed ``header``; an error when the page has no such table."""
+    from test_campaign import documented_names
+
+    return documented_names(header, page, r"`(--[a-z0-9-]+|[a-z_]+)`|(?<![A-Za-z])(WORLD)(?![A-Za-z])")
+
+
+def differences(page: Path) -> list[str]:
+    """Where the reference page and the parser disagree, one line each (empty: they agree)."""
+    found = []
+    world = world_options()
+    documented_world = page_options(page, "world option")
+    if documented_world != world:
+        found.append(f"world options: page only {documented_world - world}, parser only {world - documented_world}")
+    for name, options in parser_options().items():
+        on_page = page_options(page, f"{name} option")
+        if WORLD in on_page:
+            on_page = (on_page - {WORLD}) | world
+        if on_page != options:
+            found.append(f"{name}: page only {sorted(on_page - options)}, parser only {sorted(options - on_page)}")
+    return found
+
+
+def test_the_reference_page_documents_every_option_of_every_sub_command():
+    """docs/reference.md has one table per sub-command and one for the world options: the same
+    options as the parser, none missing, none extra."""
+    assert differences(REFERENCE_PAGE) == []
+
+
+def test_the_option_check_fails_when_the_page_and_the_parser_disagree(tmp_path):
+    text = REFERENCE_PAGE.read_text()
+    assert "| `--quiet` | no progress bar |" in text and "| `--drag` |" in text
+    stale = tmp_path / "reference.md"
+    stale.write_text(text.replace("| `--drag` |", "| `--dragged` |", 1))
+    assert any("world options" in d for d in differences(stale))
+    stale.write_text(text.replace("| demo option |", "| demo options |", 1))
+    with pytest.raises(AssertionError, match="no table headed 'demo option'"):
+        differences(stale)

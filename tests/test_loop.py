@@ -130,7 +130,7 @@ def test_an_error_inside_one_throw_is_recorded_and_the_loop_goes_on(arm):
 
 def test_record_has_the_documented_fields(demo_episode):
     rec = demo_episode.to_record().to_json()
-    assert set(rec) == {f.name for f in dataclasses.fields(EpisodeRecord)}  # the README documents these
+    assert set(rec) == {f.name for f in dataclasses.fields(EpisodeRecord)}  # docs/reference.md documents these
     assert len(rec["solve_ms"]) == rec["n_solves"] and rec["predicted_feasible"] is True
     assert (rec["outcome"], rec["reason"]) == ("intercepted", "hit")
     np.testing.assert_allclose(

@@ -243,11 +243,16 @@ CITATION = re.compile(r"\[([A-Z][\w\-]+(?: and [A-Z]\w+)? (?:19|20)\d\d[a-z]?)\]
 
 
 def test_every_cited_work_is_in_the_bibliography():
-    """A tag such as [Bäuml 2010] in a lesson, the README or the library names an entry of
+    """A tag such as [Bäuml 2010] in a lesson, the README, the site's pages or the library names an entry of
     REFERENCES.md, and every entry is cited somewhere."""
     root = Path(__file__).resolve().parents[1]
     entries = set(re.findall(r"^\*\*\[([^\]]+)\]\*\*", (root / "REFERENCES.md").read_text(), flags=re.MULTILINE))
-    sources = [*root.glob("notebooks/*.ipynb"), root / "README.md", *root.glob("lesson_lib/**/*.py")]
+    sources = [
+        *root.glob("notebooks/*.ipynb"),
+        root / "README.md",
+        *root.glob("docs/*.md"),
+        *root.glob("lesson_lib/**/*.py"),
+    ]
     cited = {tag for path in sources for tag in CITATION.findall(path.read_text(encoding="utf-8"))}
     assert cited - entries == set(), f"cited but not in REFERENCES.md: {sorted(cited - entries)}"
     assert entries - cited - {"Write-up"} == set(), f"listed but cited nowhere: {sorted(entries - cited)}"

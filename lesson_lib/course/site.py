@@ -13,10 +13,16 @@ The build:
    ``workers`` at a time, in a staging folder, so that its figures, tables and the meshcat
    animations (self-contained pages in iframes, three.js inlined) are in the outputs;
 2. the exercises' student notebooks are copied as they are (they are questions to answer,
-   not results to show), and REFERENCES.md beside them;
-3. a contents page lists the lessons (each one's title and first learning objective) and the
-   exercises;
-4. ``sphinx-build -b html`` turns the folder into the site, executing nothing more
+   not results to show), REFERENCES.md beside them, and the course's own pages from
+   ``docs/`` (the instructor's guide, the command-line reference, the world effects, the
+   results, performance, the architecture, the known limitations: ``DOC_PAGES``);
+3. an API reference is written from the docstrings: one page per public sub-package
+   (``API_PACKAGES``), the package's docstring and then every module found in it at build
+   time (``pkgutil``), each through ``sphinx.ext.autodoc``, so that a module moved inside a
+   sub-package moves on its page by itself;
+4. a contents page lists the lessons (each one's title and first learning objective), the
+   exercises, the course's pages and the API;
+5. ``sphinx-build -b html`` turns the folder into the site, executing nothing more
    (``nb_execution_mode = "off"``).
 
 The figures, the animations and the formulas work offline.  The formulas are typeset in the
@@ -44,13 +50,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-ROOT = Path(__file__).resolve().parents[2]  # the checkout (lesson_lib/course/site.py): notebooks/, exercises/, REFERENCES.md
+ROOT = Path(__file__).resolve().parents[2]  # the checkout: notebooks/, exercises/, docs/, REFERENCES.md
 CELL_TIMEOUT_S = {"full": 900, "test": 120}  # a cell of the full sweeps takes minutes; in test mode, seconds
 ATTEMPTS = 2  # a notebook whose cell times out is run once more, in a fresh kernel (see execute_notebook)
 
 CONF_PY = """\
 project = "Intercepting a thrown ball with a planar arm and MPC"
-extensions = ["myst_nb"]
+extensions = ["myst_nb", "sphinx.ext.autodoc"]
 nb_execution_mode = "off"
 myst_enable_extensions = ["dollarmath", "amsmath"]
 html_theme = "alabaster"
@@ -58,6 +64,30 @@ html_title = project
 html_theme_options = {"page_width": "1100px", "sidebar_width": "230px"}
 exclude_patterns = ["_build", "**.ipynb_checkpoints"]
 suppress_warnings = ["mystnb.unknown_mime_type", "myst.header", "misc.highlighting_failure"]
+myst_heading_anchors = 3
+autodoc_member_order = "bysource"
+autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
+"""
+
+# The library's docstrings are written to be read as text (|v| for a norm, an indented formula
+# under a sentence), with reStructuredText's ``literals`` here and there: readable_docstring.
+DOCSTRINGS_CONF = """
+from lesson_lib.course.site import readable_docstring
+
+def setup(app):
+    app.connect("autodoc-process-docstring", readable_docstring)
+"""
+
+# The API pages import the library: its packages first, from the top of the module map down
+# (each imports only the ones below it), so that no module is first imported half-way down a
+# chain; pybullet's build banner is silenced by lesson_lib.world.sim, imported among them.
+# An optional dependency that is not installed (the grading's, the cluster's) is mocked, so
+# that the site extra alone builds the pages.
+API_CONF = """
+import importlib, importlib.util
+for _name in {packages!r}:
+    importlib.import_module("lesson_lib." + _name)
+autodoc_mock_imports = [m for m in {optional!r} if importlib.util.find_spec(m) is None]
 """
 
 
@@ -85,6 +115,89 @@ def offline_mathjax(static: Path) -> str | None:
     return MATHJAX_CONF
 
 
+DOC_PAGES = ["guide", "reference", "effects", "results", "performance", "architecture", "limitations"]
+# the public sub-packages, from the top of the module map down (lesson_lib/__init__.py)
+API_PACKAGES = ["grading", "campaign", "viz", "loop", "world", "control", "mpc", "estimation", "sensing", "core"]
+OPTIONAL_IMPORTS = ["dask", "distributed", "otter", "IPython", "yaml", "ipywidgets", "nbformat"]
+
+
+def _parses_cleanly(text: str) -> bool:
+    """Whether docutils reads ``text`` as reStructuredText without a warning or an error."""
+    import docutils.core
+    import docutils.nodes
+
+    settings = {"report_level": 5, "halt_level": 5, "warning_stream": False, "file_insertion_enabled": False}
+    tree = docutils.core.publish_doctree(text, settings_overrides=settings)
+    return not any(m["level"] >= 2 for m in tree.findall(docutils.nodes.system_message))
+
+
+def readable_docstring(app: Any, what: str, name: str, obj: Any, options: Any, lines: list[str]) -> None:
+    """Sphinx's ``autodoc-process-docstring`` hook: a docstring is shown as reStructuredText
+    when it parses as such without a complaint (a ``|`` escaped first: in these docstrings
+    ``|v|`` is a norm, never a substitution), else verbatim, as a literal block.  So no page
+    misrenders a docstring and the build has no warning to hide."""
+    text = "\n".join(lines)
+    if not text.strip():
+        return
+    pieces = re.split(r"(``.+?``)", text)  # the literals kept as they are
+    escaped = "".join(p if p.startswith("``") else re.sub(r"(?<!\\)\|", r"\|", p) for p in pieces)
+    if _parses_cleanly(escaped):
+        lines[:] = escaped.splitlines()
+    else:
+        lines[:] = ["::", "", *("    " + ln for ln in text.splitlines()), ""]
+
+
+def package_modules(package: str) -> list[str]:
+    """The modules of ``lesson_lib.<package>`` as they are now (found on disk, not imported),
+    in name order; ``__main__`` and private modules left out (importing the first runs it)."""
+    import importlib.util
+    import pkgutil
+
+    spec = importlib.util.find_spec(f"lesson_lib.{package}")
+    if spec is None or not spec.submodule_search_locations:
+        raise SiteError(f"no package lesson_lib.{package} to document")
+    found = pkgutil.iter_modules(list(spec.submodule_search_locations))
+    return sorted(f"lesson_lib.{package}.{m.name}" for m in found if not m.name.startswith("_"))
+
+
+def _rst_title(text: str, underline: str) -> str:
+    return f"{text}\n{underline * len(text)}\n"
+
+
+def api_pages(folder: Path) -> list[str]:
+    """Write the API reference into ``folder``: an index and one reStructuredText page per
+    public sub-package (its docstring, then each of its modules with its members, from the
+    docstrings, by ``sphinx.ext.autodoc``).  Returns the pages' names, index first."""
+    folder.mkdir(parents=True, exist_ok=True)
+    names = []
+    for package in API_PACKAGES:
+        name = f"lesson_lib.{package}"
+        parts = [
+            _rst_title(f"``{name}``", "="),
+            f".. automodule:: {name}\n   :no-members:\n",
+        ]
+        for module in package_modules(package):
+            parts += [_rst_title(f"``{module}``", "-"), f".. automodule:: {module}\n"]
+        (folder / f"{name}.rst").write_text("\n".join(parts))
+        names.append(name)
+    index = [
+        _rst_title("API reference", "="),
+        "Generated from the docstrings when the site is built: one page per sub-package, in the order of the "
+        "module map below (each package imports only those after it).\n",
+        ".. automodule:: lesson_lib\n   :no-members:\n",
+        ".. toctree::\n   :maxdepth: 1\n",
+        *[f"   {n}" for n in names],
+        "",
+    ]
+    (folder / "index.rst").write_text("\n".join(index))
+    return ["index", *names]
+
+
+def doc_pages(root: Path) -> list[Path]:
+    """The course's pages in ``root``/docs that exist, in the order of ``DOC_PAGES``."""
+    return [root / "docs" / f"{name}.md" for name in DOC_PAGES if (root / "docs" / f"{name}.md").is_file()]
+
+
 class SiteError(RuntimeError):
     """The site could not be built; the message says which step and why."""
 
@@ -92,12 +205,15 @@ class SiteError(RuntimeError):
 @dataclass
 class SiteBuild:
     """What a build made: the folder, the lesson and exercise pages (names without the
-    suffix), how long each step took (s), Sphinx's warnings, and whether the formulas are
-    typeset offline (MathJax copied in) or by MathJax from its CDN."""
+    suffix), the course's pages and the API's, how long each step took (s), Sphinx's
+    warnings, and whether the formulas are typeset offline (MathJax copied in) or by MathJax
+    from its CDN."""
 
     out: Path
     lessons: list[str]
     exercises: list[str]
+    pages: list[str] = field(default_factory=list)  # the course's pages from docs/, as docs/NAME
+    api: list[str] = field(default_factory=list)  # the API reference's pages, as api/NAME
     seconds: dict[str, float] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
     offline_math: bool = False
@@ -233,8 +349,15 @@ def _first_heading_and_objective(path: Path) -> tuple[str, str]:
     return title, objective
 
 
-def contents_page(lessons: Sequence[Path], exercises: Sequence[Path]) -> str:
-    """The site's index: the lessons with their first objective, the exercises, the references."""
+def _markdown_title(path: Path) -> str:
+    return next((ln.lstrip("# ").strip() for ln in path.read_text().splitlines() if ln.startswith("# ")), path.stem)
+
+
+def contents_page(
+    lessons: Sequence[Path], exercises: Sequence[Path], pages: Sequence[Path] = (), api: bool = False
+) -> str:
+    """The site's index: the lessons with their first objective, the exercises, the course's
+    pages (``docs/``), the API reference and the references."""
     lines = [
         "# Intercepting a thrown ball with a planar arm and model predictive control",
         "",
@@ -253,6 +376,10 @@ def contents_page(lessons: Sequence[Path], exercises: Sequence[Path]) -> str:
     for path in exercises:
         title, _ = _first_heading_and_objective(path)
         lines.append(f"* [{title}](exercises/{path.stem}.ipynb)")
+    if pages or api:
+        lines += ["", "## The course's pages", ""]
+        lines += [f"* [{_markdown_title(p)}](docs/{p.stem}.md)" for p in pages]
+        lines += ["* [API reference, from the docstrings](api/index.rst)"] if api else []
     lines += [
         "",
         "## References",
@@ -271,6 +398,14 @@ def contents_page(lessons: Sequence[Path], exercises: Sequence[Path]) -> str:
         ":caption: Exercises",
         "",
         *[f"exercises/{p.stem}" for p in exercises],
+        "```",
+        "",
+        "```{toctree}",
+        ":hidden:",
+        ":caption: The course's pages",
+        "",
+        *[f"docs/{p.stem}" for p in pages],
+        *(["api/index"] if api else []),
         "REFERENCES",
         "```",
         "",
@@ -299,7 +434,8 @@ def build_site(
     exercises = exercise_notebooks(root)
     out = Path(out)
     _replaceable(out)  # before minutes of executing, and again before replacing
-    build = SiteBuild(out, [p.stem for p in chosen], [p.stem for p in exercises])
+    pages = doc_pages(root)
+    build = SiteBuild(out, [p.stem for p in chosen], [p.stem for p in exercises], [f"docs/{p.stem}" for p in pages])
     with tempfile.TemporaryDirectory(prefix="lesson_lib_site_") as tmp:
         staging = Path(tmp)
         (staging / "lessons").mkdir()
@@ -310,10 +446,14 @@ def build_site(
         for path in exercises:
             shutil.copy(path, staging / "exercises" / path.name)
         shutil.copy(root / "REFERENCES.md", staging / "REFERENCES.md")
+        if pages:  # the pages and what they show (the architecture's diagram, the demo's picture)
+            shutil.copytree(root / "docs", staging / "docs")
+        build.api = [f"api/{name}" for name in api_pages(staging / "api")]
         mathjax = offline_mathjax(staging / "_static")
         build.offline_math = mathjax is not None
-        (staging / "conf.py").write_text(CONF_PY + (mathjax or ""))
-        (staging / "index.md").write_text(contents_page(chosen, exercises))
+        api_conf = API_CONF.format(packages=API_PACKAGES, optional=OPTIONAL_IMPORTS)
+        (staging / "conf.py").write_text(CONF_PY + api_conf + DOCSTRINGS_CONF + (mathjax or ""))
+        (staging / "index.md").write_text(contents_page(chosen, exercises, pages, api=True))
         start = time.perf_counter()
         html = staging / "_build"
         done = subprocess.run(
