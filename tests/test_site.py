@@ -12,11 +12,12 @@ import json
 import re
 import subprocess
 from pathlib import Path
+from urllib.parse import unquote, urlparse
 
 import pytest
 from test_browser import chromium
 
-from lesson_lib.course.site import SiteError, build_site, exercise_notebooks, lesson_notebooks
+from lesson_lib.course.site import API_PACKAGES, DOC_PAGES, SiteError, build_site, exercise_notebooks, lesson_notebooks
 
 LESSON = "06_receding_horizon"  # figures, formulas and an animation: the page checked most closely
 LESSONS = [p.stem for p in lesson_notebooks()]
@@ -109,6 +110,9 @@ function read() {{
              duration: a.duration, time: a.mixer.time, expected: f.contentWindow.animations_in_page}};
   }});
   return {{
+    headings: Array.from(doc.querySelectorAll("h1, h2")).map((h) => h.textContent.replace(/[\u00b6#]\\s*$/, "").trim()),
+    links: Array.from(doc.querySelectorAll("a[href]")).map((a) => a.href).filter((u) => u.startsWith("file:")),
+    drawn: images.filter((i) => i.complete && i.naturalWidth > 0).map((i) => i.src),
     math: doc.querySelectorAll("span.math, div.math").length,
     typeset: doc.querySelectorAll("mjx-container svg").length,
     mathjax: !!(frame.contentWindow.MathJax && frame.contentWindow.MathJax.version),
@@ -147,11 +151,12 @@ next();
 LEAST_MS, MOST_MS = 1000, 15000  # of the browser's virtual time a page is watched: until all is drawn
 
 
-def browse(site, lessons: list[str], tmp_path) -> dict:
-    """What headless Chromium finds on each lesson page, opened one after the other inside a
-    harness page that reads each once everything on it is drawn and its animations have
-    started, or after 15 s of the browser's (virtual) time, whichever comes first."""
-    pages = [[name, (site.out / "lessons" / f"{name}.html").as_uri()] for name in lessons]
+def browse(site, lessons: list[str], tmp_path, folder: str = "lessons") -> dict:
+    """What headless Chromium finds on each page (``folder``/NAME.html; NAME may hold a
+    folder itself), opened one after the other inside a harness page that reads each once
+    everything on it is drawn and its animations have started, or after 15 s of the
+    browser's (virtual) time, whichever comes first."""
+    pages = [[name, (site.out / folder / f"{name}.html").as_uri()] for name in lessons]
     harness = tmp_path / "harness.html"
     harness.write_text(HARNESS.format(pages=json.dumps(pages), least_ms=LEAST_MS, most_ms=MOST_MS))
     args = [
@@ -270,3 +275,79 @@ def test_a_lesson_that_cannot_be_read_is_named_with_the_end_of_what_went_wrong(t
     with pytest.raises(SiteError, match=r"(?s)01_garbled.ipynb: exit code 1:.*(JSON|json)") as caught:
         build_site(tmp_path / "out", root=root, workers=2)
     assert "Traceback" in str(caught.value) or "Error" in str(caught.value)
+
+
+# The course's pages (docs/) and the API reference: each page with the headings it must show
+COURSE_PAGES = {
+    "docs/guide": ["The instructor's guide", "Collect and grade", "Adding an exercise"],
+    "docs/reference": ["The command line", "World options", "The campaign's JSON"],
+    "docs/effects": ["The world's effects", "A camera", "Compute latency", "Air drag", "Torque-limited motors"],
+    "docs/results": ["Results", "Deciding early under uncertainty"],
+    "docs/performance": ["Performance"],
+    "docs/architecture": ["Architecture", "The data flow", "The sub-packages", "Where new work plugs in"],
+    "docs/limitations": ["Known limitations"],
+    "api/index": ["API reference"],
+    **{f"api/lesson_lib.{name}": [f"lesson_lib.{name}"] for name in API_PACKAGES},
+}
+DIAGRAM = "architecture.svg"
+
+
+def test_every_course_page_and_the_api_is_built_and_linked(site):
+    assert site.pages == [f"docs/{name}" for name in DOC_PAGES]
+    assert site.api == ["api/index", *[f"api/lesson_lib.{name}" for name in API_PACKAGES]]
+    assert sorted(COURSE_PAGES) == sorted(site.pages + site.api)
+    index = site.index.read_text()
+    for page in [*site.pages, "api/index"]:
+        assert f'href="{page}.html"' in index, page
+    core = (site.out / "api" / "lesson_lib.core.html").read_text()
+    for module in ("lesson_lib.core.robot", "lesson_lib.core.ballistics"):  # found at build time, documented
+        assert f'id="module-{module}"' in core, module
+    assert 'id="lesson_lib.core.robot.ArmModel"' in core
+
+
+def check_course_pages(out: Path, reports: dict) -> None:
+    """What the browser found on the course's pages: each page opened and drawn with its
+    headings, every figure decoded (the architecture's diagram among them), and every link
+    inside the site leading to a page that exists and, with a #fragment, to an id on it."""
+    missing = sorted(set(COURSE_PAGES) - set(reports))
+    assert not missing, f"no report for {missing}"
+    for page, headings in COURSE_PAGES.items():
+        report = reports[page]
+        drawn = [h.replace("\u2019", "'") for h in report["headings"]]  # Sphinx's curly apostrophes
+        for heading in headings:
+            assert any(h.startswith(heading) for h in drawn), (page, heading, drawn)
+        assert report["loaded"] == report["images"], (page, report)
+        for link in report["links"]:
+            target, _, fragment = link.partition("#")
+            path = Path(unquote(urlparse(target).path))
+            assert path.is_file() and out.resolve() in path.resolve().parents, f"{page}: broken link {link}"
+            if fragment:
+                assert f'id="{fragment}"' in path.read_text(), f"{page}: no #{fragment} in {path.name}"
+    assert any(src.endswith(DIAGRAM) for src in reports["docs/architecture"]["drawn"]), "the diagram is not drawn"
+
+
+@pytest.mark.skipif(chromium() is None, reason="no Chromium found: apt-get install -y chromium")
+def test_a_browser_draws_every_course_page_with_its_headings_links_and_diagram(site, tmp_path):
+    """Headless Chromium opens the instructor's guide, the reference, the effects, the results,
+    performance, the architecture (its SVG diagram drawn), the limitations and every API
+    page; check_course_pages says what each must show."""
+    reports = browse(site, list(COURSE_PAGES), tmp_path, folder=".")
+    check_course_pages(site.out, reports)
+
+
+def test_the_course_page_check_fails_on_a_missing_page_a_broken_link_or_no_diagram(site):
+    """The check above can fail: reports made from the built pages pass it, and each fault
+    (a page missing, a link to a page that is not there, the diagram gone) fails it."""
+    drawn = [(site.out / "_images" / DIAGRAM).as_uri()]
+    good = {p: {"headings": h, "links": [], "images": 1, "loaded": 1, "drawn": drawn} for p, h in COURSE_PAGES.items()}
+    check_course_pages(site.out, good)
+    faults = [
+        {k: v for k, v in good.items() if k != "docs/guide"},
+        {**good, "docs/results": {**good["docs/results"], "links": [(site.out / "docs" / "nowhere.html").as_uri()]}},
+        {**good, "docs/reference": {**good["docs/reference"], "links": [(site.out / "index.html").as_uri() + "#no"]}},
+        {**good, "docs/architecture": {**good["docs/architecture"], "drawn": []}},
+        {**good, "docs/effects": {**good["docs/effects"], "headings": ["The world's effects"]}},
+    ]
+    for bad in faults:
+        with pytest.raises(AssertionError):
+            check_course_pages(site.out, bad)
