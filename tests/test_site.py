@@ -17,6 +17,7 @@ from urllib.parse import unquote, urlparse
 import pytest
 from test_browser import chromium
 
+from lesson_lib.course import execution
 from lesson_lib.course.site import API_PACKAGES, DOC_PAGES, SiteError, build_site, exercise_notebooks, lesson_notebooks
 
 LESSON = "06_receding_horizon"  # figures, formulas and an animation: the page checked most closely
@@ -242,16 +243,14 @@ def test_a_hung_cell_is_run_again_in_a_fresh_kernel_and_a_second_hang_stops_the_
     kernel: a hang that does not come back is survived, one that does is a clear error."""
     import nbformat
 
-    import lesson_lib.course.site as site
-
-    monkeypatch.setitem(site.CELL_TIMEOUT_S, "test", 2)
+    monkeypatch.setitem(execution.CELL_TIMEOUT_S, "test", 2)
     marker = tmp_path / "hung once"
     once = f"import pathlib, time\nm = pathlib.Path({str(marker)!r})\nif not m.exists():\n    m.touch(); time.sleep(30)"
     nbformat.write(
         nbformat.v4.new_notebook(cells=[nbformat.v4.new_code_cell(once), nbformat.v4.new_code_cell("6 * 7")]),
         tmp_path / "once.ipynb",
     )
-    site.execute_notebook(tmp_path / "once.ipynb", tmp_path / "once_out.ipynb", full=False)
+    execution.execute_notebook(tmp_path / "once.ipynb", tmp_path / "once_out.ipynb", full=False)
     assert marker.exists()
     assert nbformat.read(tmp_path / "once_out.ipynb", as_version=4).cells[1].outputs[0]["data"]["text/plain"] == "42"
     nbformat.write(
@@ -259,7 +258,7 @@ def test_a_hung_cell_is_run_again_in_a_fresh_kernel_and_a_second_hang_stops_the_
         tmp_path / "always.ipynb",
     )
     with pytest.raises(SiteError, match=r"always.ipynb: a cell did not finish in 2 s, twice"):
-        site.execute_notebook(tmp_path / "always.ipynb", tmp_path / "always_out.ipynb", full=False)
+        execution.execute_notebook(tmp_path / "always.ipynb", tmp_path / "always_out.ipynb", full=False)
 
 
 def test_a_lesson_that_cannot_be_read_is_named_with_the_end_of_what_went_wrong(tmp_path):

@@ -94,7 +94,7 @@ def _pool_run(loop: InterceptionLoop, jobs: list[Job]) -> _ChunkDone:
 
 def lost_record(job: Job, lost: WorkerLost, config: LoopConfig) -> EpisodeRecord:
     """The record of a throw whose worker process died twice while running it."""
-    episode = Episode(job.throw, job.seed, config, config.meeting_backends()[0])
+    episode = Episode(throw=job.throw, seed=job.seed, config=config, backend=config.meeting_backends()[0])
     episode.outcome, episode.reason = Outcome.ERROR, Reason.WORKER_DIED
     episode.message = f"the worker process running this throw died twice ({lost.status})"
     return episode.to_record(index=job.index)

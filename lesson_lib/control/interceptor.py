@@ -21,12 +21,13 @@ MPCs; it holds no simulator and no ball, so it cannot see the truth.  Its schedu
 from __future__ import annotations
 
 from collections.abc import Callable
+from enum import Enum
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from lesson_lib.control.judging import Check, CrossingJudge
-from lesson_lib.control.latency import NO_LATENCY, PlanStart, late_plan_start
+from lesson_lib.control.latency import NO_LATENCY, PlanQueue, PlanStart, late_plan_start
 from lesson_lib.control.log import ControlLog, EstimateRecord, SolveRecord
 from lesson_lib.control.replan import Branch, Planners, replan
 from lesson_lib.core.ballistics import PHYSICS_DT, NoCrossing
@@ -43,6 +44,19 @@ if TYPE_CHECKING:
 
 WarmStart = Callable[[MPCResult, float, np.ndarray, float], np.ndarray]
 COMMAND_MARGIN = 1.1  # commands may exceed the velocity limits by 10 %, to correct drift
+
+
+class Phase(str, Enum):
+    """Where the interceptor stands in a throw."""
+
+    WATCHING = "watching"  # not decided; holding the pose, looking at the estimate when the rule says
+    SHADOWING = "shadowing"  # not decided; the early rule moves the arm towards the likely crossings
+    GOING = "going"  # committed: re-planning towards the crossing at every cycle
+    STOPPED = "stopped"  # decided not to try, or gave up an attempt: holding the pose
+
+    @property
+    def decided(self) -> bool:
+        return self in (Phase.GOING, Phase.STOPPED)
 
 
 class Interceptor:
@@ -81,17 +95,14 @@ class Interceptor:
     def check(self, value: Check) -> None:
         self.judge.check = value
 
-    def reset(self, estimator: Estimator) -> None:
-        """Start a new throw: a fresh estimator and log, the arm held at the start pose."""
-        self.estimator, self.log = estimator, ControlLog()
-        self.plan: MPCResult | None = None
-        self.plan_t0 = 0.0
-        self.pending: tuple[MPCResult, float, float] | None = None  # (plan, its start, when it acts)
+    def reset(self, estimator: Estimator, log: ControlLog | None = None) -> None:
+        """Start a new throw: a fresh estimator and log (``log``: the one to write, such as
+        the throw's ``Episode``), the arm held at the start pose."""
+        self.estimator, self.log = estimator, ControlLog() if log is None else log
+        self.plans = PlanQueue()
         self.last_solve_s = 0.0  # the last cycle's measured solve time (s), for a measured latency
         self.q_hold = np.array(self.config.q_start, dtype=float)
-        self.active = False  # following plans (committed, or shadowing a likely crossing)
-        self.decided = False  # committed to try, or given up
-        self.shadowing = False  # the early rule: moving towards a likely crossing, not yet committed
+        self.phase = Phase.WATCHING
         self.q_goal: np.ndarray | None = None  # the check's joint goal, the first plan's guess
         self.step_index = 0
         self._next_look = self.rule.first_look(self.config)
@@ -106,16 +117,16 @@ class Interceptor:
         """One physics step: look at the estimate when the rule says, and re-plan when it is
         time.  The motors then ask for ``velocity_command`` or ``reference``."""
         assert self.estimator is not None, "reset(estimator) starts a throw"
-        if not self.decided and self.step_index == self._next_look:
+        if not self.phase.decided and self.step_index == self._next_look:
             if not self.rule.ready(self.estimator):
                 self._next_look += 1  # look again at the next step (a slow camera)
             else:
                 self._next_look += self.config.steps_per_solve
                 self.rule.look(self, t_now, q, qdot)
-                if self.active and not self.shadowing and self._next_cycle < self.step_index:
+                if self.phase is Phase.GOING and self._next_cycle < self.step_index:
                     self._next_cycle = self.step_index  # the first plan comes with the decision
-        if self.active and not self.shadowing and self.log.frozen_at is None and self.step_index == self._next_cycle:
-            if self.pending is not None:  # the solver is still busy with the last plan (latency)
+        if self.phase is Phase.GOING and self.log.frozen_at is None and self.step_index == self._next_cycle:
+            if self.plans.busy:  # the solver is still busy with the last plan (latency)
                 self._next_cycle += 1
             else:
                 self._next_cycle += self.config.steps_per_solve
@@ -135,19 +146,21 @@ class Interceptor:
     def settle(self, verdict: Feasibility, q: np.ndarray) -> None:
         """The decision is made: to try (a feasible verdict; a shadowing arm goes on from
         where it is) or to give up (the arm stops where it is)."""
-        self.decided, self.log.feasibility, self.log.decision = True, verdict, verdict
-        self.shadowing = False
+        self.log.feasibility, self.log.decision = verdict, verdict
         if verdict.feasible:
-            self.active = True
-            if self.plan is None:
+            self.phase = Phase.GOING
+            if self.plans.plan is None:
                 self.q_goal = verdict.q_goal
         else:
+            self.phase = Phase.STOPPED
             self.stop(q)
 
     def stop(self, q: np.ndarray) -> None:
-        """Stop following plans and hold the pose q."""
-        self.active = self.shadowing = False
-        self.plan, self.pending, self.q_hold = None, None, q.copy()
+        """Stop following plans and hold the pose q: an attempt is given up, a shadowing arm
+        goes back to watching."""
+        self.phase = Phase.STOPPED if self.phase.decided else Phase.WATCHING
+        self.plans.clear()
+        self.q_hold = q.copy()
 
     # ---------------------------------------------------------------- re-plan
     def cycle(self, t_now: float, q: np.ndarray, qdot: np.ndarray, target: PredictedCrossing | None = None) -> None:
@@ -168,9 +181,7 @@ class Interceptor:
         if self.rule.on_cycle(self, crossing, t_now, q):
             return
         expected = latency.expected(self.last_solve_s)
-        latest, latest_t0 = (
-            (self.pending[0], self.pending[1]) if self.pending is not None else (self.plan, self.plan_t0)
-        )
+        latest, latest_t0 = self.plans.latest()
         if latency.compensated and expected > 0.0:  # plan from the state predicted for when it acts
             t_plan, x0 = self.plan_start(latest, latest_t0, t_now, expected, q)
             T_remain = crossing.t_cross - t_plan
@@ -217,7 +228,7 @@ class Interceptor:
             log.best_effort_solves += 1
         if outcome.branch is Branch.ABANDON:
             assert outcome.verdict is not None
-            if self.decided:  # an attempt given up; a shadowing arm only stops
+            if self.phase.decided:  # an attempt given up; a shadowing arm only stops
                 log.feasibility = Feasibility(
                     outcome.verdict.reason, f"re-predicted at t = {t_now:.3f} s: {outcome.verdict.message}"
                 )
@@ -226,11 +237,8 @@ class Interceptor:
         elif outcome.plan is not None:
             log.plans.append((t_now, outcome.plan))
             self.last_solve_s = sum(r.solve_time_s for _, r in outcome.solves)
-            acts_at = latency.acts_at(t_now, self.last_solve_s)
-            if acts_at > t_now:  # computed now, it acts from then (``_take_pending`` switches to it)
-                self.pending = (outcome.plan, latency.clock_start(t_plan, acts_at), acts_at)
-            else:
-                self.plan, self.plan_t0 = outcome.plan, t_now
+            acts_at = latency.acts_at(t_now, self.last_solve_s)  # computed now, it acts from then
+            self.plans.push(outcome.plan, latency.clock_start(t_plan, acts_at), acts_at, t_now)
 
     def _target_velocity(self, crossing: PredictedCrossing) -> np.ndarray | None:
         """The ball's in-plane velocity at the crossing, for a planner that meets the ball
@@ -246,9 +254,9 @@ class Interceptor:
     def velocity_command(self, t_now: float, q: np.ndarray) -> np.ndarray:
         """qdot_cmd = (q_plan(t + dt) - q) / dt (or towards the held pose), clipped.  A plan
         still being computed (latency) takes over once its time has come."""
-        self._take_pending(t_now)
-        if self.plan is not None:
-            plan, tau = self._piece(t_now + self.dt - self.plan_t0)
+        self.plans.take(t_now)
+        if self.plans.plan is not None:
+            plan, tau = self._piece(t_now + self.dt - self.plans.t0)
             q_next = plan.position_at(tau)
         else:
             q_next = self.q_hold
@@ -259,26 +267,20 @@ class Interceptor:
         """The plan's (q, qdot, qddot) at t_now, for torque-controlled motors (a plan whose
         latency has passed takes over first).  Without a plan, or past its end, the
         reference is the pose to hold, at rest."""
-        self._take_pending(t_now)
-        if self.plan is None:
+        self.plans.take(t_now)
+        if self.plans.plan is None:
             return Reference(self.q_hold.copy(), np.zeros(3), np.zeros(3))
-        plan, tau = self._piece(t_now - self.plan_t0)
+        plan, tau = self._piece(t_now - self.plans.t0)
         if tau >= plan.T:
             return Reference(plan.X[-1, :3].copy(), np.zeros(3), np.zeros(3))
         return Reference(*plan.reference_at(tau))
-
-    def _take_pending(self, t_now: float) -> None:
-        """Switch to the plan still being computed (latency) once its time has come."""
-        if self.pending is not None and t_now >= self.pending[2] - 1e-12:
-            self.plan, self.plan_t0, _ = self.pending
-            self.pending = None
 
     def _piece(self, tau: float) -> tuple[MPCResult, float]:
         """The part of the plan being followed that holds time tau (s from its start): the
         plan itself, or once its T has passed its ``after`` (the catching MPC's braking),
         with the time into that part."""
-        assert self.plan is not None
-        plan = self.plan
+        plan = self.plans.plan
+        assert plan is not None
         while tau > plan.T and plan.after is not None:
             tau, plan = tau - plan.T, plan.after
         return plan, tau

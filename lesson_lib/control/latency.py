@@ -96,3 +96,40 @@ class LatencyConfig:
 
 
 NO_LATENCY = LatencyConfig()  # the write-up's: a plan acts the moment it is computed
+
+
+class PlanQueue:
+    """The plan the arm follows (and the time its clock starts), and the one still being
+    computed when there is latency: it takes over once the time it acts has come."""
+
+    def __init__(self) -> None:
+        self.plan: MPCResult | None = None
+        self.t0 = 0.0
+        self.pending: tuple[MPCResult, float, float] | None = None  # (plan, its clock's start, when it acts)
+
+    @property
+    def busy(self) -> bool:
+        """A plan is still being computed: the solver starts no other."""
+        return self.pending is not None
+
+    def latest(self) -> tuple[MPCResult | None, float]:
+        """The newest plan and its clock's start: the one being computed, else the one followed."""
+        return (self.pending[0], self.pending[1]) if self.pending is not None else (self.plan, self.t0)
+
+    def push(self, plan: MPCResult, t0: float, acts_at: float, t_now: float) -> None:
+        """A plan computed at t_now, whose clock starts at t0: followed at once, or queued
+        until ``acts_at`` when that is later."""
+        if acts_at > t_now:
+            self.pending = (plan, t0, acts_at)
+        else:
+            self.plan, self.t0 = plan, t0
+
+    def take(self, t_now: float) -> None:
+        """Switch to the plan being computed once its time has come."""
+        if self.pending is not None and t_now >= self.pending[2] - 1e-12:
+            self.plan, self.t0, _ = self.pending
+            self.pending = None
+
+    def clear(self) -> None:
+        """No plan at all: the arm holds its pose."""
+        self.plan, self.pending = None, None

@@ -39,7 +39,8 @@ class EstimateRecord:
 
 @dataclass
 class ControlLog:
-    """What the interceptor decided and did during one throw (copied into the Episode)."""
+    """What the interceptor decided and did during one throw (an ``Episode`` is one, so the
+    controller writes straight into the throw's record)."""
 
     estimates: list[EstimateRecord] = field(default_factory=list)
     plans: list[tuple[float, MPCResult]] = field(default_factory=list)

@@ -22,6 +22,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from lesson_lib.control.interceptor import Phase
 from lesson_lib.core.ballistics import NoCrossing
 from lesson_lib.estimation.batch import Estimator
 from lesson_lib.estimation.crossing import PredictedCrossing
@@ -60,7 +61,6 @@ class WindowRule:
     def look(self, ctl: Interceptor, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
         """The decision, once: the check of the predicted crossing (``CrossingJudge.judge``),
         or why there is none to check (already crossed, no crossing, a failed fit)."""
-        ctl.decided = True
         log = ctl.log
         log.decided_at, log.decision_state = t_now, np.concatenate([q, qdot])
         try:
@@ -76,7 +76,8 @@ class WindowRule:
         else:
             log.feasibility = ctl.judge.judge(crossing, t_now, q, qdot)
         log.decision = log.feasibility
-        ctl.active, ctl.q_goal = log.feasibility.feasible, log.feasibility.q_goal
+        ctl.phase = Phase.GOING if log.feasibility.feasible else Phase.STOPPED
+        ctl.q_goal = log.feasibility.q_goal
 
 
 @dataclass(frozen=True)
@@ -107,7 +108,7 @@ class EarlyRule:
         cycle: a re-predicted crossing surely under the ground stops the arm (True)."""
         if not ctl.judge.surely_below_ground(crossing):
             return False
-        if ctl.decided:
+        if ctl.phase.decided:
             ctl.log.feasibility = Feasibility(
                 Reason.BELOW_GROUND,
                 f"re-predicted at t = {t_now:.3f} s: the ball reaches the plane at z = {crossing.point[2]:.3f} m, "
@@ -175,12 +176,12 @@ class EarlyRule:
         )
         if feasible and share >= self.shadow:  # likely enough: move towards the likely crossings
             target, goal = ctl.judge.shadow_target(feasible, t_now, q, qdot)
-            if ctl.plan is None:
+            if ctl.plans.plan is None:
                 ctl.q_goal = goal
-            ctl.active = ctl.shadowing = True
-            if ctl.pending is None:  # unless the solver is still busy with the last plan
+            ctl.phase = Phase.SHADOWING
+            if not ctl.plans.busy:  # unless the solver is still busy with the last plan
                 ctl.cycle(t_now, q, qdot, target)
-        elif ctl.shadowing:
+        elif ctl.phase is Phase.SHADOWING:
             ctl.stop(q)
 
 

@@ -35,12 +35,8 @@ package is missing, Sphinx's default, MathJax from its CDN, is used and the buil
 
 from __future__ import annotations
 
-import contextlib
 import json
-import os
-import re
 import shutil
-import signal
 import subprocess
 import sys
 import tempfile
@@ -48,11 +44,11 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+
+from lesson_lib.course.api_reference import API_CONF, API_PACKAGES, DOCSTRINGS_CONF, OPTIONAL_IMPORTS, api_pages
+from lesson_lib.course.execution import SiteError, execute_all
 
 ROOT = Path(__file__).resolve().parents[2]  # the checkout: notebooks/, exercises/, docs/, REFERENCES.md
-CELL_TIMEOUT_S = {"full": 900, "test": 120}  # a cell of the full sweeps takes minutes; in test mode, seconds
-ATTEMPTS = 2  # a notebook whose cell times out is run once more, in a fresh kernel (see execute_notebook)
 
 CONF_PY = """\
 project = "Intercepting a thrown ball with a planar arm and MPC"
@@ -68,28 +64,6 @@ myst_heading_anchors = 3
 autodoc_member_order = "bysource"
 autodoc_default_options = {"members": True, "show-inheritance": True, "ignore-module-all": True}
 """
-
-# The library's docstrings are written to be read as text (|v| for a norm, an indented formula
-# under a sentence), with reStructuredText's ``literals`` here and there: readable_docstring.
-DOCSTRINGS_CONF = """
-from lesson_lib.course.site import readable_docstring
-
-def setup(app):
-    app.connect("autodoc-process-docstring", readable_docstring)
-"""
-
-# The API pages import the library: its packages first, from the top of the module map down
-# (each imports only the ones below it), so that no module is first imported half-way down a
-# chain; pybullet's build banner is silenced by lesson_lib.world.sim, imported among them.
-# An optional dependency that is not installed (the grading's, the cluster's) is mocked, so
-# that the site extra alone builds the pages.
-API_CONF = """
-import importlib, importlib.util
-for _name in {packages!r}:
-    importlib.import_module("lesson_lib." + _name)
-autodoc_mock_imports = [m for m in {optional!r} if importlib.util.find_spec(m) is None]
-"""
-
 
 # MathJax 3's SVG output: one script, its glyphs drawn as paths (no web fonts to load)
 MATHJAX_CONF = """
@@ -116,90 +90,12 @@ def offline_mathjax(static: Path) -> str | None:
 
 
 DOC_PAGES = ["guide", "reference", "effects", "results", "performance", "architecture", "limitations"]
+
+
 # the public sub-packages, from the top of the module map down (lesson_lib/__init__.py)
-API_PACKAGES = ["grading", "campaign", "viz", "loop", "world", "control", "mpc", "estimation", "sensing", "core"]
-OPTIONAL_IMPORTS = ["dask", "distributed", "otter", "IPython", "yaml", "ipywidgets", "nbformat"]
-
-
-def _parses_cleanly(text: str) -> bool:
-    """Whether docutils reads ``text`` as reStructuredText without a warning or an error."""
-    import docutils.core
-    import docutils.nodes
-
-    settings = {"report_level": 5, "halt_level": 5, "warning_stream": False, "file_insertion_enabled": False}
-    tree = docutils.core.publish_doctree(text, settings_overrides=settings)
-    return not any(m["level"] >= 2 for m in tree.findall(docutils.nodes.system_message))
-
-
-def readable_docstring(app: Any, what: str, name: str, obj: Any, options: Any, lines: list[str]) -> None:
-    """Sphinx's ``autodoc-process-docstring`` hook: a docstring is shown as reStructuredText
-    when it parses as such without a complaint (a ``|`` escaped first: in these docstrings
-    ``|v|`` is a norm, never a substitution), else verbatim, as a literal block.  So no page
-    misrenders a docstring and the build has no warning to hide."""
-    text = "\n".join(lines)
-    if not text.strip():
-        return
-    pieces = re.split(r"(``.+?``)", text)  # the literals kept as they are
-    escaped = "".join(p if p.startswith("``") else re.sub(r"(?<!\\)\|", r"\|", p) for p in pieces)
-    if _parses_cleanly(escaped):
-        lines[:] = escaped.splitlines()
-    else:
-        lines[:] = ["::", "", *("    " + ln for ln in text.splitlines()), ""]
-
-
-def package_modules(package: str) -> list[str]:
-    """The modules of ``lesson_lib.<package>`` as they are now (found on disk, not imported),
-    in name order; ``__main__`` and private modules left out (importing the first runs it)."""
-    import importlib.util
-    import pkgutil
-
-    spec = importlib.util.find_spec(f"lesson_lib.{package}")
-    if spec is None or not spec.submodule_search_locations:
-        raise SiteError(f"no package lesson_lib.{package} to document")
-    found = pkgutil.iter_modules(list(spec.submodule_search_locations))
-    return sorted(f"lesson_lib.{package}.{m.name}" for m in found if not m.name.startswith("_"))
-
-
-def _rst_title(text: str, underline: str) -> str:
-    return f"{text}\n{underline * len(text)}\n"
-
-
-def api_pages(folder: Path) -> list[str]:
-    """Write the API reference into ``folder``: an index and one reStructuredText page per
-    public sub-package (its docstring, then each of its modules with its members, from the
-    docstrings, by ``sphinx.ext.autodoc``).  Returns the pages' names, index first."""
-    folder.mkdir(parents=True, exist_ok=True)
-    names = []
-    for package in API_PACKAGES:
-        name = f"lesson_lib.{package}"
-        parts = [
-            _rst_title(f"``{name}``", "="),
-            f".. automodule:: {name}\n   :no-members:\n",
-        ]
-        for module in package_modules(package):
-            parts += [_rst_title(f"``{module}``", "-"), f".. automodule:: {module}\n"]
-        (folder / f"{name}.rst").write_text("\n".join(parts))
-        names.append(name)
-    index = [
-        _rst_title("API reference", "="),
-        "Generated from the docstrings when the site is built: one page per sub-package, in the order of the "
-        "module map below (each package imports only those after it).\n",
-        ".. automodule:: lesson_lib\n   :no-members:\n",
-        ".. toctree::\n   :maxdepth: 1\n",
-        *[f"   {n}" for n in names],
-        "",
-    ]
-    (folder / "index.rst").write_text("\n".join(index))
-    return ["index", *names]
-
-
 def doc_pages(root: Path) -> list[Path]:
     """The course's pages in ``root``/docs that exist, in the order of ``DOC_PAGES``."""
     return [root / "docs" / f"{name}.md" for name in DOC_PAGES if (root / "docs" / f"{name}.md").is_file()]
-
-
-class SiteError(RuntimeError):
-    """The site could not be built; the message says which step and why."""
 
 
 @dataclass
@@ -229,114 +125,6 @@ def lesson_notebooks(root: Path = ROOT) -> list[Path]:
 
 def exercise_notebooks(root: Path = ROOT) -> list[Path]:
     return sorted((root / "exercises" / "student").glob("[0-9][0-9]_*.ipynb"))
-
-
-def execute_notebook(src: Path, dst: Path, full: bool) -> None:
-    """Run ``src`` top to bottom in a fresh kernel (in its own folder, as a student would)
-    and write it with its outputs to ``dst``; a cell that raises stops the build.  The
-    kernel gets test mode (or not) in its own environment.
-
-    A cell that outlives its time limit is a hang, not a result: the notebook is run once
-    more in a fresh kernel, and a second hang stops the build.  (Executing lesson 01 has
-    now and then stopped with its kernel idle and the client still waiting, a message
-    lost between the two; a fresh kernel has always finished it.)"""
-    import nbformat
-    from nbclient import NotebookClient
-    from nbclient.exceptions import CellExecutionError, CellTimeoutError, DeadKernelError
-
-    env = dict(os.environ, LESSON_LIB_TEST_MODE="0" if full else "1")
-    # a student's kernel: one that inherits pytest's marker stops forwarding C-level output
-    # (ipykernel), and lesson 01 then never finished when the site was built from the tests
-    env.pop("PYTEST_CURRENT_TEST", None)
-    limit = CELL_TIMEOUT_S["full" if full else "test"]
-    for attempt in range(1, ATTEMPTS + 1):
-        nb = nbformat.read(src, as_version=4)
-        client = NotebookClient(
-            nb, timeout=limit, kernel_name="python3", resources={"metadata": {"path": str(src.parent)}}
-        )
-        try:
-            client.execute(env=env)
-            break
-        except CellExecutionError as exc:
-            last = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).strip().splitlines()[-1]  # without the terminal's colours
-            raise SiteError(f"{src.name} failed while executing: {last}") from None
-        except (CellTimeoutError, DeadKernelError) as exc:
-            what = "its kernel died" if isinstance(exc, DeadKernelError) else f"a cell did not finish in {limit} s"
-            if attempt == ATTEMPTS:
-                raise SiteError(f"{src.name}: {what}, twice") from None
-            print(f"site: {src.name}: {what}; running it again", file=sys.stderr, flush=True)
-    nbformat.write(nb, dst)
-
-
-def execute_all(paths: Sequence[Path], folder: Path, full: bool, workers: int) -> None:
-    """``execute_notebook`` for each of ``paths`` into ``folder``, ``workers`` at a time, each
-    in a Python process of its own (``python -m lesson_lib.course.site NOTEBOOK OUT``) with a
-    student's environment: nothing of the process that builds (a test runner, say) reaches
-    the kernels.  What each prints goes to a file, so that none can block on a full pipe.
-
-    A slot that frees is refilled at once.  The first failure stops the others and is
-    reported, with its error or the end of what its process printed; an exception here (a
-    signal, say) stops them too: no process is left running."""
-    env = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
-    pending = list(paths)
-    running: dict[Path, tuple[subprocess.Popen, Any]] = {}
-    failures: dict[Path, str] = {}
-    try:
-        while running or (pending and not failures):
-            while pending and not failures and len(running) < max(1, workers):
-                path = pending.pop(0)
-                cmd = [sys.executable, "-m", "lesson_lib.course.site", str(path), str(folder / path.name)]
-                log = tempfile.TemporaryFile("w+")
-                proc = subprocess.Popen(
-                    cmd + (["--full"] if full else []),
-                    env=env,
-                    stdin=subprocess.DEVNULL,
-                    stdout=log,
-                    stderr=log,
-                    start_new_session=True,  # a signal meant for the build reaches it only through _stop
-                )
-                running[path] = (proc, log)
-            time.sleep(0.1)
-            for path, (proc, log) in list(running.items()):
-                if proc.poll() is None:
-                    continue
-                del running[path]
-                with log:
-                    log.seek(0)
-                    printed = log.read()
-                said = [ln.removeprefix("site: ") for ln in printed.splitlines() if ln.startswith("site: ")]
-                if proc.returncode != 0:
-                    tail = "\n".join(printed.strip().splitlines()[-15:])
-                    failures[path] = said[-1] if said else f"{path.name}: exit code {proc.returncode}:\n{tail}"
-                else:
-                    for line in said:  # what went wrong on the way (a hang, run again)
-                        print(f"site: {line}", file=sys.stderr)
-            if failures:  # the others are stopped, not failed: they are not reported
-                for proc, log in running.values():
-                    _stop(proc)
-                    log.close()
-                running.clear()
-    finally:
-        for proc, log in running.values():
-            _stop(proc)
-            log.close()
-    for path in paths:  # in the order given, if two ended failing in the same round
-        if path in failures:
-            raise SiteError(failures[path])
-
-
-def _stop(proc: subprocess.Popen, grace_s: float = 10.0) -> None:
-    """End a notebook's process: SIGINT first (nbclient then shuts its kernel down), and
-    SIGKILL for its whole process group if it is still there after ``grace_s``."""
-    if proc.poll() is not None:
-        return
-    proc.send_signal(signal.SIGINT)
-    try:
-        proc.wait(timeout=grace_s)
-    except subprocess.TimeoutExpired:
-        with contextlib.suppress(ProcessLookupError):
-            os.killpg(proc.pid, signal.SIGKILL)
-        proc.wait()
 
 
 def _first_heading_and_objective(path: Path) -> tuple[str, str]:
@@ -448,7 +236,10 @@ def build_site(
         shutil.copy(root / "REFERENCES.md", staging / "REFERENCES.md")
         if pages:  # the pages and what they show (the architecture's diagram, the demo's picture)
             shutil.copytree(root / "docs", staging / "docs")
-        build.api = [f"api/{name}" for name in api_pages(staging / "api")]
+        try:
+            build.api = [f"api/{name}" for name in api_pages(staging / "api")]
+        except LookupError as exc:
+            raise SiteError(str(exc)) from exc
         mathjax = offline_mathjax(staging / "_static")
         build.offline_math = mathjax is not None
         api_conf = API_CONF.format(packages=API_PACKAGES, optional=OPTIONAL_IMPORTS)
@@ -484,19 +275,3 @@ def _replaceable(out: Path) -> None:
         raise SiteError(f"{out} is a file, not a folder for the site")
     if any(out.iterdir()) and not (out / MARKER).is_file():
         raise SiteError(f"refusing to replace {out}: it is not empty and not a site this command built")
-
-
-def _execute_one(argv: Sequence[str]) -> int:
-    """``python -m lesson_lib.course.site NOTEBOOK OUT [--full]``: one notebook executed, for
-    ``execute_all``; a failure is printed as its last line."""
-    (*paths,) = [a for a in argv if a != "--full"]
-    try:
-        execute_notebook(Path(paths[0]), Path(paths[1]), "--full" in argv)
-    except SiteError as exc:
-        print(f"site: {exc}", flush=True)
-        return 1
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(_execute_one(sys.argv[1:]))

@@ -15,12 +15,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lesson_lib.control.log import EstimateRecord, SolveRecord
+from lesson_lib.control.log import ControlLog, EstimateRecord
 from lesson_lib.core.ballistics import BallState
 from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.loop.config import describe_world, policy_name
 from lesson_lib.mpc.feasibility import Feasibility
-from lesson_lib.mpc.plans import MPCResult
 from lesson_lib.world.referee import TrueCrossing
 
 if TYPE_CHECKING:
@@ -68,9 +67,11 @@ class EpisodeRecord:
         return asdict(self)
 
 
-@dataclass
-class Episode:
-    """Everything one throw produced: time series, estimates, plans, solves and outcome."""
+@dataclass(kw_only=True)
+class Episode(ControlLog):
+    """Everything one throw produced: what the controller decided and did (the fields of the
+    ``ControlLog`` it is: estimates, plans, solves, the decision; the controller writes
+    them here as it goes), the world's time series, and the outcome."""
 
     throw: BallState
     seed: int
@@ -89,15 +90,6 @@ class Episode:
     n_dropped_observations: int = 0
     n_frames: int = 0  # frames the camera captured
     n_frames_lost: int = 0  # of those, lost before they reached the controller
-    estimates: list[EstimateRecord] = field(default_factory=list)
-    plans: list[tuple[float, MPCResult]] = field(default_factory=list)
-    solves: list[SolveRecord] = field(default_factory=list)
-    decision: Feasibility | None = None
-    feasibility: Feasibility | None = None
-    decided_at: float | None = None
-    frozen_at: float | None = None
-    abandoned_at: float | None = None
-    best_effort_solves: int = 0
     outcome: Outcome = Outcome.ERROR
     reason: Reason = Reason.ERROR
     message: str = ""

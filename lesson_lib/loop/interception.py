@@ -139,7 +139,7 @@ class InterceptionLoop:
 
     def run(self, throw: BallState, seed: int = 0) -> Episode:
         """Run one throw to its end; never raises for a bad throw, it records why."""
-        episode = Episode(throw, seed, self.config, self.backend)
+        episode = Episode(throw=throw, seed=seed, config=self.config, backend=self.backend)
         try:
             self._execute(episode, np.random.default_rng(seed))
         except Exception as exc:  # a campaign must survive any one throw
@@ -153,7 +153,7 @@ class InterceptionLoop:
         referee.reset()
         if self.catch_judge is not None:
             self.catch_judge.reset()
-        controller.reset(self.new_estimator())
+        controller.reset(self.new_estimator(), log=ep)
         camera, stamp = self.camera, self.camera_config.stamp
         camera.reset()
         self._record(ep, np.zeros(3))
@@ -172,14 +172,13 @@ class InterceptionLoop:
                 if referee.finished(world.time):
                     break
         finally:
-            self._copy_log(ep)
+            self._copy_observations(ep)
             ep.n_frames, ep.n_frames_lost = camera.n_captured, camera.n_lost
-        log = controller.log
         verdict = referee.judge(
-            log.feasibility,
-            log.abandoned_at is not None,
-            bool(log.plans),
-            log.solves[-1].status if log.solves else None,
+            ep.feasibility,
+            ep.abandoned_at is not None,
+            bool(ep.plans),
+            ep.solves[-1].status if ep.solves else None,
             cfg.t_max_s,
         )
         ep.outcome, ep.reason, ep.message = verdict.outcome, verdict.reason, verdict.message
@@ -190,15 +189,15 @@ class InterceptionLoop:
     def _judge_truth(self, ep: Episode) -> None:
         """What the check says of the true crossing: from the start at t = 0 (the
         all-knowing bound), and from the controller's decision (its time and state)."""
-        cfg, log = self.config, self.controller.log
+        cfg = self.config
         q0 = np.array(cfg.q_start, dtype=float)
         ep.all_knowing = verdict_on_truth(
             self.arm, ep.crossing, 0.0, q0, np.zeros(3), cfg.mpc, cfg.failsafe_time_s, cfg.hit_radius
         )
-        if log.decided_at is not None and log.decision_state is not None:
-            q, qdot = log.decision_state[:3], log.decision_state[3:]
+        if ep.decided_at is not None and ep.decision_state is not None:
+            q, qdot = ep.decision_state[:3], ep.decision_state[3:]
             ep.truth_at_decision = verdict_on_truth(
-                self.arm, ep.crossing, log.decided_at, q, qdot, cfg.mpc, cfg.failsafe_time_s, cfg.hit_radius
+                self.arm, ep.crossing, ep.decided_at, q, qdot, cfg.mpc, cfg.failsafe_time_s, cfg.hit_radius
             )
 
     def _record(self, ep: Episode, qdot_cmd: np.ndarray) -> None:
@@ -223,11 +222,10 @@ class InterceptionLoop:
             if judge.start(world.time, ep.crossing.t if ep.crossing else None, touching) is not None:
                 judge.watch(world.time, ball, ee, float(q[1] + q[2]), touching, rel)
 
-    def _copy_log(self, ep: Episode) -> None:
-        log, estimator = self.controller.log, self.controller.estimator
-        ep.estimates, ep.plans, ep.solves = log.estimates, log.plans, log.solves
-        ep.decision, ep.feasibility, ep.decided_at = log.decision, log.feasibility, log.decided_at
-        ep.frozen_at, ep.abandoned_at, ep.best_effort_solves = log.frozen_at, log.abandoned_at, log.best_effort_solves
+    def _copy_observations(self, ep: Episode) -> None:
+        """The observations the estimator kept, and how many it dropped (the controller's
+        decisions are in the episode already: it is the controller's log)."""
+        estimator = self.controller.estimator
         if estimator is not None:
             t, p = estimator.observations()
             ep.obs_t, ep.obs_p = t.tolist(), list(p.copy())
