@@ -30,7 +30,7 @@ def test_the_drag_constant_is_the_tennis_ball_s():
 def test_pybullet_decelerates_the_ball_by_the_model_s_amount(arm):
     """After 1 s in PyBullet with the drag force, the ball is where the discrete model puts
     it (to 1e-12), and well short of where it would be in vacuum."""
-    with World(arm, drag_k=DRAG_K) as world:
+    with World(arm, forces=[AirDrag(DRAG_K)]) as world:
         world.reset(np.array(START_POSE), DEMO_THROW)
         for _ in range(240):
             world.step()

@@ -78,13 +78,20 @@ class LatencyConfig:
         """Where a late plan's clock starts: where it was planned from, or on arrival."""
         return acts_at if self.from_start else t_plan
 
-    def describe(self) -> str:
+    def describe(self, config: object = None) -> str | None:
+        """One line, or None for a latency of nothing."""
+        if self.seconds == 0 and not self.measured:
+            return None
         amount = " + ".join(
             ([f"{1e3 * self.seconds:g} ms"] if self.seconds > 0 else [])
             + (["the measured solve time"] if self.measured else [])
         )
         how = {"compensated": "compensated", "time-stamped": "uncompensated", "from-start": "played from its start"}
-        return f"latency {amount or '0 ms'} ({how[self.handling]})"
+        return f"latency {amount} ({how[self.handling]})"
+
+    @staticmethod
+    def absent_json() -> dict[str, object]:
+        return NO_LATENCY.to_json()
 
     def to_json(self) -> dict[str, object]:
         return {

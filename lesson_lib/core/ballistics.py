@@ -16,7 +16,9 @@ the write-up's T_cross = -y0 / vy), provided vy moves it towards the plane.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -162,8 +164,26 @@ class AirDrag:
         if not isinstance(self.k, (int, float)) or not math.isfinite(self.k) or not self.k > 0:
             raise ValueError(f"AirDrag.k must be a finite number > 0 (1/m), got {self.k!r}")
 
-    def describe(self) -> str:
-        return "air drag" if self.k == DRAG_K else f"air drag (k = {self.k:g} 1/m)"
+    def acceleration(self, v: Sequence[float]) -> np.ndarray:
+        """The drag's acceleration at velocity v: -k |v| v (m/s^2; ``BallForce``)."""
+        return drag_acceleration(v, self.k)
+
+    def describe(self, config: object = None) -> str:
+        what = "air drag" if self.k == DRAG_K else f"air drag (k = {self.k:g} 1/m)"
+        estimator = getattr(config, "estimator", None)
+        return what if estimator is None else f"{what} (estimator {estimator})"
+
+    @staticmethod
+    def absent_json() -> dict[str, object]:
+        return {"ball_drag": False}
 
     def to_json(self) -> dict[str, object]:
         return {"ball_drag": True}
+
+
+@runtime_checkable
+class BallForce(Protocol):
+    """A part that pushes the ball (``AirDrag``): its acceleration (m/s^2) at velocity v,
+    which the world applies as the force m a before every step."""
+
+    def acceleration(self, v: Sequence[float]) -> np.ndarray: ...

@@ -12,7 +12,7 @@ from dataclasses import dataclass, replace
 
 from lesson_lib.control.latency import NO_LATENCY, LatencyConfig
 from lesson_lib.control.rules import DecisionRule, EarlyRule, WindowRule
-from lesson_lib.core.ballistics import PHYSICS_DT, AirDrag
+from lesson_lib.core.ballistics import PHYSICS_DT, AirDrag, BallForce
 from lesson_lib.core.scenarios import (
     FAILSAFE_TIME_S,
     GRAVITY_PRIOR_STD,
@@ -29,14 +29,19 @@ from lesson_lib.sensing.camera import IDEAL_CAMERA, CameraConfig
 from lesson_lib.world.catch_judge import CatchConfig
 from lesson_lib.world.motors import Motors, TorqueMotors, VelocityMotors
 
-PARTS = {  # the typed parts: field -> the types it accepts (None: the part is absent)
+# the typed parts of the world: field -> the types it accepts (None: the part is absent).  Each
+# part validates itself, says in one line what it changes (``describe(config)``, None when
+# nothing), writes its JSON (``to_json``; an absent part's class its ``absent_json``), and a
+# part that pushes the ball (``BallForce``) is applied by the world: a new effect is a part
+# and an entry here (its field below) and in ``EFFECTS``.
+WORLD_PARTS = {
     "camera": (CameraConfig, type(None)),
     "latency": (LatencyConfig, type(None)),
     "drag": (AirDrag, type(None)),
     "motors": (VelocityMotors, TorqueMotors),
     "catching": (CatchConfig, type(None)),
-    "decision": (WindowRule, EarlyRule),
 }
+PARTS = {**WORLD_PARTS, "decision": (WindowRule, EarlyRule)}
 
 
 @dataclass(frozen=True)
@@ -169,6 +174,14 @@ class LoopConfig:
         """Physics steps in the observation window: 0.15 s x 240 Hz = 36."""
         return max(1, round(self.observation_window_s / PHYSICS_DT))
 
+    def world_parts(self) -> list[object]:
+        """The world's parts that are present, in the order of ``WORLD_PARTS``."""
+        return [part for name in WORLD_PARTS if (part := getattr(self, name)) is not None]
+
+    def ball_forces(self) -> list[BallForce]:
+        """What pushes the ball besides gravity: the parts that are ``BallForce`` s."""
+        return [part for part in self.world_parts() if isinstance(part, BallForce)]
+
     def meeting_backends(self) -> tuple[str, str | None]:
         """The solvers of the MPC that meets the ball, and of its fall-back: the catching MPC's
         when a catching arm matches the ball's velocity, else the interception MPC's."""
@@ -235,16 +248,14 @@ EFFECTS: tuple[Effect, ...] = (
         "camera",
         "60 Hz camera, 30 ms delay",
         lambda c, comp: replace(c, camera=CameraConfig(60.0, 0.03, frame_time=_frame_time(comp))),
-        lambda c: (
-            c.camera is not None and (c.camera.rate_hz is not None or c.camera.delay_s > 0 or c.camera.drop_rate > 0)
-        ),
+        lambda c: c.camera is not None and c.camera.describe() is not None,
         lambda c: replace(c, camera=replace(c.camera or IDEAL_CAMERA, frame_time=_frame_time(False))),
     ),
     Effect(
         "latency",
         "30 ms compute latency",
         lambda c, comp: replace(c, latency=LatencyConfig(0.03, handling=_handling(comp))),
-        lambda c: c.latency is not None and (c.latency.seconds > 0 or c.latency.measured),
+        lambda c: c.latency is not None and c.latency.describe() is not None,
         lambda c: replace(c, latency=replace(c.latency or NO_LATENCY, handling=_handling(False))),
     ),
     Effect(
@@ -307,29 +318,19 @@ WORLDS: dict[str, Callable[[LoopConfig], LoopConfig]] = {"ideal": lambda c: c, "
 
 def describe_world(config: LoopConfig) -> str:
     """One line naming the real-world effects a configuration has on and how each is
-    handled ("ideal" when none is)."""
-    on = set(active_effects(config))
-    parts = [
-        config.camera.describe() if "camera" in on and config.camera else None,
-        config.latency.describe() if "latency" in on and config.latency else None,
-        f"{config.drag.describe()} (estimator {config.estimator})" if config.drag else None,
-        config.motors.describe(),
-    ]
-    words = [p for p in parts if p]
+    handled ("ideal" when none is): each part's own words."""
+    words = [line for part in config.world_parts() if (line := part.describe(config))]
     return "; ".join(words) if words else "ideal"
 
 
 def world_json(config: LoopConfig) -> dict[str, object]:
     """The real-world effects a configuration switches on, as the campaign JSON's ``world``:
-    each part's own fields (an absent part writes its ideal values)."""
-    return {
-        **(config.camera or IDEAL_CAMERA).to_json(),
-        **(config.latency or NO_LATENCY).to_json(),
-        **(config.drag.to_json() if config.drag else {"ball_drag": False}),
-        **config.motors.to_json(),
-        "estimator": config.estimator,
-        **(config.catching.to_json() if config.catching else {"catching": False, "catch_matching": None}),
-    }
+    each part's own fields (an absent part, its class's ``absent_json``), and the estimator."""
+    world: dict[str, object] = {}
+    for name, kinds in WORLD_PARTS.items():
+        part = getattr(config, name)
+        world |= part.to_json() if part is not None else kinds[0].absent_json()
+    return world | {"estimator": config.estimator}
 
 
 __all__ = [  # the configuration and its parts, so that a lesson imports them from one place

@@ -78,7 +78,7 @@ class InterceptionLoop:
         self.new_estimator = estimator if estimator is not None else self._default_estimator
         self.world = World(
             self.arm,
-            drag_k=config.drag.k if config.drag else 0.0,
+            forces=config.ball_forces(),
             motors=config.motors.mode,
             catching=catching is not None,
         )

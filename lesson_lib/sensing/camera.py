@@ -111,11 +111,18 @@ class CameraConfig:
         """The time the estimator is given for ``frame``."""
         return FRAME_TIMES[self.frame_time](frame)
 
-    def describe(self) -> str:
+    def describe(self, config: object = None) -> str | None:
+        """One line, or None for a camera that changes nothing (every step, at once, none lost)."""
+        if self.rate_hz is None and self.delay_s == 0 and self.drop_rate == 0:
+            return None
         rate = "every step" if self.rate_hz is None else f"{self.rate_hz:g} Hz"
         return (
             f"camera {rate}, {1e3 * self.delay_s:g} ms late, {100 * self.drop_rate:g} % lost ({self.frame_time} times)"
         )
+
+    @staticmethod
+    def absent_json() -> dict[str, object]:
+        return IDEAL_CAMERA.to_json()
 
     def to_json(self) -> dict[str, object]:
         return {

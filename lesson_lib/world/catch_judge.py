@@ -65,8 +65,12 @@ class CatchConfig:
         """The catching MPC meets the ball moving with it (else the interception MPC does)."""
         return self.matching != "off"
 
-    def describe(self) -> str:
-        return f"catcher on the arm (velocity matching {self.matching})"
+    def describe(self, config: object = None) -> str | None:
+        return None  # the catcher is the task, not a world effect: the demo's report has its own line
+
+    @staticmethod
+    def absent_json() -> dict[str, object]:
+        return {"catching": False, "catch_matching": None}
 
     def to_json(self) -> dict[str, object]:
         return {"catching": True, "catch_matching": self.matching}

@@ -158,7 +158,7 @@ class VelocityMotors:
     def build(self, arm: ArmModel, inverse_dynamics: InverseDynamics, q_start: np.ndarray) -> VelocityDrive:
         return VelocityDrive()
 
-    def describe(self) -> str | None:
+    def describe(self, config: object = None) -> str | None:
         return None  # nothing to say: the ideal world's motors
 
     def to_json(self) -> dict[str, object]:
@@ -189,7 +189,7 @@ class TorqueMotors:
             TorqueController(arm, inverse_dynamics, self.feedforward, self.effort_scale, q_nominal=q_start)
         )
 
-    def describe(self) -> str | None:
+    def describe(self, config: object = None) -> str | None:
         scale = "" if self.effort_scale == 1.0 else f" x {self.effort_scale:g}"
         return f"torque motors{scale} ({'computed torque' if self.feedforward else 'plain PD'})"
 

@@ -14,11 +14,11 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 
 import numpy as np
 
-from lesson_lib.core.ballistics import GRAVITY, PHYSICS_DT, BallState, drag_acceleration
+from lesson_lib.core.ballistics import GRAVITY, PHYSICS_DT, BallForce, BallState
 from lesson_lib.core.robot import BALL_URDF, END_EFFECTOR_LINK, JOINT_NAMES, ArmModel, urdf_path
 from lesson_lib.world.motors import MOTORS
 
@@ -59,20 +59,21 @@ class World:
         arm: ArmModel,
         dt: float = PHYSICS_DT,
         max_force: float = IDEAL_MOTOR_FORCE,
-        drag_k: float = 0.0,
+        forces: Sequence[BallForce] = (),
         motors: str = "velocity",
         catching: bool = False,
     ):
-        """``drag_k``: quadratic air drag on the ball, the acceleration -drag_k |v| v applied as
-        a force before every step (0: vacuum, the write-up's world; ``ballistics.DRAG_K`` for
-        the course's ball in air).  ``motors``: ``"velocity"`` (the write-up's ideal servos,
+        """``forces``: what pushes the ball besides gravity (``BallForce``: ``AirDrag()``, say),
+        each acceleration at the velocity at the start of a step applied as the force m a
+        before it (none: vacuum, the write-up's world).  ``motors``: ``"velocity"`` (the write-up's ideal servos,
         ``command``) or ``"torque"`` (the motors give the torques of ``apply_torques``, and
         nothing else moves the joints).  ``catching``: the ball collides (with the catcher of
         ``robot.CATCHER_URDF``, the only part of the arm with collision shapes) instead of
         flying through the arm."""
         if motors not in MOTORS:
             raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTORS)}")
-        self.arm, self.dt, self.max_force, self.drag_k, self.motors = arm, dt, max_force, drag_k, motors
+        self.arm, self.dt, self.max_force, self.motors = arm, dt, max_force, motors
+        self.forces = tuple(forces)
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
         c = self.client
@@ -133,11 +134,14 @@ class World:
 
     # --------------------------------------------------------------- stepping
     def step(self) -> None:
-        if self.drag_k > 0.0:  # F = m a_drag, from the velocity at the start of the step
+        if self.forces:  # F = m a, from the velocity at the start of the step
             c = self.client
             for body in self._balls:
                 v = pb.getBaseVelocity(body, physicsClientId=c)[0]
-                force = (self.ball_mass * drag_acceleration(v, self.drag_k)).tolist()
+                a = self.forces[0].acceleration(v)
+                for more in self.forces[1:]:
+                    a = a + more.acceleration(v)
+                force = (self.ball_mass * a).tolist()
                 position = pb.getBasePositionAndOrientation(body, physicsClientId=c)[0]
                 pb.applyExternalForce(body, -1, force, position, pb.WORLD_FRAME, physicsClientId=c)
         pb.stepSimulation(physicsClientId=self.client)
