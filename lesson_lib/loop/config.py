@@ -11,7 +11,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from lesson_lib.control.latency import NO_LATENCY, LatencyConfig
-from lesson_lib.control.rules import DecisionRule, EarlyRule, WindowRule
+from lesson_lib.control.rules import DECISION_RULES, DecisionRule, EarlyRule, WindowRule
 from lesson_lib.core.ballistics import PHYSICS_DT, AirDrag, BallForce
 from lesson_lib.core.scenarios import (
     FAILSAFE_TIME_S,
@@ -27,7 +27,7 @@ from lesson_lib.mpc.backends import BACKENDS, DEFAULT_BACKEND
 from lesson_lib.mpc.config import MPCConfig
 from lesson_lib.sensing.camera import IDEAL_CAMERA, CameraConfig
 from lesson_lib.world.catch_judge import CatchConfig
-from lesson_lib.world.motors import Motors, TorqueMotors, VelocityMotors
+from lesson_lib.world.motors import MOTORS, Motors, TorqueMotors, VelocityMotors
 
 # the typed parts of the world: field -> the types it accepts (None: the part is absent).  Each
 # part validates itself, says in one line what it changes (``describe(config)``, None when
@@ -38,10 +38,10 @@ WORLD_PARTS = {
     "camera": (CameraConfig, type(None)),
     "latency": (LatencyConfig, type(None)),
     "drag": (AirDrag, type(None)),
-    "motors": (VelocityMotors, TorqueMotors),
+    "motors": tuple(MOTORS.values()),
     "catching": (CatchConfig, type(None)),
 }
-PARTS = {**WORLD_PARTS, "decision": (WindowRule, EarlyRule)}
+PARTS = {**WORLD_PARTS, "decision": tuple(DECISION_RULES.values())}
 
 
 @dataclass(frozen=True)
