@@ -10,7 +10,7 @@ Each sub-package is one role; imports run one way, from the top of this list dow
     campaign/    many throws (serial, worker processes, Dask), their summary and tables, the benchmark
     viz/         plots, meshcat scenes and animations, the classroom panel (read records only)
     loop/        the configuration, the loop that wires world, controller and referee, the episode record
-    world/       the PyBullet world, the motors, the referee and the catch judge: the only readers of the truth
+    world/       the PyBullet world, the motors, the referee and the catch judge (the modules that read the truth)
     control/     the interceptor: decide, re-plan, command; it never sees the simulator
     mpc/         one OCP transcription; fixed-time, closest-approach, free-time and catching MPC;
                  solver back-ends; the feasibility check

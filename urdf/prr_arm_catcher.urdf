@@ -18,10 +18,10 @@
   when the arm is torque-controlled (lesson 10).  Each is the largest force or torque the
   MPC's box limits can ask for anywhere in the workspace (the arm's inverse dynamics with
   these inertias at every corner of the velocity and acceleration boxes: 73 N, 48.5 N m and
-  12.1 N m, lesson_lib.motors.torque_envelope) with a third more on top for the feedback
+  12.1 N m, lesson_lib.world.motors.torque_envelope) with a third more on top for the feedback
   that corrects tracking errors: 100 N, 65 N m, 16 N m.  For scale: a Franka Panda's larger
   joints give 87 N m, its wrist joints 12 N m.  The write-up's ideal velocity-controlled
-  motors ignore them (they push with up to 500, lesson_lib.sim.IDEAL_MOTOR_FORCE).
+  motors ignore them (they push with up to 500, lesson_lib.world.sim.IDEAL_MOTOR_FORCE).
 -->
 <robot name="prr_arm">
   <material name="rail_grey"><color rgba="0.55 0.55 0.6 1"/></material>

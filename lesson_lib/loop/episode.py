@@ -30,7 +30,7 @@ if TYPE_CHECKING:
 @dataclass(frozen=True)
 class EpisodeRecord:
     """One throw as a campaign keeps it (world coordinates, metres, seconds); the JSON
-    schema is documented field by field in the README."""
+    schema is documented field by field in docs/reference.md."""
 
     seed: int
     p0: list[float]
