@@ -14,13 +14,13 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_wheel_holds_every_module_and_the_urdfs(tmp_path):
     # build from a clean copy: a stale build/ folder would hide a package missing from pyproject
     source = tmp_path / "src"
-    shutil.copytree(
-        ROOT,
-        source,
-        ignore=shutil.ignore_patterns(
-            "build", "*.egg-info", ".venv", "venv", ".git", "__pycache__", "notebooks", "exercises"
-        ),
-    )
+    anywhere = shutil.ignore_patterns("build", "*.egg-info", ".venv", "venv", ".git", "__pycache__")
+
+    def ignore(folder: str, names: list[str]) -> set[str]:
+        at_root = {"notebooks", "exercises"} & set(names) if Path(folder) == ROOT else set()
+        return set(anywhere(folder, names)) | at_root  # lesson_lib/grading/exercises/ is a package: kept
+
+    shutil.copytree(ROOT, source, ignore=ignore)
     proc = subprocess.run(
         [sys.executable, "-m", "pip", "wheel", str(source), "--no-deps", "-q", "-w", str(tmp_path)],
         capture_output=True,
