@@ -444,3 +444,17 @@ def test_every_cited_work_is_in_the_bibliography():
     cited = {tag for path in sources for tag in CITATION.findall(path.read_text(encoding="utf-8"))}
     assert cited - entries == set(), f"cited but not in REFERENCES.md: {sorted(cited - entries)}"
     assert entries - cited - {"Write-up"} == set(), f"listed but cited nowhere: {sorted(entries - cited)}"
+
+
+def test_each_sub_package_names_its_modules():
+    """A sub-package's docstring is its map: it names every module in it (a module added or
+    renamed without its line fails here)."""
+    unnamed = []
+    for init in sorted(PACKAGE.glob("*/__init__.py")):
+        doc = ast.get_docstring(ast.parse(init.read_text())) or ""
+        for module in sorted(init.parent.glob("*.py")):
+            if module.stem.startswith("_"):
+                continue
+            if not re.search(rf"(^|\s|``){re.escape(module.stem)}(\s|``|$)", doc, re.MULTILINE):
+                unnamed.append(f"{init.parent.name}/{module.name}")
+    assert not unnamed, f"not named in their package's docstring: {unnamed}"

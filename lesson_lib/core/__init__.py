@@ -3,7 +3,8 @@ outcomes, the arm from its URDF, the joints' double integrator, the ball in flig
 
 scenarios   the start pose, the demo throw, the throw distribution, radii, the window
 outcomes    Outcome and Reason: the vocabulary of results
-robot       the arm from its URDF (the one URDF reader): FK (NumPy and CasADi), Jacobian, IK
+urdf        the one URDF reader: the joints in chain order, their origins, axes and limits, the links' visuals
+robot       the arm read from its URDF: FK (NumPy and CasADi), Jacobian, IK, reachable set
 dynamics    the joints' double integrator: one step, rollouts, the reachable interval
 ballistics  the ball in flight, PyBullet's integrator, air drag, the plane crossing
 files       output files checked before the work and written atomically

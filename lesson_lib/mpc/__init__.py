@@ -6,6 +6,8 @@ backends     the solver back-ends (opti-ipopt, ipopt, fatrop, sqp-qrqp), warm st
 plans        MPCResult (a plan and how to follow it between nodes), pack/unpack, warm-start guesses
 fixed_time   FixedTimeMPC: reach the crossing in exactly T (and its closest-approach variant)
 free_time    FreeTimeMPC: the write-up's first attempt, T a decision variable
+catching     CatchingMPC: meet the ball moving with it, then brake to rest (lesson 11)
+feasibility  the check before solving: can this crossing be met from this state in this time, and why not
 """
 
 from lesson_lib.core.dynamics import double_integrator_step

@@ -1,4 +1,5 @@
 """How the controller sees the ball.  Lessons 02 and 10.
 
-observer  the sensor's noisy observations, and the camera's rate, delay and lost frames
+observer  the sensor's noisy observations of the ball
+camera    the camera's rate, delay and lost frames, and CameraConfig, its part of LoopConfig
 """
