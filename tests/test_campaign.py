@@ -239,3 +239,12 @@ def test_every_backend_gives_the_same_answers(campaign, backend):
             assert abs(a.miss_m - b.miss_m) < 5e-4
             compared += 1
     assert compared >= 5, compared
+
+
+def test_a_catch_row_changes_the_catchers_fields_and_keeps_its_solvers():
+    from lesson_lib.campaign.run import _catch_way
+    from lesson_lib.world.catch_judge import CatchConfig
+
+    base = LoopConfig(catching=CatchConfig(backend="ipopt", fallback_backend=None))
+    way = _catch_way(base, {"catching": {"matching": "off"}, "hit_radius": 0.05})
+    assert way.catching == CatchConfig("off", "ipopt", None) and way.hit_radius == 0.05

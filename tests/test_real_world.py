@@ -14,6 +14,7 @@ import pytest
 
 from lesson_lib.campaign import degradation_configs, format_degradation, run_campaign
 from lesson_lib.control.latency import LatencyConfig
+from lesson_lib.control.rules import EarlyRule, WindowRule
 from lesson_lib.core.ballistics import AirDrag
 from lesson_lib.core.scenarios import DEMO_THROW
 from lesson_lib.loop import InterceptionLoop
@@ -22,6 +23,7 @@ from lesson_lib.loop.config import (
     LoopConfig,
     active_effects,
     describe_world,
+    policy_name,
     real_world,
     with_effects,
     with_policy,
@@ -156,3 +158,36 @@ def test_the_table_prints_a_dash_where_nothing_was_intercepted():
 
     row = PolicyRow("x", 3, 1, 0, 0, 2, 0, 0, 2, MissStats(None, None, None), None, None, None, 0.0, None)
     assert "| x | 2 | 0 (0.0 %) | 0 | 2 | - | - | - |" in format_degradation([row])
+
+
+def test_switching_an_effect_on_keeps_what_the_part_already_said():
+    """An effect sets its own fields of a part and keeps the others: a camera that loses
+    frames still loses them in the real world, torque motors keep their effort scale, a
+    measured latency stays measured, the air keeps its drag coefficient."""
+    mine = replace(
+        EARLY,
+        camera=CameraConfig(drop_rate=0.2),
+        motors=TorqueMotors(effort_scale=0.5),
+        latency=LatencyConfig(measured=True),
+        drag=AirDrag(0.03),
+    )
+    for compensated in (True, False):
+        config = with_effects(mine, list(EFFECT_NAMES), compensated)
+        assert config.camera.drop_rate == 0.2 and config.camera.rate_hz == 60.0
+        assert config.motors.effort_scale == 0.5 and config.motors.feedforward is compensated
+        assert config.latency.measured and config.latency.seconds == 0.03
+        assert config.drag == AirDrag(0.03)
+    assert real_world(mine, measured_latency=False).camera.drop_rate == 0.2
+    assert "20 % lost" in describe_world(real_world(mine)) and "x 0.5" in describe_world(real_world(mine))
+
+
+def test_a_policy_keeps_the_thresholds_of_a_rule_of_its_kind():
+    tuned = LoopConfig(decision=EarlyRule(commit=0.7, shadow=1.0))
+    assert with_policy(tuned, "early").decision == EarlyRule(0.7, 1.0)
+    assert policy_name(with_policy(tuned, "early")) == "early"
+    assert with_policy(tuned, "write-up").decision == WindowRule()  # another kind of rule: the policy's
+
+
+def test_the_drag_estimator_models_the_air_of_the_world(arm):
+    with InterceptionLoop(arm, LoopConfig(drag=AirDrag(0.03), estimator="drag")) as loop:
+        assert loop.new_estimator().k == 0.03

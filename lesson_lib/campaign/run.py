@@ -155,10 +155,19 @@ def catch_table(
     rows: Sequence[tuple[str, dict[str, Any]]] = CATCH_ROWS,
     progress: bool = False,
 ) -> list[CatchRow]:
-    """The same n throws and noise, caught each way of ``rows`` (label, LoopConfig fields;
-    the catcher is on, matching as a cost, unless the fields say otherwise)."""
+    """The same n throws and noise, caught each way of ``rows``: (label, LoopConfig fields),
+    where ``"catching"`` names fields of the catcher to change (``{"matching": "off"}``); the
+    catcher is the configuration's own (else ``CatchConfig()``, matching as a cost)."""
     base = replace(config, catching=config.catching or CatchConfig())
     return [
-        catch_row(label, run_campaign(n, seed, replace(base, **fields), workers=workers, progress=progress))
+        catch_row(label, run_campaign(n, seed, _catch_way(base, fields), workers=workers, progress=progress))
         for label, fields in rows
     ]
+
+
+def _catch_way(base: LoopConfig, fields: dict[str, Any]) -> LoopConfig:
+    """``base`` with a row's fields, the catcher's changed field by field."""
+    fields = dict(fields)
+    catcher = fields.pop("catching", {})
+    assert base.catching is not None
+    return replace(base, catching=replace(base.catching, **catcher), **fields)

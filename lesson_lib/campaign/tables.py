@@ -20,7 +20,6 @@ from typing import Any
 from lesson_lib.campaign.summary import CampaignResult, MissStats
 from lesson_lib.core.outcomes import Outcome
 from lesson_lib.loop.config import EFFECT_NAMES, EFFECTS, LoopConfig, with_effects
-from lesson_lib.world.catch_judge import CatchConfig
 
 __all__ = [
     "markdown_table",
@@ -227,9 +226,9 @@ class CatchRow:
 
 
 CATCH_ROWS: tuple[tuple[str, dict[str, Any]], ...] = (
-    ("matching off (the interception MPC)", {"catching": CatchConfig("off")}),
-    ("matching as a cost", {"catching": CatchConfig("cost")}),
-    ("matching as a constraint", {"catching": CatchConfig("constraint")}),
+    ("matching off (the interception MPC)", {"catching": {"matching": "off"}}),
+    ("matching as a cost", {"catching": {"matching": "cost"}}),
+    ("matching as a constraint", {"catching": {"matching": "constraint"}}),
 )
 
 

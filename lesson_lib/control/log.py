@@ -1,5 +1,6 @@
 """What the interceptor writes down during a throw: its estimates, plans and solves, and
-when it decided, froze or gave up (the loop copies it into the Episode)."""
+when it decided, froze or gave up (an ``Episode`` is a ``ControlLog``: the controller writes
+straight into the throw's record)."""
 
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ class ControlLog:
     estimates: list[EstimateRecord] = field(default_factory=list)
     plans: list[tuple[float, MPCResult]] = field(default_factory=list)
     solves: list[SolveRecord] = field(default_factory=list)
-    decision: Feasibility | None = None  # the verdict at the end of the observation window
+    decision: Feasibility | None = None  # the decision rule's verdict: to try, or why not
     decided_at: float | None = None  # when it was made (s)
     decision_state: np.ndarray | None = None  # the joint state (q, qdot) it was made from
     feasibility: Feasibility | None = None  # the latest verdict (it changes when abandoning)

@@ -55,9 +55,6 @@ class WindowRule:
         """Nothing to add to a re-planning cycle (the ground was judged at the decision)."""
         return False
 
-    def describe(self) -> str:
-        return "decide once, after the observation window"
-
     def look(self, ctl: Interceptor, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
         """The decision, once: the check of the predicted crossing (``CrossingJudge.judge``),
         or why there is none to check (already crossed, no crossing, a failed fit)."""
@@ -117,9 +114,6 @@ class EarlyRule:
             ctl.log.abandoned_at = t_now
         ctl.stop(q)
         return True
-
-    def describe(self) -> str:
-        return f"decide early: commit at P >= {self.commit:g}, shadow at P >= {self.shadow:g}"
 
     def look(self, ctl: Interceptor, t_now: float, q: np.ndarray, qdot: np.ndarray) -> None:
         """The early policy, at each look (20 Hz from the 5th observation).  With P the share

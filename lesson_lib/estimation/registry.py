@@ -5,6 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from lesson_lib.core.ballistics import DRAG_K
 from lesson_lib.estimation.batch import BatchEstimator, Estimator
 from lesson_lib.estimation.drag import DragEstimator
 from lesson_lib.estimation.fit import Fit, fit_trajectory
@@ -22,6 +23,7 @@ class EstimatorSetting:
     sigma: float
     capacity: int
     fit: Fit = fit_trajectory
+    drag_k: float = DRAG_K  # the air drag the drag model assumes (1/m): the world's, when it has one
 
 
 def batch(setting: EstimatorSetting) -> Estimator:
@@ -38,7 +40,7 @@ def kalman(setting: EstimatorSetting) -> Estimator:
 
 def drag(setting: EstimatorSetting) -> Estimator:
     """Nonlinear least squares through a model with air drag (for ``LoopConfig.drag``)."""
-    return DragEstimator(setting.y_plane, capacity=setting.capacity, sigma=setting.sigma)
+    return DragEstimator(setting.y_plane, setting.drag_k, capacity=setting.capacity, sigma=setting.sigma)
 
 
 ESTIMATORS: dict[str, Callable[[EstimatorSetting], Estimator]] = {"batch": batch, "kalman": kalman, "drag": drag}

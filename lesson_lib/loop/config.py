@@ -208,17 +208,24 @@ DEFAULT_POLICY = "write-up"
 
 
 def with_policy(config: LoopConfig, name: str) -> LoopConfig:
-    """The configuration with the named policy's estimator and decision rule."""
+    """The configuration with the named policy's estimator and decision rule (a rule of the
+    same kind already there, with its own thresholds, is kept)."""
     if name not in POLICIES:
         raise ValueError(f"unknown policy {name!r}; choose one of {', '.join(POLICIES)}")
     policy = POLICIES[name]
-    return replace(config, estimator=policy.estimator, decision=policy.decision)
+    kept = type(config.decision) is type(policy.decision)
+    return replace(config, estimator=policy.estimator, decision=config.decision if kept else policy.decision)
 
 
 def policy_name(config: LoopConfig) -> str:
-    """The name of the configuration's policy (or "estimator+rule" if it has none)."""
-    mine = Policy(config.estimator, config.decision)
-    return next((name for name, p in POLICIES.items() if p == mine), f"{config.estimator}+{config.decision.name}")
+    """The name of the configuration's policy: its estimator and the kind of its rule (or
+    "estimator+rule" if no policy has them)."""
+    found = (
+        name
+        for name, p in POLICIES.items()
+        if p.estimator == config.estimator and type(p.decision) is type(config.decision)
+    )
+    return next(found, f"{config.estimator}+{config.decision.name}")
 
 
 # ---------------------------------------------------------------- the real world (lesson 10)
@@ -243,32 +250,40 @@ def _handling(compensated: bool) -> str:
     return "compensated" if compensated else "from-start"
 
 
+def _torque_motors(motors: Motors, feedforward: bool) -> TorqueMotors:
+    """Torque motors with this feed-forward, keeping the effort scale torque motors already had."""
+    kept = motors if isinstance(motors, TorqueMotors) else TorqueMotors()
+    return replace(kept, feedforward=feedforward)
+
+
 EFFECTS: tuple[Effect, ...] = (
     Effect(
         "camera",
         "60 Hz camera, 30 ms delay",
-        lambda c, comp: replace(c, camera=CameraConfig(60.0, 0.03, frame_time=_frame_time(comp))),
+        lambda c, comp: replace(
+            c, camera=replace(c.camera or IDEAL_CAMERA, rate_hz=60.0, delay_s=0.03, frame_time=_frame_time(comp))
+        ),
         lambda c: c.camera is not None and c.camera.describe() is not None,
         lambda c: replace(c, camera=replace(c.camera or IDEAL_CAMERA, frame_time=_frame_time(False))),
     ),
     Effect(
         "latency",
         "30 ms compute latency",
-        lambda c, comp: replace(c, latency=LatencyConfig(0.03, handling=_handling(comp))),
+        lambda c, comp: replace(c, latency=replace(c.latency or NO_LATENCY, seconds=0.03, handling=_handling(comp))),
         lambda c: c.latency is not None and c.latency.describe() is not None,
         lambda c: replace(c, latency=replace(c.latency or NO_LATENCY, handling=_handling(False))),
     ),
     Effect(
         "drag",
         "air drag on the ball",
-        lambda c, comp: replace(c, drag=AirDrag(), estimator="drag" if comp else "kalman"),
+        lambda c, comp: replace(c, drag=c.drag or AirDrag(), estimator="drag" if comp else "kalman"),
         lambda c: c.drag is not None,
         lambda c: replace(c, estimator="kalman"),
     ),
     Effect(
         "motors",
         "torque-limited motors",
-        lambda c, comp: replace(c, motors=TorqueMotors(feedforward=comp)),
+        lambda c, comp: replace(c, motors=_torque_motors(c.motors, feedforward=comp)),
         lambda c: c.motors != VelocityMotors(),
         lambda c: replace(c, motors=replace(c.motors, feedforward=False)) if c.motors != VelocityMotors() else c,
     ),

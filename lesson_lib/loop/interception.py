@@ -20,7 +20,7 @@ import numpy as np
 from lesson_lib.control.interceptor import Check, Interceptor, WarmStart
 from lesson_lib.control.latency import PlanStart, late_plan_start
 from lesson_lib.control.replan import Planners
-from lesson_lib.core.ballistics import PHYSICS_DT, BallState
+from lesson_lib.core.ballistics import PHYSICS_DT, AirDrag, BallState
 from lesson_lib.core.outcomes import Outcome, Reason
 from lesson_lib.core.robot import CATCHER_URDF, ArmModel, load_arm, urdf_path
 from lesson_lib.estimation.batch import Estimator
@@ -43,7 +43,9 @@ __all__ = ["InterceptionLoop", "LoopConfig", "run_episode", "gaussian_observer",
 
 class InterceptionLoop:
     """Owns a PyBullet world, the controller and the referee, built once and reused for
-    many throws.  It is the builder: the only reader of ``LoopConfig``'s parts."""
+    many throws.  It is the builder: it turns ``LoopConfig``'s parts into the world (forces,
+    motors, catcher), the camera, the estimator, the MPCs and the referee; the interceptor
+    is handed its decision rule and its latency, and nothing downstream tests a flag."""
 
     def __init__(
         self,
@@ -105,8 +107,9 @@ class InterceptionLoop:
     def _default_estimator(self) -> Estimator:
         """The estimator the configuration names (``ESTIMATORS``), around ``fit``."""
         cfg = self.config
+        drag_k = (cfg.drag or AirDrag()).k  # the drag model assumes the world's air
         setting = EstimatorSetting(
-            self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, cfg.max_steps + 1, self.fit
+            self.arm.y_plane, cfg.gravity_prior_std, cfg.noise_sigma, cfg.max_steps + 1, self.fit, drag_k
         )
         return ESTIMATORS[cfg.estimator](setting)
 

@@ -35,7 +35,7 @@ class MPCConfig:
     The catching MPC (lesson 11, ``mpc.catching``):
 
     * ``catch_matching_weight``: w_v of the matching cost w_v |J(q_N) qdot_N - v_ball|^2,
-      (s/m)^2 (with ``catch_matching="cost"``);
+      (s/m)^2 (with ``CatchConfig(matching="cost")``);
     * ``catch_brake_time_s``, ``catch_brake_intervals``: the braking phase after the
       crossing, to rest (any joint stops from its top speed in 0.5 s), on its own grid.
 
