@@ -24,7 +24,6 @@ WORLD_NUMBERS = (
 def add_world_options(parser: argparse.ArgumentParser) -> None:
     """The real-world effects the command line can switch on (all off by default); the
     choices come from the parts' registries."""
-    from lesson_lib.control.latency import LATENCY_HANDLING
     from lesson_lib.estimation.registry import ESTIMATORS
     from lesson_lib.loop.config import WORLDS
     from lesson_lib.sensing.camera import FRAME_TIMES
@@ -51,7 +50,6 @@ def add_world_options(parser: argparse.ArgumentParser) -> None:
         dest="latency_handling",
         help="plan from the state at t, not from the state predicted for t + latency",
     )
-    assert "time-stamped" in LATENCY_HANDLING and "compensated" in LATENCY_HANDLING
     parser.add_argument(
         "--observation-time",
         choices=list(FRAME_TIMES),

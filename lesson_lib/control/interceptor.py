@@ -86,15 +86,6 @@ class Interceptor:
         self.estimator: Estimator | None = None
         self.log = ControlLog()
 
-    @property
-    def check(self) -> Check:
-        """The feasibility check (replaceable: exercise 05 plugs the student's in)."""
-        return self.judge.check
-
-    @check.setter
-    def check(self, value: Check) -> None:
-        self.judge.check = value
-
     def reset(self, estimator: Estimator, log: ControlLog | None = None) -> None:
         """Start a new throw: a fresh estimator and log (``log``: the one to write, such as
         the throw's ``Episode``), the arm held at the start pose."""

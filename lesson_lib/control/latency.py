@@ -30,12 +30,21 @@ def late_plan_start(
 PlanStart = Callable[[MPCResult | None, float, float, float, np.ndarray], tuple[float, np.ndarray]]
 
 
-# how a controller handles its latency: (plan from the state predicted for when the plan acts,
-# play the plan on a clock that starts when it arrives), lesson 10's three controllers
-LATENCY_HANDLING: dict[str, tuple[bool, bool]] = {
-    "compensated": (True, False),  # planned from where the arm will be, played on its own clock
-    "time-stamped": (False, False),  # planned from the state at t, played on the clock it was planned for
-    "from-start": (False, True),  # the naive controller: planned from t, played from its first node on arrival
+@dataclass(frozen=True)
+class Handling:
+    """How a controller handles its latency: plan from the state predicted for when the plan
+    acts (``compensated``), play a late plan from its first node on arrival (``from_start``),
+    and the words for it."""
+
+    compensated: bool
+    from_start: bool
+    words: str
+
+
+LATENCY_HANDLING: dict[str, Handling] = {  # lesson 10's three controllers
+    "compensated": Handling(True, False, "compensated"),  # planned from where the arm will be, on its own clock
+    "time-stamped": Handling(False, False, "uncompensated"),  # planned from the state at t, on the planned clock
+    "from-start": Handling(False, True, "played from its start"),  # the naive controller
 }
 
 
@@ -58,12 +67,12 @@ class LatencyConfig:
     @property
     def compensated(self) -> bool:
         """Plans start from the state predicted for when they act (``late_plan_start``)."""
-        return LATENCY_HANDLING[self.handling][0]
+        return LATENCY_HANDLING[self.handling].compensated
 
     @property
     def from_start(self) -> bool:
         """A late plan is played from its first node when it arrives (the naive controller)."""
-        return LATENCY_HANDLING[self.handling][1]
+        return LATENCY_HANDLING[self.handling].from_start
 
     def expected(self, last_solve_s: float) -> float:
         """The latency the next plan should expect (s): ``seconds``, plus the last cycle's
@@ -86,8 +95,7 @@ class LatencyConfig:
             ([f"{1e3 * self.seconds:g} ms"] if self.seconds > 0 else [])
             + (["the measured solve time"] if self.measured else [])
         )
-        how = {"compensated": "compensated", "time-stamped": "uncompensated", "from-start": "played from its start"}
-        return f"latency {amount} ({how[self.handling]})"
+        return f"latency {amount} ({LATENCY_HANDLING[self.handling].words})"
 
     @staticmethod
     def absent_json() -> dict[str, object]:

@@ -285,7 +285,7 @@ EFFECTS: tuple[Effect, ...] = (
         "torque-limited motors",
         lambda c, comp: replace(c, motors=_torque_motors(c.motors, feedforward=comp)),
         lambda c: c.motors != VelocityMotors(),
-        lambda c: replace(c, motors=replace(c.motors, feedforward=False)) if c.motors != VelocityMotors() else c,
+        lambda c: replace(c, motors=_torque_motors(c.motors, feedforward=False)),
     ),
 )
 EFFECT_NAMES = tuple(e.name for e in EFFECTS)

@@ -76,7 +76,7 @@ class Episode(ControlLog):
     throw: BallState
     seed: int
     config: LoopConfig
-    backend: str = ""  # the solver of the MPC that met the ball (the loop's choice)
+    backend: str  # the solver of the MPC that met the ball (the loop's choice)
     t: list[float] = field(default_factory=list)
     q: list[np.ndarray] = field(default_factory=list)
     qdot: list[np.ndarray] = field(default_factory=list)
