@@ -37,10 +37,18 @@ def _base_pose() -> np.ndarray:
 
 
 def _pybullet_link_pose(client, body, link) -> np.ndarray:
+    """PyBullet's world pose of a link whose centre of mass is at its frame's origin.
+
+    getLinkState gives two frames: the centre of mass's (state[0], state[1]), which PyBullet
+    keeps in double precision, and the URDF link frame (state[4], state[5]), which it
+    recomputes in single precision.  For panda_link8 and the cup's opening the URDF puts the
+    inertial origin at the link's origin, so the first is the link frame itself, to the last bit.
+    """
     state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
+    assert np.allclose(state[2], 0.0) and np.allclose(state[3], (0.0, 0.0, 0.0, 1.0)), "inertial frame moved"
     pose = np.eye(4)
-    pose[:3, :3] = np.array(p.getMatrixFromQuaternion(state[5])).reshape(3, 3)
-    pose[:3, 3] = state[4]
+    pose[:3, :3] = np.array(p.getMatrixFromQuaternion(state[1])).reshape(3, 3)
+    pose[:3, 3] = state[0]
     return pose
 
 
@@ -119,34 +127,41 @@ def test_panda_pose_and_jacobian_equal_pinocchios_to_1e_9():
     assert worst_pose < 1e-9 and worst_jac < 1e-9, (worst_pose, worst_jac)
 
 
-def test_panda_pose_and_jacobian_equal_pybullets_to_its_single_precision(panda_in_pybullet):
-    """Against PyBullet's link states and Jacobian on the same 1000 vectors.  PyBullet hands
-    link states back in single precision (a 0.3 rad turn of joint 1 comes back as the
-    quaternion z = 0.14943812787532806, sin(0.15) rounded to float32; the link's height 0.333
-    as 0.3330000042915344), so the agreement is held at 1e-6 (measured: 5.3e-7), well
-    below anything a 1 cm interception can see; the 1e-9 agreement is the DH table's and
-    Pinocchio's above."""
+def test_panda_pose_and_jacobian_equal_pybullets_to_1e_9(panda_in_pybullet):
+    """Against PyBullet's own forward kinematics and Jacobian of panda_link8 (the flange), to
+    1e-9 on the same 1000 vectors: the pose from its double-precision centre-of-mass frame
+    (the link's inertial origin is its frame origin), the Jacobian from calculateJacobian at
+    that point (local position 0)."""
     client, body, links, movable = panda_in_pybullet
     chain = KinematicChain.from_urdf(PANDA, "panda_link8", base_pose=_base_pose())
     link = links["panda_link8"]
+    zeros = [0.0] * len(movable)
     worst_pose = worst_jac = 0.0
     for q in RANDOM_Q:
-        for j, value in zip(movable, list(q) + [0.0, 0.0], strict=True):
+        q_full = list(q) + [0.0, 0.0]  # the two fingers
+        for j, value in zip(movable, q_full, strict=True):
             p.resetJointState(body, j, value, physicsClientId=client)
         worst_pose = max(worst_pose, np.abs(chain.pose(q) - _pybullet_link_pose(client, body, link)).max())
-        state = p.getLinkState(body, link, physicsClientId=client)
-        # PyBullet's Jacobian point is given in the link's centre-of-mass frame: the link
-        # frame's origin there is -R_com^T p_com.
-        r_com = np.array(p.getMatrixFromQuaternion(state[3])).reshape(3, 3)
-        origin_in_com = -r_com.T @ np.array(state[2])
-        zeros = [0.0] * len(movable)
-        linear, angular = p.calculateJacobian(
-            body, link, origin_in_com.tolist(), list(q) + [0.0, 0.0], zeros, zeros, physicsClientId=client
-        )
+        linear, angular = p.calculateJacobian(body, link, [0.0, 0.0, 0.0], q_full, zeros, zeros, physicsClientId=client)
         theirs = np.vstack([np.array(linear)[:, :7], np.array(angular)[:, :7]])
         worst_jac = max(worst_jac, np.abs(chain.jacobian(q) - theirs).max())
-    assert worst_pose < 1e-6, worst_pose
-    assert worst_jac < 1e-6, worst_jac
+    assert worst_pose < 1e-9, worst_pose
+    assert worst_jac < 1e-9, worst_jac
+
+
+def test_pybullets_link_frame_is_single_precision(panda_in_pybullet):
+    """Why the comparison above reads the centre-of-mass frame: PyBullet's URDF link frame
+    (state[4]) of the same link differs from its centre-of-mass frame by float32 rounding
+    (about 1e-7 m), far above 1e-9 and far below anything a 1 cm interception can see."""
+    client, body, links, movable = panda_in_pybullet
+    link = links["panda_link8"]
+    gaps = []
+    for q in RANDOM_Q[:50]:
+        for j, value in zip(movable, list(q) + [0.0, 0.0], strict=True):
+            p.resetJointState(body, j, value, physicsClientId=client)
+        state = p.getLinkState(body, link, computeForwardKinematics=True, physicsClientId=client)
+        gaps.append(np.abs(np.array(state[4]) - np.array(state[0])).max())
+    assert 1e-9 < max(gaps) < 1e-5, max(gaps)
 
 
 def test_the_jacobian_is_the_derivative_of_the_pose():

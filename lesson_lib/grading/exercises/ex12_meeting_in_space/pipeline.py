@@ -26,7 +26,9 @@ SCAN_COLOURS = {
 def fk_against_pybullet(chain_fk: Callable, n: int = 20, seed: int = 0) -> float:
     """The largest distance (m) between the flange (``panda_link8``) where the student's
     ``chain_fk`` puts it and where PyBullet does, over ``n`` random joint vectors (PyBullet
-    poses a joint anywhere it is put, within its limits or not).  (PyBullet reports link states in single precision: expect 1e-7 m.)"""
+    poses a joint anywhere it is put, within its limits or not).  PyBullet's frame is read from
+    ``getLinkState``'s centre-of-mass pose, which it keeps in double precision (panda_link8's
+    centre of mass is its origin); a correct chain agrees to about 1e-15 m."""
     from lesson_lib.core.chain import KinematicChain
     from lesson_lib.grading.exercises.ex12_meeting_in_space.checks import panda_table, panda_urdf
     from lesson_lib.world.sim import pb
@@ -47,7 +49,7 @@ def fk_against_pybullet(chain_fk: Callable, n: int = 20, seed: int = 0) -> float
                 pb.resetJointState(body, i, float(value), physicsClientId=client)
             state = pb.getLinkState(body, index["panda_link8"], computeForwardKinematics=True, physicsClientId=client)
             mine = np.asarray(chain_fk(table, q), dtype=float)[:3, 3]
-            worst = max(worst, float(np.linalg.norm(mine - np.array(state[4]))))
+            worst = max(worst, float(np.linalg.norm(mine - np.array(state[0]))))
     finally:
         pb.disconnect(client)
     return worst
