@@ -18,7 +18,11 @@ After a deliberate change of a lesson's results, regenerate the expected outputs
 
     LESSON_LIB_TEST_MODE=1 python tests/test_notebooks.py --update
 
-and review the diff of ``nbval_expected.json``.
+and review the diff of ``nbval_expected.json``.  Both take a choice of lessons: the
+environment variable ``LESSON_LIB_LESSONS`` (numbers, comma-separated) runs only those under
+nbval, and ``--update 12 13`` regenerates only their entries:
+
+    LESSON_LIB_LESSONS=12 LESSON_LIB_TEST_MODE=1 python -m pytest tests/test_notebooks.py -k nbval
 """
 
 from __future__ import annotations
@@ -44,6 +48,24 @@ BUDGET_S = 360  # all notebooks together, in test mode
 
 def notebook_paths() -> list[Path]:
     return sorted(NOTEBOOKS.glob("[0-9][0-9]_*.ipynb"))
+
+
+def chosen_paths(numbers: list[str] | None) -> list[Path]:
+    """The lessons whose two-digit numbers are given (all of them for None or an empty list);
+    a number that names no lesson is an error, not an empty run."""
+    paths = notebook_paths()
+    if not numbers:
+        return paths
+    by_number = {p.stem[:2]: p for p in paths}
+    wanted = [n.strip().zfill(2) for n in numbers if n.strip()]
+    unknown = [n for n in wanted if n not in by_number]
+    if unknown:
+        raise SystemExit(f"no lesson numbered {', '.join(unknown)}; the lessons are {', '.join(by_number)}")
+    return [by_number[n] for n in sorted(set(wanted))]
+
+
+def lessons_from_environment() -> list[Path]:
+    return chosen_paths(os.environ.get("LESSON_LIB_LESSONS", "").split(","))
 
 
 def checked_cells(nb: nbformat.NotebookNode) -> list[nbformat.NotebookNode]:
@@ -183,12 +205,12 @@ def test_pybullet_banner_stays_out_of_the_notebooks() -> None:
     assert banner in "".join(o.get("text", "") for o in bare)
 
 
-def prepared_copies(folder: Path) -> list[Path]:
+def prepared_copies(folder: Path, paths: list[Path]) -> list[Path]:
     """Copies of the notebooks with the expected outputs in the marked cells, and the first
     code cell marked too (expected to print nothing)."""
     expected = json.loads(EXPECTED.read_text())
     copies = []
-    for path in notebook_paths():
+    for path in paths:
         nb = nbformat.read(path, as_version=4)
         first = next(c for c in nb.cells if c.cell_type == "code")
         # What C code writes to a descriptor reaches the notebook a moment later; nbval drops
@@ -216,7 +238,7 @@ def prepared_copies(folder: Path) -> list[Path]:
 def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
     kernel_env = watching_kernel(tmp_path / "jupyter")  # the lessons' servers inherit it
     before = meshcat_servers(started_with=kernel_env["JUPYTER_PATH"])
-    copies = prepared_copies(tmp_path)
+    copies = prepared_copies(tmp_path, lessons_from_environment())
     env = dict(os.environ, LESSON_LIB_TEST_MODE="1", MPLBACKEND="agg", **kernel_env)
     start = time.perf_counter()
     done = subprocess.run(
@@ -248,7 +270,7 @@ def test_notebooks_run_under_nbval(tmp_path: Path) -> None:
     )
     elapsed = time.perf_counter() - start
     assert done.returncode == 0, done.stdout[-20000:] + done.stderr[-5000:]
-    print(f"all notebooks under nbval: {elapsed:.0f} s")
+    print(f"{len(copies)} notebooks under nbval: {elapsed:.0f} s")
     assert elapsed < BUDGET_S, f"the notebooks took {elapsed:.0f} s, over the {BUDGET_S} s budget"
     left = meshcat_servers(started_with=kernel_env["JUPYTER_PATH"]) - before
     assert not left, f"meshcat server processes left running after the notebooks: {sorted(left)}"
@@ -279,13 +301,14 @@ def test_campaign_lesson_in_default_mode(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------ regenerating the expected outputs
-def update_expected() -> None:
-    """Run every notebook (test mode) and store the stdout of its marked cells."""
+def update_expected(paths: list[Path]) -> None:
+    """Run the given notebooks (test mode) and store the stdout of their marked cells, keeping
+    the other lessons' entries as they are."""
     from nbclient import NotebookClient
 
     os.environ["LESSON_LIB_TEST_MODE"] = "1"
-    expected = {}
-    for path in notebook_paths():
+    expected = json.loads(EXPECTED.read_text()) if EXPECTED.exists() else {}
+    for path in paths:
         nb = nbformat.read(path, as_version=4)
         NotebookClient(
             nb, timeout=600, kernel_name="python3", resources={"metadata": {"path": str(NOTEBOOKS)}}
@@ -303,7 +326,7 @@ def update_expected() -> None:
 
 
 if __name__ == "__main__":
-    if sys.argv[1:] == ["--update"]:
-        update_expected()
+    if sys.argv[1:2] == ["--update"]:
+        update_expected(chosen_paths(sys.argv[2:]))
     else:
         print(__doc__)
