@@ -9,7 +9,8 @@ An ``Executor`` runs jobs under one ``LoopConfig`` and yields the records in bat
                     ``worker_died``; it notes each worker's peak memory (the benchmark's figure);
 ``DaskExecutor``    on a Dask cluster, a batch per chunk as chunks finish; a killed worker's
                     chunk runs again on another, a scheduler that goes away raises
-                    ``SchedulerLost``.
+                    ``SchedulerLost``; the planar arm's loop by default, another arm's with
+                    that arm's chunk runner (the Panda's: ``space_campaign``).
 
 ``executor_for(workers, scheduler)`` picks one the way the command line asks for it.
 """
@@ -22,7 +23,8 @@ import itertools
 import logging
 import os
 import resource
-from collections.abc import Iterable, Iterator, Sequence
+import threading
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any, ClassVar, Protocol
 
@@ -44,6 +46,7 @@ __all__ = [
     "SchedulerUnreachable",
     "SchedulerLost",
     "check_scheduler",
+    "dask_worker_loop",
 ]
 
 
@@ -152,14 +155,29 @@ def check_scheduler(address: str, timeout_s: float = 5.0) -> None:
         ) from None
 
 
-_DASK_LOOP: InterceptionLoop | None = None  # a Dask worker process's loop, built on its first chunk
+_DASK_LOOPS = threading.local()  # a Dask worker thread's loops, one per kind, built on its first chunk
+
+
+def dask_worker_loop(make: Callable[[Any], Any], config: Any) -> Any:
+    """In a Dask worker: the loop ``make(config)`` of this thread (a worker with several
+    threads runs a chunk on each, and a loop, its simulator with it, is not shared between
+    them), built on the thread's first chunk and again when the configuration changes."""
+    loops = _DASK_LOOPS.__dict__
+    loop = loops.get(make)
+    if loop is None or loop.config != config:
+        if loop is not None:
+            loop.close()
+        loops[make] = loop = make(config)
+    return loop
+
+
+def _planar_loop(config: LoopConfig) -> InterceptionLoop:
+    return InterceptionLoop(config=config)
 
 
 def _dask_run(jobs: Sequence[Job], config: LoopConfig) -> list[EpisodeRecord]:
-    global _DASK_LOOP
-    if _DASK_LOOP is None or _DASK_LOOP.config != config:
-        _DASK_LOOP = InterceptionLoop(config=config)
-    return [run_job(_DASK_LOOP, job) for job in jobs]
+    loop = dask_worker_loop(_planar_loop, config)
+    return [run_job(loop, job) for job in jobs]
 
 
 class SchedulerLost(RuntimeError):
@@ -168,19 +186,30 @@ class SchedulerLost(RuntimeError):
 
 
 class DaskExecutor:
-    """The Dask cluster at ``scheduler``: the jobs in chunks (four per worker, at most 8
-    throws), two chunks per worker in flight at a time (so memory does not grow with the
-    number of throws), a batch per chunk as chunks finish.  A worker that dies is replaced by
-    its nanny and the scheduler runs its chunk again elsewhere; a chunk whose workers died
-    more often than Dask allows (``distributed.scheduler.allowed-failures``) is recorded as
-    ``worker_died``.  A scheduler that goes away raises ``SchedulerLost``."""
+    """The Dask cluster at ``scheduler``: the jobs in chunks (four per worker, at most
+    ``largest_chunk`` throws), two chunks per worker in flight at a time (so memory does not
+    grow with the number of throws), a batch per chunk as chunks finish.  A worker that dies
+    is replaced by its nanny and the scheduler runs its chunk again elsewhere; a chunk whose
+    workers died more often than Dask allows (``distributed.scheduler.allowed-failures``) is
+    recorded as ``worker_died``.  A scheduler that goes away raises ``SchedulerLost``.
+
+    ``run_chunk(jobs, config)`` runs a chunk in a worker (a module-level function: Dask sends
+    it by name), ``lost(job, WorkerLost, config)`` makes the record of a throw whose workers
+    died; both are the planar arm's unless an arm gives its own."""
 
     in_process: ClassVar[bool] = False
 
-    def __init__(self, scheduler: str):
-        self.scheduler = scheduler
+    def __init__(
+        self,
+        scheduler: str,
+        run_chunk: Callable[[Sequence[Job], Any], list[Any]] = _dask_run,
+        lost: Callable[[Job, WorkerLost, Any], Any] = lost_record,
+        largest_chunk: int = 8,
+    ):
+        self.scheduler, self.run_chunk, self.lost = scheduler, run_chunk, lost
+        self.largest_chunk = require_count("largest_chunk", largest_chunk, 1)
 
-    def run(self, jobs: Iterable[Job], config: LoopConfig, n_jobs: int | None = None) -> Iterator[list[EpisodeRecord]]:
+    def run(self, jobs: Iterable[Job], config: Any, n_jobs: int | None = None) -> Iterator[list[Any]]:
         try:
             from dask.distributed import Client, as_completed
         except ImportError as exc:  # pragma: no cover - depends on the environment
@@ -193,14 +222,15 @@ class DaskExecutor:
         quiet = _quiet_client_logs()  # its reconnection attempts print tracebacks; SchedulerLost says it in a line
         try:
             n_workers = max(1, len(client.scheduler_info().get("workers", {})))
-            parts = _parts(jobs, chunk_size(n_jobs, n_workers) if n_jobs else 8)
+            size = chunk_size(n_jobs, n_workers, self.largest_chunk) if n_jobs else self.largest_chunk
+            parts = _parts(jobs, size)
             # as_completed on this client's own event loop: left to itself it takes the process's
             # default client's, and a future awaited on two loops fails ("bound to a different
             # event loop"), which happened where another client was open in the same process
             in_flight, jobs_of = as_completed(loop=client.loop), {}  # jobs_of: a chunk's jobs, by key
 
             def submit(part: list[Job]) -> None:
-                future = client.submit(_dask_run, part, config, pure=False)
+                future = client.submit(self.run_chunk, part, config, pure=False)
                 jobs_of[future.key] = part
                 in_flight.add(future)
 
@@ -216,13 +246,13 @@ class DaskExecutor:
                 client.close(timeout=5)
             quiet.close()
 
-    def _records(self, future: Any, jobs: list[Job], config: LoopConfig) -> list[EpisodeRecord]:
+    def _records(self, future: Any, jobs: list[Job], config: Any) -> list[Any]:
         from distributed import KilledWorker
 
         try:
             return future.result()
         except KilledWorker as exc:
-            return [lost_record(job, WorkerLost(job, f"Dask: {exc}".splitlines()[0]), config) for job in jobs]
+            return [self.lost(job, WorkerLost(job, f"Dask: {exc}".splitlines()[0]), config) for job in jobs]
         except Exception as exc:  # CancelledError, CommClosedError, OSError: the scheduler is gone
             detail = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise SchedulerLost(f"the Dask scheduler at {self.scheduler} went away ({detail})") from None
