@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from lesson_lib.campaign import run_campaign, run_journaled_campaign
+from lesson_lib.campaign import CampaignOptions, run_campaign, run_journaled_campaign
 from lesson_lib.cli.arguments import usable_cores
 
 N, SEED = 24, 0
@@ -80,7 +80,8 @@ def test_a_killed_dask_worker_is_replaced_and_its_throws_run_again(tmp_path, con
 
         killer = threading.Thread(target=kill_when_under_way, daemon=True)
         killer.start()
-        result = run_journaled_campaign(N, SEED, journal, config, scheduler=cluster.scheduler_address)
+        options = CampaignOptions(scheduler=cluster.scheduler_address)
+        result = run_journaled_campaign(N, SEED, journal, config, options)
         killer.join(5)
         records = list(result.journal.records())
         result.journal.close()
@@ -153,3 +154,70 @@ def test_a_scheduler_that_goes_away_leaves_a_journal_that_resume_finishes(tmp_pa
     data = json.loads(out.read_text())
     assert differing(without_timing(data["records"]), serial) == [] and not data["summary"]["partial"]
     assert not journal.exists()
+
+
+# ------------------------------------------------------------------ the Panda's campaigns on Dask
+PANDA_N = 4  # a Panda throw takes seconds: a few are enough for a worker to die in the middle of one
+
+
+@pytest.fixture(scope="module")
+def panda_config():
+    """The configuration ``campaign --arm panda`` runs on its defaults."""
+    from lesson_lib.cli.main import build_parser
+    from lesson_lib.cli.space_command import space_config
+
+    return space_config(build_parser().parse_args(["campaign", "--arm", "panda"]))[0]
+
+
+def without_panda_timing(records) -> list[dict]:
+    """Panda records as JSON, the measured wall times (``scale_check.TIMING_RECORD``) left out."""
+    from lesson_lib.cli.scale_check import TIMING_RECORD
+
+    rows = [r if isinstance(r, dict) else r.to_json() for r in records]
+    return [{k: v for k, v in r.items() if k not in TIMING_RECORD} for r in rows]
+
+
+def test_a_dask_worker_killed_during_a_panda_throw_is_replaced_and_the_records_are_the_serial_runs(
+    tmp_path, panda_config
+):
+    """``campaign --arm panda --scheduler``'s driver on a real LocalCluster of two worker
+    processes: once the journal holds a record, SIGKILL to a worker that is running a throw;
+    its nanny starts another, the scheduler runs the throw again, and the records are a
+    serial run's field by field (the measured times aside), none an error."""
+    import dask.distributed as distributed
+
+    from lesson_lib.campaign import CampaignOptions
+    from lesson_lib.campaign.space_campaign import run_journaled_space_campaign, run_space_campaign
+
+    serial = without_panda_timing(run_space_campaign(PANDA_N, SEED, panda_config))
+    journal = tmp_path / "p.journal.jsonl"
+    with (
+        distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        before = client.run(os.getpid)  # worker address -> its process id
+        killed: dict[str, object] = {}
+
+        def kill_a_busy_worker() -> None:
+            wait_for(lambda: records_in(journal) >= 1, what="the campaign's first record")
+            wait_for(lambda: any(client.processing().values()), 60, "a worker running a throw")
+            address, throws = next((a, keys) for a, keys in client.processing().items() if keys)
+            os.kill(before[address], signal.SIGKILL)
+            killed.update(pid=before[address], throws=len(throws))
+
+        killer = threading.Thread(target=kill_a_busy_worker, daemon=True)
+        killer.start()
+        result = run_journaled_space_campaign(
+            PANDA_N, SEED, journal, panda_config, CampaignOptions(scheduler=cluster.scheduler_address)
+        )
+        killer.join(5)
+        records = list(result.journal.records())
+        result.journal.close()
+        wait_for(lambda: len(client.scheduler_info()["workers"]) == 2, 300, "the nanny to restart the worker")
+        after = client.run(os.getpid)
+    assert killed and killed["pid"] not in after.values(), (killed, before, after)
+    assert killed["throws"] >= 1, "the worker killed had a throw to run"
+    assert result.lost is None and result.summary.n == PANDA_N and not result.summary.partial
+    assert [r.index for r in records] == list(range(PANDA_N))
+    assert not [r.index for r in records if r.outcome == "error"], "the killed worker's throw was run again"
+    assert differing(without_panda_timing(records), serial) == []

@@ -9,6 +9,8 @@ workers    the worker-process pool that survives a worker's death and stops on a
 summary    ``CampaignSummary`` and ``CampaignResult``: a campaign in numbers (built as the records
            arrive, ``SummaryAccumulator``), its JSON streamed, and its table
 tables     the comparison, degradation and catch tables: their rows and their Markdown
+options    ``CampaignOptions``: how a campaign of either arm runs (workers or a Dask scheduler,
+           resume, progress, signals), the options both journaled drivers take
 run        ``run_campaign`` (in memory), ``run_journaled_campaign`` (in its journal; its arm-free
            part ``run_through_journal``), and the campaigns of each table; the progress shown
 replays    recorded MPC problems re-solved: warm versus cold (lesson 06), the back-ends (bench)
@@ -34,6 +36,7 @@ from lesson_lib.campaign.executors import (
 )
 from lesson_lib.campaign.jobs import Job, chunks, episode_seed, iter_jobs, make_jobs
 from lesson_lib.campaign.journal import CampaignKey, Journal, JournalError, journal_path, result_path
+from lesson_lib.campaign.options import CampaignOptions
 from lesson_lib.campaign.run import (
     JournaledCampaign,
     TenthsReport,
@@ -87,6 +90,7 @@ __all__ = [
     "check_scheduler",
     "run_campaign",
     "run_journaled_campaign",
+    "CampaignOptions",
     "JournaledCampaign",
     "TenthsReport",
     "CampaignKey",

@@ -8,7 +8,8 @@ a worker process that dies is replaced and its throws re-run (``workers.WorkerPo
 signal (SIGINT, SIGTERM, SIGHUP, with ``handle_signals``) stops it with the records
 finished so far, the summary marked partial.
 
-``run_journaled_campaign`` (the command line's ``campaign --json``) keeps nothing but the
+``run_journaled_campaign`` (the command line's ``campaign --json``; how it runs, where and
+whether it resumes, is a ``CampaignOptions``, as for the Panda's) keeps nothing but the
 summary in memory: each batch of records goes to the campaign's journal as it finishes
 (``journal``), so a campaign killed outright loses only the throws in flight, and a resumed
 one runs only the rest and writes the JSON an uninterrupted one writes (throw i depends on
@@ -29,6 +30,7 @@ from typing import Any
 from lesson_lib.campaign.executors import Executor, SchedulerLost, executor_for
 from lesson_lib.campaign.jobs import Job, iter_jobs, require_count
 from lesson_lib.campaign.journal import EPISODE_RECORDS, CampaignKey, Journal, RecordKind
+from lesson_lib.campaign.options import CampaignOptions, Progress
 from lesson_lib.campaign.summary import CampaignResult, SummaryAccumulator, campaign_json_chunks, format_summary
 from lesson_lib.campaign.tables import (
     CATCH_ROWS,
@@ -145,25 +147,23 @@ def run_journaled_campaign(
     seed: int,
     journal_file: Path,
     config: LoopConfig = LoopConfig(),
-    workers: int = 1,
-    scheduler: str | None = None,
+    options: CampaignOptions = CampaignOptions(),
+    *,
     distribution: ThrowDistribution = WRITE_UP_THROWS,
-    resume: bool = False,
-    progress: Progress = False,
-    handle_signals: bool = False,
     executor: Executor | None = None,
 ) -> JournaledCampaign:
-    """Run n throws of the campaign ``seed``, each batch of records appended to the journal
-    ``journal_file`` as it finishes (``journal.Journal``), the summary kept as they arrive;
-    memory does not grow with n.  ``resume``: continue the journal there (JournalError if it
-    is another campaign's), running only the throws it does not hold.  The caller closes the
-    result's journal (``journal.close()``, or ``remove()`` once the JSON is written).
-    ``executor``: where the throws run (default ``executor_for(workers, scheduler)``)."""
+    """Run n throws of the campaign ``seed`` from ``distribution`` under ``config``, each
+    batch of records appended to the journal ``journal_file`` as it finishes
+    (``journal.Journal``), the summary kept as they arrive; memory does not grow with n.
+    ``options``: how it runs (workers or a Dask scheduler, ``resume`` the journal there,
+    progress, signals); ``executor``: where the throws run, if not where ``options`` says.
+    The caller closes the result's journal (``journal.close()``, or ``remove()`` once the
+    JSON is written).  The Panda's ``run_journaled_space_campaign`` has this signature."""
     n = require_count("n", n, 0)
     seed = require_count("seed", seed, 0)
     key = CampaignKey.of(seed, config, distribution)
     summary = SummaryAccumulator()
-    executor = executor or executor_for(workers, scheduler)
+    executor = executor or executor_for(options.workers, options.scheduler)
     journal, stopped_by, lost = run_through_journal(
         key,
         n,
@@ -171,10 +171,8 @@ def run_journaled_campaign(
         lambda done: iter_jobs(n, seed, distribution, skip=done),
         executor,
         config,
+        options,
         seen=summary.add,
-        resume=resume,
-        progress=progress,
-        handle_signals=handle_signals,
     )
     try:
         return JournaledCampaign(key, n, journal, summary.summary(journal.records, n), stopped_by, lost)
@@ -190,19 +188,20 @@ def run_through_journal(
     jobs: Callable[[Callable[[int], bool]], Iterable[Any]],
     executor: Any,
     config: Any,
+    options: CampaignOptions = CampaignOptions(),
     kind: RecordKind = EPISODE_RECORDS,
     seen: Callable[[Any], None] = lambda record: None,
-    resume: bool = False,
-    progress: Progress = False,
-    handle_signals: bool = False,
 ) -> tuple[Journal, str | None, str | None]:
-    """The journaled campaign of any arm: open the journal ``key`` names (``resume``: continue
-    it, ``seen`` handed each record it holds), run ``jobs(done)`` (the throws ``done`` does not
-    name) on ``executor`` under ``config``, append each batch to the journal and hand its
-    records to ``seen``.  Returns the open journal and how the run ended: the stop signal's
-    name, and in words what was lost (a scheduler that went away, a journal that could not be
-    written), each None for a campaign run to its end."""
-    journal = Journal.resume(journal_file, key, n, seen, kind) if resume else Journal.create(journal_file, key, n, kind)
+    """The journaled campaign of any arm: open the journal ``key`` names (``options.resume``:
+    continue it, ``seen`` handed each record it holds), run ``jobs(done)`` (the throws ``done``
+    does not name) on ``executor`` under ``config``, append each batch to the journal and hand
+    its records to ``seen``.  Returns the open journal and how the run ended: the stop
+    signal's name, and in words what was lost (a scheduler that went away, a journal that
+    could not be written), each None for a campaign run to its end."""
+    if options.resume:
+        journal = Journal.resume(journal_file, key, n, seen, kind)
+    else:
+        journal = Journal.create(journal_file, key, n, kind)
     try:
 
         def take(batch: list[Any]) -> None:
@@ -210,10 +209,11 @@ def run_through_journal(
             for record in batch:
                 seen(record)
 
-        bar = _progress(n, progress, initial=journal.n_done)
+        bar = _progress(n, options.progress, initial=journal.n_done)
         stopped_by = lost = None
         try:
-            stopped_by = _drive(executor, jobs(journal.done), n - journal.n_done, config, take, bar, handle_signals)
+            todo = n - journal.n_done
+            stopped_by = _drive(executor, jobs(journal.done), todo, config, take, bar, options.handle_signals)
         except SchedulerLost as exc:
             lost = str(exc)
         except OSError as exc:  # the journal could not be written (a full disk): stop, keeping what it holds
@@ -261,9 +261,6 @@ def _drive(
 def world_of(config: LoopConfig) -> dict[str, Any]:
     """The real-world effects a configuration switches on (the campaign JSON's ``world``)."""
     return world_json(config)
-
-
-Progress = bool | str  # False / None: silent; True or "bar": a progress bar; "lines": a line per 10 %
 
 
 def _progress(n: int, mode: Progress, initial: int = 0) -> Any:

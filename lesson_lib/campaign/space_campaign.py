@@ -3,7 +3,9 @@ their summary against the all-knowing bound.
 
 Throw i of a campaign with seed s is ``PANDA_THROWS.throw(s, i)`` with observation-noise seed
 ``s * 100003 + i`` (the planar campaign's rule), so a campaign's records do not depend on how
-many worker processes ran it.  The summary's figures are those the issue asks for:
+many worker processes ran it, nor on whether they were local or on a Dask cluster
+(``space_executor``).  ``run_journaled_space_campaign`` has the planar driver's signature:
+the campaign, then a ``CampaignOptions`` saying how it runs.  The summary's figures are those the issue asks for:
 
 * intercepted / feasible by the truth: of the throws the all-knowing check can meet (its
   verdict on the true flight from the start pose), the share the arm intercepted;
@@ -27,13 +29,15 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from lesson_lib.campaign.executors import DaskExecutor, dask_worker_loop
 from lesson_lib.campaign.jobs import Job, require_count
 from lesson_lib.campaign.journal import CampaignKey, RecordKind, config_digest
-from lesson_lib.campaign.run import JournaledCampaign, Progress, run_through_journal
+from lesson_lib.campaign.options import CampaignOptions
+from lesson_lib.campaign.run import JournaledCampaign, run_through_journal
 from lesson_lib.campaign.summary import campaign_json_chunks
 from lesson_lib.campaign.workers import WorkerLost, WorkerPool
 from lesson_lib.core.outcomes import Outcome, Reason
-from lesson_lib.core.panda import PANDA_THROWS
+from lesson_lib.core.panda import PANDA_THROWS, SpaceThrowDistribution
 from lesson_lib.loop.space_config import SpaceLoopConfig
 from lesson_lib.loop.space_episode import SpaceEpisode, SpaceRecord
 from lesson_lib.loop.space_loop import SpaceLoop
@@ -48,12 +52,17 @@ def throw_seed(seed: int, index: int) -> int:
     return seed * SEED_STRIDE + index
 
 
-def space_jobs(n: int, seed: int, skip: Callable[[int], bool] | None = None) -> Iterator[Job]:
-    """The campaign's n throws (``PANDA_THROWS``), each with its noise seed; those ``skip``
+def space_jobs(
+    n: int,
+    seed: int,
+    skip: Callable[[int], bool] | None = None,
+    distribution: SpaceThrowDistribution = PANDA_THROWS,
+) -> Iterator[Job]:
+    """The campaign's n throws of ``distribution``, each with its noise seed; those ``skip``
     names are left out (a resumed campaign's throws already done)."""
     for i in range(n):
         if skip is None or not skip(i):
-            yield Job(i, PANDA_THROWS.throw(seed, i), throw_seed(seed, i))
+            yield Job(i, distribution.throw(seed, i), throw_seed(seed, i))
 
 
 def run_space_job(loop: SpaceLoop, job: Job) -> SpaceRecord:
@@ -64,12 +73,18 @@ def _run_chunk(loop: SpaceLoop, jobs: list[Job]) -> list[SpaceRecord]:
     return [run_space_job(loop, job) for job in jobs]
 
 
-def lost_space_record(job: Job, lost: WorkerLost) -> SpaceRecord:
-    """The record of a throw whose worker process died twice while running it."""
+def lost_space_record(job: Job, lost: WorkerLost, config: SpaceLoopConfig | None = None) -> SpaceRecord:
+    """The record of a throw whose worker process died twice while running it (or, on Dask,
+    more often than the scheduler allows); ``config`` is not needed for a Panda record."""
     episode = SpaceEpisode(throw=job.throw, seed=job.seed, index=job.index, outcome=Outcome.ERROR)
     episode.verdict_reason = Reason.WORKER_DIED.value
     episode.verdict_message = f"the worker process running this throw died twice ({lost.status})"
     return episode.to_record()
+
+
+def _dask_run_space_chunk(jobs: list[Job], config: SpaceLoopConfig) -> list[SpaceRecord]:
+    """A chunk of Panda throws in a Dask worker, on its thread's SpaceLoop."""
+    return _run_chunk(dask_worker_loop(SpaceLoop, config), jobs)
 
 
 class SpaceSerialExecutor:
@@ -103,8 +118,16 @@ class SpacePoolExecutor:
                 yield list(done or []) + [lost_space_record(item.item, item) for item in lost]
 
 
-def space_executor(workers: int) -> SpaceSerialExecutor | SpacePoolExecutor:
-    return SpaceSerialExecutor() if workers <= 1 else SpacePoolExecutor(workers)
+def space_executor(
+    workers: int = 1, scheduler: str | None = None
+) -> SpaceSerialExecutor | SpacePoolExecutor | DaskExecutor:
+    """Where Panda throws run, as ``executors.executor_for`` picks for the planar arm: the Dask
+    cluster at ``scheduler`` if given (a throw per chunk: a Panda throw takes seconds, and a
+    killed worker takes only its chunk with it), else this process (one worker) or a pool
+    of ``workers`` local processes."""
+    if scheduler is not None:
+        return DaskExecutor(scheduler, _dask_run_space_chunk, lost_space_record, largest_chunk=1)
+    return SpaceSerialExecutor() if require_count("workers", workers, 1) == 1 else SpacePoolExecutor(workers)
 
 
 def run_space_campaign(
@@ -113,11 +136,13 @@ def run_space_campaign(
     config: SpaceLoopConfig = SpaceLoopConfig(),
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    scheduler: str | None = None,
 ) -> list[SpaceRecord]:
-    """n throws, in ``workers`` processes (1: in this one), records in memory, in throw order
-    (a long campaign: ``run_journaled_space_campaign``)."""
+    """n throws, in ``workers`` processes (1: in this one) or on the Dask cluster at
+    ``scheduler``, records in memory, in throw order (a long campaign:
+    ``run_journaled_space_campaign``)."""
     records: list[SpaceRecord] = []
-    for batch in space_executor(workers).run(space_jobs(n, seed), config, n):
+    for batch in space_executor(workers, scheduler).run(space_jobs(n, seed), config, n):
         records += batch
         if progress is not None:
             progress(len(records), n)
@@ -131,11 +156,13 @@ def space_world(config: SpaceLoopConfig) -> dict[str, Any]:
     return world | {"decision": config.decision.name, "backend": config.backend}
 
 
-def space_campaign_key(seed: int, config: SpaceLoopConfig) -> CampaignKey:
+def space_campaign_key(
+    seed: int, config: SpaceLoopConfig, distribution: SpaceThrowDistribution = PANDA_THROWS
+) -> CampaignKey:
     """What decides a Panda campaign's records (its journal's first line)."""
     return CampaignKey(
         seed=seed,
-        distribution={k: list(v) for k, v in asdict(PANDA_THROWS).items()},
+        distribution={k: list(v) for k, v in asdict(distribution).items()},
         policy=config.decision.name,
         backend=config.backend,
         world=space_world(config),
@@ -166,29 +193,30 @@ def run_journaled_space_campaign(
     seed: int,
     journal_file: Path,
     config: SpaceLoopConfig = SpaceLoopConfig(),
-    workers: int = 1,
-    resume: bool = False,
-    progress: Progress = False,
-    handle_signals: bool = False,
+    options: CampaignOptions = CampaignOptions(),
+    *,
+    distribution: SpaceThrowDistribution = PANDA_THROWS,
+    executor: Any = None,
 ) -> JournaledSpaceCampaign:
-    """n Panda throws through the journal ``journal_file``, as ``run.run_journaled_campaign``
-    runs the planar arm's: each record appended as it finishes, ``resume`` continuing a
-    stopped or killed campaign (JournalError for another campaign's journal); the summary
-    is read back from the journal at the end.  The caller closes the result's journal."""
+    """n Panda throws of ``distribution`` through the journal ``journal_file``, with the
+    signature and the ways of ``run.run_journaled_campaign``: each record appended as it
+    finishes, ``options`` saying how the campaign runs (local workers or a Dask scheduler,
+    ``resume`` continuing a stopped or killed campaign, JournalError for another campaign's
+    journal; progress; signals), ``executor`` where, if not where ``options`` says; the
+    summary is read back from the journal at the end.  The caller closes the result's
+    journal."""
     n = require_count("n", n, 0)
     seed = require_count("seed", seed, 0)
-    key = space_campaign_key(seed, config)
+    key = space_campaign_key(seed, config, distribution)
     journal, stopped_by, lost = run_through_journal(
         key,
         n,
         journal_file,
-        lambda done: space_jobs(n, seed, skip=done),
-        space_executor(workers),
+        lambda done: space_jobs(n, seed, skip=done, distribution=distribution),
+        executor or space_executor(options.workers, options.scheduler),
         config,
+        options,
         SPACE_RECORDS,
-        resume=resume,
-        progress=progress,
-        handle_signals=handle_signals,
     )
     try:
         summary = summarise(journal.records(), n)

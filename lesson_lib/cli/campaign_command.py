@@ -8,16 +8,28 @@ import argparse
 import sys
 from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from lesson_lib.cli.world_options import world_config
 from lesson_lib.core.files import save_output
+
+if TYPE_CHECKING:
+    from lesson_lib.campaign.options import CampaignOptions
 
 
 def run_campaign_command(args: argparse.Namespace) -> int:
     """Run the campaign through its journal (beside ``--json``'s file, else a temporary one),
     so that memory does not grow with ``--n`` and a killed campaign can be resumed."""
     from lesson_lib.campaign import run_journaled_campaign
+
+    return run_through_journal_command(args, run_journaled_campaign, world_config(args))
+
+
+def campaign_options(args: argparse.Namespace) -> CampaignOptions:
+    """How the command line's campaign runs: ``--workers`` or ``--scheduler`` (checked to
+    answer, else a usage error in one line), ``--resume``, the progress bar or, with
+    ``--quiet``, a line per 10 %; a signal stops it with what was done."""
+    from lesson_lib.campaign.options import CampaignOptions
 
     if args.scheduler is not None:
         from lesson_lib.campaign import SchedulerUnreachable, check_scheduler
@@ -26,28 +38,23 @@ def run_campaign_command(args: argparse.Namespace) -> int:
             check_scheduler(args.scheduler)
         except SchedulerUnreachable as exc:
             args.parser.error(f"argument --scheduler: {exc}")
-    config = world_config(args)
-    return run_through_journal_command(
-        args,
-        lambda journal, resume, progress: run_journaled_campaign(
-            args.n,
-            args.seed,
-            journal,
-            config,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=resume,
-            progress=progress,
-            handle_signals=True,
-        ),
+    return CampaignOptions(
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume is not None,
+        progress="lines" if args.quiet else "bar",
+        handle_signals=True,
     )
 
 
-def run_through_journal_command(args: argparse.Namespace, run: Callable[[Path, bool, str], Any]) -> int:
-    """``--json`` and ``--resume`` for a campaign of either arm: ``run(journal, resume,
-    progress)`` runs it through the journal (beside the JSON, else a temporary one), the
-    summary is printed and the JSON written from the journal; a journal of another campaign
-    is a usage error in one line."""
+def run_through_journal_command(
+    args: argparse.Namespace, driver: Callable[[int, int, Path, Any, CampaignOptions], Any], config: Any
+) -> int:
+    """``--json`` and ``--resume`` for a campaign of either arm: ``driver(n, seed, journal,
+    config, options)`` (``run_journaled_campaign`` or ``run_journaled_space_campaign``) runs
+    it through the journal (beside the JSON, else a temporary one), the summary is printed
+    and the JSON written from the journal; a journal of another campaign is a usage error in
+    one line."""
     import tempfile
 
     from lesson_lib.campaign import JournalError, journal_path, result_path
@@ -62,10 +69,11 @@ def run_through_journal_command(args: argparse.Namespace, run: Callable[[Path, b
             f"argument --json: {journal_path(out)} holds an unfinished campaign's journal: "
             f"continue it with --resume {out}, or remove it"
         )
+    options = campaign_options(args)
     with tempfile.TemporaryDirectory(prefix="lesson_lib-campaign-") as scratch:
         journal = journal_path(out) if out is not None else Path(scratch) / "campaign.journal.jsonl"
         try:
-            result = run(journal, args.resume is not None, "lines" if args.quiet else "bar")
+            result = driver(args.n, args.seed, journal, config, options)
         except JournalError as exc:
             args.parser.error(f"argument --resume: {exc}")
         try:

@@ -104,21 +104,15 @@ def run_space_demo(args: argparse.Namespace) -> int:
 
 def run_space_campaign_command(args: argparse.Namespace) -> int:
     """n throws of ``PANDA_THROWS`` through a journal, as the planar campaigns run
-    (``campaign_command.run_through_journal_command``): the summary printed, records and
-    summary to ``--json``, a stopped or killed campaign continued with ``--resume``."""
+    (``campaign_command.run_through_journal_command``): on ``--workers`` or a Dask
+    ``--scheduler``, the summary printed, records and summary to ``--json``, a stopped or
+    killed campaign continued with ``--resume``."""
     from lesson_lib.campaign.space_campaign import run_journaled_space_campaign
     from lesson_lib.cli.campaign_command import run_through_journal_command
 
-    if args.scheduler is not None:
-        args.parser.error("argument --scheduler: campaigns of the Panda run on local workers (--workers)")
     config, dropped = space_config(args)
     _say_dropped("campaign", dropped)
-    return run_through_journal_command(
-        args,
-        lambda journal, resume, progress: run_journaled_space_campaign(
-            args.n, args.seed, journal, config, args.workers, resume, progress, handle_signals=True
-        ),
-    )
+    return run_through_journal_command(args, run_journaled_space_campaign, config)
 
 
 def run_space_bench(args: argparse.Namespace) -> int:
