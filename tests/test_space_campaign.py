@@ -40,8 +40,11 @@ def test_a_panda_campaign_killed_with_sigkill_and_resumed_writes_the_uninterrupt
 
 
 def test_a_panda_campaign_stopped_by_sigterm_saves_a_partial_json_that_resume_completes(tmp_path):
-    """SIGTERM once the journal holds a record: exit 128 + 15, the JSON of what was done
-    (``stopped_by``, the summary partial), the journal kept; ``--resume`` runs the rest."""
+    """SIGTERM once the journal holds a record, while the second throw's first looks solve
+    in the campaign's own process (one worker): exit 128 + 15; on stderr only the campaign's
+    own lines (no "KeyboardInterrupt" from a CasADi solve the signal came in, no traceback);
+    the journal holds the one whole record, the JSON is that (``stopped_by``, the summary
+    partial); ``--resume`` runs the rest."""
     import signal
     import time
 
@@ -51,11 +54,17 @@ def test_a_panda_campaign_stopped_by_sigterm_saves_a_partial_json_that_resume_co
     deadline = time.monotonic() + 240
     while (not journal.exists() or len(journal.read_text().splitlines()) < 2) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-        time.sleep(0.1)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM, stderr
-    assert "stopped by SIGTERM: 1 of 2 throws done" in stderr and "--resume" in stderr
+    foreign = [line for line in stderr.splitlines() if not line.startswith("campaign: ")]
+    assert foreign == [], stderr
+    assert "stopped by SIGTERM: 1 of 2 throws done" in stderr.splitlines()[-1] and "--resume" in stderr
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 2 and all(line.endswith("}") for line in lines), lines
+    kept = SpaceRecord(**json.loads(lines[1])["record"])
+    assert kept.index == 0 and kept.outcome != "error", kept
     partial = json.loads(out.read_text())
     assert (partial["n"], partial["stopped_by"], len(partial["records"])) == (1, "SIGTERM", 1)
     assert partial["summary"]["partial"] is True and journal.exists()
@@ -105,3 +114,43 @@ def test_a_planar_journal_is_not_continued_as_a_panda_campaign_nor_the_other_way
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(lines) == 1, proc.stderr
         assert "another campaign" in lines[0] and said in lines[0], lines[0]
+
+
+def test_a_stop_signal_in_the_middle_of_a_casadi_solve_stops_after_it_and_prints_nothing(capfd):
+    """The cause of the stray "KeyboardInterrupt": CasADi's solvers poll for signals, and the
+    handler's exception raised in that poll cannot get out (CasADi prints a line and the
+    solve returns as if nothing came, or fails).  A real IPOPT solve of 0.3 s or so, a real
+    SIGTERM a third of the way in, under ``stop_on_signals(in_process=True)``, the campaign's
+    guard when the throws run in its own process: ``Stopped`` comes out, after the solve,
+    and nothing is written to stderr."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import casadi as ca
+    import numpy as np
+    import pytest
+
+    from lesson_lib.campaign.workers import Stopped, stop_on_signals
+
+    x = ca.MX.sym("x", 300)
+    rosenbrock = ca.sumsqr(1 - x[:-1]) + 100 * ca.sumsqr(x[1:] - x[:-1] ** 2)
+    ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-12}
+    solver = ca.nlpsol("chain", "ipopt", {"x": x, "f": rosenbrock}, {"print_time": False, "ipopt": ipopt})
+    x0 = -1.2 * np.ones(300)
+    start = time.perf_counter()
+    solver(x0=x0)
+    solve_s = time.perf_counter() - start
+    capfd.readouterr()
+    handler_before = signal.getsignal(signal.SIGTERM)
+    timer = threading.Timer(solve_s / 3, os.kill, (os.getpid(), signal.SIGTERM))
+    with pytest.raises(Stopped) as stop:
+        with stop_on_signals(in_process=True) as flag:
+            timer.start()
+            solver(x0=x0)
+    timer.join()
+    assert stop.value.signal_name == "SIGTERM" and flag.signal_name == "SIGTERM"
+    assert capfd.readouterr().err == ""
+    assert signal.getsignal(signal.SIGTERM) is handler_before  # the guard's handler is gone
+

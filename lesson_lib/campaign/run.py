@@ -235,16 +235,15 @@ def _drive(
 ) -> str | None:
     """Hand each batch of records the executor yields to ``take`` (a signal waits for it to
     finish), until the jobs are done or a stop signal came (its name is returned)."""
-    guard = stop_on_signals() if handle_signals else contextlib.nullcontext(StopFlag())
+    guard = stop_on_signals(executor.in_process) if handle_signals else contextlib.nullcontext(StopFlag())
     try:
         with guard as flag:
             for batch in executor.run(jobs, config, n_jobs):
-                if flag.signal_name is not None:  # the signal came, and was swallowed inside a solver
-                    # workers ignore signals, so their records are sound; a throw run in this
-                    # process may have had a solve cut short: it is dropped
-                    if not executor.in_process:
-                        with flag.held():
-                            take(batch)
+                if flag.signal_name is not None:  # the signal came, and its raise was lost
+                    # workers ignore signals, and in this process the raise waits for a
+                    # solve to end (``stop_on_signals(in_process)``): the records are sound
+                    with flag.held():
+                        take(batch)
                     raise Stopped(flag.signal_name)
                 with flag.held():
                     take(batch)

@@ -23,6 +23,7 @@ import ctypes
 import multiprocessing
 import os
 import signal
+import sys
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator
@@ -69,13 +70,22 @@ class StopFlag:
 
 
 @contextlib.contextmanager
-def stop_on_signals() -> Iterator[StopFlag]:
+def stop_on_signals(in_process: bool = False) -> Iterator[StopFlag]:
     """Within the block, SIGINT, SIGTERM and SIGHUP set the flag it yields and raise
     ``Stopped`` in the main thread; the previous handlers come back afterwards.
 
-    Check the flag too: code in C that polls for signals (CasADi's solvers do) may catch
-    the exception and carry on, so the raise alone is not enough.  Outside the main thread
-    it installs nothing."""
+    ``in_process``: the work runs in this process, in native code that polls for signals.
+    CasADi's solvers do (``PyErr_CheckSignals``), and an exception raised there cannot get
+    out: CasADi prints "KeyboardInterrupt" on stderr and the solve's call fails with a
+    SystemError, which the loop records as the throw's error.  So the handler only sets the
+    flag and leaves a profile hook (``sys.setprofile``) that raises ``Stopped`` at the next
+    call or return of Python code, once the native call is over.  Without it (the work is in
+    other processes and this one waits for them) the handler raises at once, which also
+    ends the wait.
+
+    Check the flag too: an exception raised in code that swallows it (a ``__del__``) is
+    lost, and the flag is then the only trace of the signal.  Outside the main thread it
+    installs nothing."""
     import threading
 
     flag = StopFlag()
@@ -83,12 +93,23 @@ def stop_on_signals() -> Iterator[StopFlag]:
         yield flag
         return
 
+    def raise_in_python(frame: Any, event: str, arg: Any) -> None:
+        """The profile hook: the first event that is not the handler's own return raises
+        (a hook that raises is removed by Python); none while the flag is held."""
+        if frame.f_code is handler.__code__ or flag.holding:
+            return
+        raise Stopped(flag.signal_name or "SIGTERM")
+
     def handler(signum: int, frame: Any) -> None:
         flag.signal_name = signal.Signals(signum).name
-        if not flag.holding:
+        if flag.holding:
+            return
+        if in_process:
+            sys.setprofile(raise_in_python)
+        else:
             raise Stopped(flag.signal_name)
 
-    previous = {}
+    previous, profile = {}, sys.getprofile()
     for name in STOP_SIGNALS:
         if hasattr(signal, name):
             previous[name] = signal.signal(getattr(signal, name), handler)
@@ -97,6 +118,8 @@ def stop_on_signals() -> Iterator[StopFlag]:
     finally:
         for name, old in previous.items():
             signal.signal(getattr(signal, name), old)
+        if sys.getprofile() is raise_in_python:  # a signal came and nothing was called since
+            sys.setprofile(profile)
 
 
 def exit_status(code: int | None) -> str:
