@@ -154,3 +154,21 @@ def test_a_stop_signal_in_the_middle_of_a_casadi_solve_stops_after_it_and_prints
     assert capfd.readouterr().err == ""
     assert signal.getsignal(signal.SIGTERM) is handler_before  # the guard's handler is gone
 
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (["--backend", "ipopt"], "argument --backend: ipopt is a back-end of the planar arm's MPC"),
+        (["--scheduler", "127.0.0.1:9"], "argument --scheduler: no Dask scheduler answers at tcp://127.0.0.1:9"),
+        (["--camera", "stereo"], "argument --camera: the stereo cameras are placed for the planar arm's throws"),
+    ],
+)
+def test_a_bad_flag_for_a_panda_campaign_is_refused_in_one_line_before_any_throw(tmp_path, flags, said):
+    """The planar MPC's ``--backend`` (the Panda's solver is ``--space-backend``), a Dask
+    scheduler that does not answer, the planar arm's stereo rig: exit 2, one line naming the
+    flag, no journal."""
+    proc = run(["campaign", "--arm", "panda", "--n", "1", *flags, "--json", str(tmp_path / "c.json")], tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert said in lines[0], lines[0]
+    assert not list(tmp_path.iterdir())

@@ -46,8 +46,14 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
     from lesson_lib.control.rules import EarlyRule
     from lesson_lib.control.space_interceptor import SpaceEarlyRule, SpaceWindowRule
     from lesson_lib.loop.space_config import SPACE_ESTIMATORS, SpaceLoopConfig
+    from lesson_lib.mpc.backends import DEFAULT_BACKEND
     from lesson_lib.sensing.vision import StereoCameraConfig
 
+    if getattr(args, "backend", DEFAULT_BACKEND) != DEFAULT_BACKEND:
+        args.parser.error(
+            f"argument --backend: {args.backend} is a back-end of the planar arm's MPC; "
+            "with --arm panda the meeting OCP's solver is --space-backend"
+        )
     planar = world_config(args)
     if isinstance(planar.camera, StereoCameraConfig):
         args.parser.error(
