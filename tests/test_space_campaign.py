@@ -172,3 +172,29 @@ def test_a_bad_flag_for_a_panda_campaign_is_refused_in_one_line_before_any_throw
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert said in lines[0], lines[0]
     assert not list(tmp_path.iterdir())
+
+
+def test_a_stop_signal_during_a_table_commands_campaign_stops_the_table_and_is_not_swallowed():
+    """``compare``, ``degrade`` and ``catches`` run their rows' campaigns (``run_campaign``,
+    which installs no guard of its own) under their command's guard: a SIGTERM in the middle
+    must come out of the rows as ``Stopped`` (the command then writes nothing and exits
+    128 + 15).  It did not: the campaign took the stop for its own and returned the throws
+    done so far, and ``compare`` printed a table of them as if whole and exited 0.  A real
+    planar campaign of 10^5 throws in this process, a real SIGTERM after 1.5 s."""
+    import os
+    import signal
+    import threading
+
+    import pytest
+
+    from lesson_lib.campaign import compare_policies
+    from lesson_lib.campaign.workers import Stopped, stop_on_signals
+
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGTERM))
+    rows = None
+    with pytest.raises(Stopped):
+        with stop_on_signals(in_process=True):
+            timer.start()
+            rows = compare_policies(100_000, 0, ["early"])
+    timer.join()
+    assert rows is None

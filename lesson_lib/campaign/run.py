@@ -251,6 +251,8 @@ def _drive(
                 if flag.signal_name is not None:  # it came while the batch was being kept
                     raise Stopped(flag.signal_name)
     except Stopped as stop:
+        if not handle_signals:  # an outer guard's (the table commands'): theirs to report
+            raise
         return stop.signal_name
     finally:
         bar.close()

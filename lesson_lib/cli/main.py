@@ -105,7 +105,7 @@ def _table(command: str, run_rows: Callable[[], list], header: str, fmt: Callabl
     from lesson_lib.campaign.workers import Stopped, stop_on_signals
 
     try:
-        with stop_on_signals():
+        with stop_on_signals(in_process=True):  # with --workers 1 the rows' solves run here
             rows = run_rows()
     except Stopped as stop:
         print(f"{command}: stopped by {stop.signal_name}; nothing written", file=sys.stderr)
