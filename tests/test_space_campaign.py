@@ -198,3 +198,29 @@ def test_a_stop_signal_during_a_table_commands_campaign_stops_the_table_and_is_n
             rows = compare_policies(100_000, 0, ["early"])
     timer.join()
     assert rows is None
+
+
+def test_compare_with_the_panda_runs_the_same_throws_under_each_policy_one_row_each(tmp_path):
+    """``compare --arm panda``: each of ``--policies`` carried over to the Panda as
+    ``campaign --arm panda --policy`` does (write-up: the batch fit and the window rule;
+    early: the Kalman filter and the early rule), the same throws for each, one row a policy
+    in the table and in ``--json``, each row a whole campaign's summary."""
+    from lesson_lib.cli.main import build_parser
+    from lesson_lib.cli.space_command import space_config, space_policy_configs
+
+    argv = ["compare", "--arm", "panda", "--n", "2", "--policies", "write-up", "early"]
+    configs = space_policy_configs(build_parser().parse_args(argv))
+    for (name, config), estimator, rule in zip(configs, ("batch", "kalman"), ("Window", "Early"), strict=True):
+        policy = build_parser().parse_args(["campaign", "--arm", "panda", "--policy", name])
+        assert config == space_config(policy)[0], name
+        assert config.estimator == estimator and type(config.decision).__name__ == f"Space{rule}Rule", config
+
+    out = tmp_path / "rows.json"
+    proc = run([*argv, "--json", str(out)], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    table = [line for line in proc.stdout.splitlines() if line.startswith("| ") and "policy" not in line]
+    assert [line.split(" | ")[0] for line in table] == ["| write-up", "| early"], proc.stdout
+    rows = json.loads(out.read_text())
+    assert [r["policy"] for r in rows] == ["write-up", "early"]
+    assert all(r["n"] == 2 and r["partial"] is False and r["errors"] == 0 for r in rows), rows
+    assert all(r["feasible_by_truth"] == rows[0]["feasible_by_truth"] for r in rows), "the same throws"

@@ -21,6 +21,7 @@ weighting  lesson 13's ablation: the stereo observations weighed by their covari
 space_campaign  campaigns of Panda throws (lesson 12), through the same journal: records, the summary
            against the all-knowing bound
 space_bench  the Panda's loop against the planar arm's in one run (``bench --arm panda``)
+space_tables  the Panda's ablation table: the same throws under each policy (``compare --arm panda``)
 """
 
 from lesson_lib.campaign.executors import (

@@ -30,7 +30,13 @@ from lesson_lib.cli.arguments import (
 )
 from lesson_lib.cli.campaign_command import run_campaign_command
 from lesson_lib.cli.lesson_data import add_lesson_data_commands
-from lesson_lib.cli.space_command import add_arm_options, run_space_bench, run_space_campaign_command, run_space_demo
+from lesson_lib.cli.space_command import (
+    add_arm_options,
+    run_space_bench,
+    run_space_campaign_command,
+    run_space_demo,
+    space_comparison,
+)
 from lesson_lib.cli.world_options import add_world_options, world_config
 from lesson_lib.core.files import save_output
 
@@ -61,6 +67,8 @@ def _campaign(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from lesson_lib.campaign import compare_policies, format_comparison
 
+    if args.arm == "panda":
+        return _table("compare", *space_comparison(args), args.json)
     return _table(
         "compare",
         lambda: compare_policies(args.n, args.seed, args.policies, world_config(args), args.workers, not args.quiet),
@@ -244,6 +252,7 @@ def build_parser() -> argparse.ArgumentParser:
     comp.add_argument("--json", type=output_file, help="write the table's rows to this file")
     comp.add_argument("--quiet", action="store_true", help="no progress bar")
     add_world_options(comp)
+    add_arm_options(comp)
     comp.set_defaults(func=_compare, parser=comp)
 
     deg = sub.add_parser(

@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 
 import numpy as np
 
@@ -119,6 +120,28 @@ def run_space_campaign_command(args: argparse.Namespace) -> int:
     config, dropped = space_config(args)
     _say_dropped("campaign", dropped)
     return run_through_journal_command(args, run_journaled_space_campaign, config)
+
+
+def space_policy_configs(args: argparse.Namespace) -> list[tuple[str, object]]:
+    """Each of ``--policies`` with its SpaceLoopConfig, as ``campaign --arm panda --policy``
+    builds it; what does not carry over is said once on stderr."""
+    configs, dropped = [], []
+    for name in args.policies:
+        config, dropped = space_config(argparse.Namespace(**{**vars(args), "policy": name}))
+        configs.append((name, config))
+    _say_dropped("compare", dropped)
+    return configs
+
+
+def space_comparison(args: argparse.Namespace) -> tuple[Callable[[], list], str, Callable[[list], str]]:
+    """``compare --arm panda``: the rows' campaign (the same throws of ``PANDA_THROWS`` and
+    noise under each of ``--policies``, their estimator and decision rule carried over as
+    ``space_config`` does), the table's header and its format, for ``main._table``."""
+    from lesson_lib.campaign.space_tables import compare_space_policies, format_space_comparison
+
+    configs = space_policy_configs(args)
+    header = f"{args.n} Panda throws, campaign seed {args.seed}, the same noise for every policy"
+    return lambda: compare_space_policies(args.n, args.seed, configs, args.workers), header, format_space_comparison
 
 
 def run_space_bench(args: argparse.Namespace) -> int:
