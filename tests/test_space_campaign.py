@@ -139,9 +139,12 @@ def test_a_stop_signal_in_the_middle_of_a_casadi_solve_stops_after_it_and_prints
     ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-12}
     solver = ca.nlpsol("chain", "ipopt", {"x": x, "f": rosenbrock}, {"print_time": False, "ipopt": ipopt})
     x0 = -1.2 * np.ones(300)
-    start = time.perf_counter()
-    solver(x0=x0)
-    solve_s = time.perf_counter() - start
+    times = []
+    for _ in range(2):  # the shorter of two, so that the signal comes well inside the third
+        start = time.perf_counter()
+        solver(x0=x0)
+        times.append(time.perf_counter() - start)
+    solve_s = min(times)
     capfd.readouterr()
     handler_before = signal.getsignal(signal.SIGTERM)
     timer = threading.Timer(solve_s / 3, os.kill, (os.getpid(), signal.SIGTERM))
@@ -149,7 +152,7 @@ def test_a_stop_signal_in_the_middle_of_a_casadi_solve_stops_after_it_and_prints
         with stop_on_signals(in_process=True) as flag:
             timer.start()
             solver(x0=x0)
-    timer.join()
+            timer.join()  # never leave the guard before the signal (its default would end pytest)
     assert stop.value.signal_name == "SIGTERM" and flag.signal_name == "SIGTERM"
     assert capfd.readouterr().err == ""
     assert signal.getsignal(signal.SIGTERM) is handler_before  # the guard's handler is gone
