@@ -227,3 +227,13 @@ def test_compare_with_the_panda_runs_the_same_throws_under_each_policy_one_row_e
     assert [r["policy"] for r in rows] == ["write-up", "early"]
     assert all(r["n"] == 2 and r["partial"] is False and r["errors"] == 0 for r in rows), rows
     assert all(r["feasible_by_truth"] == rows[0]["feasible_by_truth"] for r in rows), "the same throws"
+
+
+def test_the_pandas_solver_given_with_the_planar_arm_is_refused_in_one_line(tmp_path):
+    """``--space-backend`` without ``--arm panda`` would be ignored: exit 2, one line that
+    says to add ``--arm panda``, nothing run."""
+    proc = run(["campaign", "--n", "1", "--space-backend", "ipopt", "--json", str(tmp_path / "c.json")], tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "argument --space-backend: ipopt is the Panda's solver; add --arm panda" in lines[0]
+    assert not list(tmp_path.iterdir())

@@ -32,6 +32,7 @@ from lesson_lib.cli.campaign_command import run_campaign_command
 from lesson_lib.cli.lesson_data import add_lesson_data_commands
 from lesson_lib.cli.space_command import (
     add_arm_options,
+    check_arm_options,
     run_space_bench,
     run_space_campaign_command,
     run_space_demo,
@@ -353,6 +354,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    check_arm_options(args)
     try:
         return int(args.func(args))
     except BrokenPipeError:  # the reader went away (``| head``): stop quietly, as Unix tools do

@@ -37,9 +37,26 @@ def add_arm_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--space-backend",
         choices=backends,
-        default=DEFAULT_SPACE_BACKEND,
+        default=None,  # given with the planar arm: refused (``check_arm_options``)
         help=f"with --arm panda: the meeting OCP's solver (default {DEFAULT_SPACE_BACKEND}; -c: compiled)",
     )
+
+
+def check_arm_options(args: argparse.Namespace) -> None:
+    """The Panda's solver given with the planar arm is a usage error in one line (it would be
+    ignored: the planar arm's MPC is ``--backend``)."""
+    if getattr(args, "arm", None) == "prr" and getattr(args, "space_backend", None) is not None:
+        args.parser.error(
+            f"argument --space-backend: {args.space_backend} is the Panda's solver; add --arm panda "
+            "(the planar arm's MPC is --backend)"
+        )
+
+
+def space_backend(args: argparse.Namespace) -> str:
+    """The Panda's meeting-OCP solver from ``--space-backend``, else the default."""
+    from lesson_lib.mpc.space_mpc import DEFAULT_SPACE_BACKEND
+
+    return args.space_backend or DEFAULT_SPACE_BACKEND
 
 
 def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
@@ -76,7 +93,7 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
         catching=planar.catching is not None,
         estimator=estimator,
         decision=decision,
-        backend=args.space_backend,
+        backend=space_backend(args),
     )
     return config, dropped
 
@@ -150,6 +167,6 @@ def run_space_bench(args: argparse.Namespace) -> int:
     from lesson_lib.campaign.space_bench import format_space_bench, space_bench
     from lesson_lib.loop.space_config import SpaceLoopConfig
 
-    result = space_bench(args.episodes, config=SpaceLoopConfig(backend=args.space_backend))
+    result = space_bench(args.episodes, config=SpaceLoopConfig(backend=space_backend(args)))
     print(format_space_bench(result))
     return save_output(json.dumps(result, indent=1), args.json, "bench", "measurements") if args.json else 0
