@@ -19,7 +19,7 @@ def _sweep(args: argparse.Namespace) -> int:
     from lesson_lib.campaign.workers import Stopped, stop_on_signals
 
     try:
-        with stop_on_signals():
+        with stop_on_signals(in_process=True):  # with --workers 1 the campaigns' solves run here
             data = sweep_json(args.name, args.n, args.workers, progress=not args.quiet)
     except Stopped as stop:
         print(f"sweep: stopped by {stop.signal_name}; nothing written", file=sys.stderr)
