@@ -40,8 +40,11 @@ def test_a_panda_campaign_killed_with_sigkill_and_resumed_writes_the_uninterrupt
 
 
 def test_a_panda_campaign_stopped_by_sigterm_saves_a_partial_json_that_resume_completes(tmp_path):
-    """SIGTERM once the journal holds a record: exit 128 + 15, the JSON of what was done
-    (``stopped_by``, the summary partial), the journal kept; ``--resume`` runs the rest."""
+    """SIGTERM once the journal holds a record, while the second throw's first looks solve
+    in the campaign's own process (one worker): exit 128 + 15; on stderr only the campaign's
+    own lines (no "KeyboardInterrupt" from a CasADi solve the signal came in, no traceback);
+    the journal holds the one whole record, the JSON is that (``stopped_by``, the summary
+    partial); ``--resume`` runs the rest."""
     import signal
     import time
 
@@ -51,11 +54,17 @@ def test_a_panda_campaign_stopped_by_sigterm_saves_a_partial_json_that_resume_co
     deadline = time.monotonic() + 240
     while (not journal.exists() or len(journal.read_text().splitlines()) < 2) and time.monotonic() < deadline:
         assert proc.poll() is None, proc.stderr.read() if proc.stderr else ""
-        time.sleep(0.1)
+        time.sleep(0.02)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM, stderr
-    assert "stopped by SIGTERM: 1 of 2 throws done" in stderr and "--resume" in stderr
+    foreign = [line for line in stderr.splitlines() if not line.startswith("campaign: ")]
+    assert foreign == [], stderr
+    assert "stopped by SIGTERM: 1 of 2 throws done" in stderr.splitlines()[-1] and "--resume" in stderr
+    lines = journal.read_text().splitlines()
+    assert len(lines) == 2 and all(line.endswith("}") for line in lines), lines
+    kept = SpaceRecord(**json.loads(lines[1])["record"])
+    assert kept.index == 0 and kept.outcome != "error", kept
     partial = json.loads(out.read_text())
     assert (partial["n"], partial["stopped_by"], len(partial["records"])) == (1, "SIGTERM", 1)
     assert partial["summary"]["partial"] is True and journal.exists()
@@ -105,3 +114,126 @@ def test_a_planar_journal_is_not_continued_as_a_panda_campaign_nor_the_other_way
         lines = proc.stderr.strip().splitlines()
         assert proc.returncode == 2 and len(lines) == 1, proc.stderr
         assert "another campaign" in lines[0] and said in lines[0], lines[0]
+
+
+def test_a_stop_signal_in_the_middle_of_a_casadi_solve_stops_after_it_and_prints_nothing(capfd):
+    """The cause of the stray "KeyboardInterrupt": CasADi's solvers poll for signals, and the
+    handler's exception raised in that poll cannot get out (CasADi prints a line and the
+    solve returns as if nothing came, or fails).  A real IPOPT solve of 0.3 s or so, a real
+    SIGTERM a third of the way in, under ``stop_on_signals(in_process=True)``, the campaign's
+    guard when the throws run in its own process: ``Stopped`` comes out, after the solve,
+    and nothing is written to stderr."""
+    import os
+    import signal
+    import threading
+    import time
+
+    import casadi as ca
+    import numpy as np
+    import pytest
+
+    from lesson_lib.campaign.workers import Stopped, stop_on_signals
+
+    x = ca.MX.sym("x", 300)
+    rosenbrock = ca.sumsqr(1 - x[:-1]) + 100 * ca.sumsqr(x[1:] - x[:-1] ** 2)
+    ipopt = {"print_level": 0, "sb": "yes", "tol": 1e-12}
+    solver = ca.nlpsol("chain", "ipopt", {"x": x, "f": rosenbrock}, {"print_time": False, "ipopt": ipopt})
+    x0 = -1.2 * np.ones(300)
+    times = []
+    for _ in range(2):  # the shorter of two, so that the signal comes well inside the third
+        start = time.perf_counter()
+        solver(x0=x0)
+        times.append(time.perf_counter() - start)
+    solve_s = min(times)
+    capfd.readouterr()
+    handler_before = signal.getsignal(signal.SIGTERM)
+    timer = threading.Timer(solve_s / 3, os.kill, (os.getpid(), signal.SIGTERM))
+    with pytest.raises(Stopped) as stop:
+        with stop_on_signals(in_process=True) as flag:
+            timer.start()
+            solver(x0=x0)
+            timer.join()  # never leave the guard before the signal (its default would end pytest)
+    assert stop.value.signal_name == "SIGTERM" and flag.signal_name == "SIGTERM"
+    assert capfd.readouterr().err == ""
+    assert signal.getsignal(signal.SIGTERM) is handler_before  # the guard's handler is gone
+
+
+@pytest.mark.parametrize(
+    ("flags", "said"),
+    [
+        (["--backend", "ipopt"], "argument --backend: ipopt is a back-end of the planar arm's MPC"),
+        (["--scheduler", "127.0.0.1:9"], "argument --scheduler: no Dask scheduler answers at tcp://127.0.0.1:9"),
+        (["--camera", "stereo"], "argument --camera: the stereo cameras are placed for the planar arm's throws"),
+    ],
+)
+def test_a_bad_flag_for_a_panda_campaign_is_refused_in_one_line_before_any_throw(tmp_path, flags, said):
+    """The planar MPC's ``--backend`` (the Panda's solver is ``--space-backend``), a Dask
+    scheduler that does not answer, the planar arm's stereo rig: exit 2, one line naming the
+    flag, no journal."""
+    proc = run(["campaign", "--arm", "panda", "--n", "1", *flags, "--json", str(tmp_path / "c.json")], tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert said in lines[0], lines[0]
+    assert not list(tmp_path.iterdir())
+
+
+def test_a_stop_signal_during_a_table_commands_campaign_stops_the_table_and_is_not_swallowed():
+    """``compare``, ``degrade`` and ``catches`` run their rows' campaigns (``run_campaign``,
+    which installs no guard of its own) under their command's guard: a SIGTERM in the middle
+    must come out of the rows as ``Stopped`` (the command then writes nothing and exits
+    128 + 15).  It did not: the campaign took the stop for its own and returned the throws
+    done so far, and ``compare`` printed a table of them as if whole and exited 0.  A real
+    planar campaign of 10^5 throws in this process, a real SIGTERM after 1.5 s."""
+    import os
+    import signal
+    import threading
+
+    import pytest
+
+    from lesson_lib.campaign import compare_policies
+    from lesson_lib.campaign.workers import Stopped, stop_on_signals
+
+    timer = threading.Timer(1.5, os.kill, (os.getpid(), signal.SIGTERM))
+    rows = None
+    with pytest.raises(Stopped):
+        with stop_on_signals(in_process=True):
+            timer.start()
+            rows = compare_policies(100_000, 0, ["early"])
+    timer.join()
+    assert rows is None
+
+
+def test_compare_with_the_panda_runs_the_same_throws_under_each_policy_one_row_each(tmp_path):
+    """``compare --arm panda``: each of ``--policies`` carried over to the Panda as
+    ``campaign --arm panda --policy`` does (write-up: the batch fit and the window rule;
+    early: the Kalman filter and the early rule), the same throws for each, one row a policy
+    in the table and in ``--json``, each row a whole campaign's summary."""
+    from lesson_lib.cli.main import build_parser
+    from lesson_lib.cli.space_command import space_config, space_policy_configs
+
+    argv = ["compare", "--arm", "panda", "--n", "2", "--policies", "write-up", "early"]
+    configs = space_policy_configs(build_parser().parse_args(argv))
+    for (name, config), estimator, rule in zip(configs, ("batch", "kalman"), ("Window", "Early"), strict=True):
+        policy = build_parser().parse_args(["campaign", "--arm", "panda", "--policy", name])
+        assert config == space_config(policy)[0], name
+        assert config.estimator == estimator and type(config.decision).__name__ == f"Space{rule}Rule", config
+
+    out = tmp_path / "rows.json"
+    proc = run([*argv, "--json", str(out)], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    table = [line for line in proc.stdout.splitlines() if line.startswith("| ") and "policy" not in line]
+    assert [line.split(" | ")[0] for line in table] == ["| write-up", "| early"], proc.stdout
+    rows = json.loads(out.read_text())
+    assert [r["policy"] for r in rows] == ["write-up", "early"]
+    assert all(r["n"] == 2 and r["partial"] is False and r["errors"] == 0 for r in rows), rows
+    assert all(r["feasible_by_truth"] == rows[0]["feasible_by_truth"] for r in rows), "the same throws"
+
+
+def test_the_pandas_solver_given_with_the_planar_arm_is_refused_in_one_line(tmp_path):
+    """``--space-backend`` without ``--arm panda`` would be ignored: exit 2, one line that
+    says to add ``--arm panda``, nothing run."""
+    proc = run(["campaign", "--n", "1", "--space-backend", "ipopt", "--json", str(tmp_path / "c.json")], tmp_path)
+    lines = proc.stderr.strip().splitlines()
+    assert proc.returncode == 2 and len(lines) == 1, proc.stderr
+    assert "argument --space-backend: ipopt is the Panda's solver; add --arm panda" in lines[0]
+    assert not list(tmp_path.iterdir())

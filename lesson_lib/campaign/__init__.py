@@ -9,6 +9,8 @@ workers    the worker-process pool that survives a worker's death and stops on a
 summary    ``CampaignSummary`` and ``CampaignResult``: a campaign in numbers (built as the records
            arrive, ``SummaryAccumulator``), its JSON streamed, and its table
 tables     the comparison, degradation and catch tables: their rows and their Markdown
+options    ``CampaignOptions``: how a campaign of either arm runs (workers or a Dask scheduler,
+           resume, progress, signals), the options both journaled drivers take
 run        ``run_campaign`` (in memory), ``run_journaled_campaign`` (in its journal; its arm-free
            part ``run_through_journal``), and the campaigns of each table; the progress shown
 replays    recorded MPC problems re-solved: warm versus cold (lesson 06), the back-ends (bench)
@@ -19,6 +21,7 @@ weighting  lesson 13's ablation: the stereo observations weighed by their covari
 space_campaign  campaigns of Panda throws (lesson 12), through the same journal: records, the summary
            against the all-knowing bound
 space_bench  the Panda's loop against the planar arm's in one run (``bench --arm panda``)
+space_tables  the Panda's ablation table: the same throws under each policy (``compare --arm panda``)
 """
 
 from lesson_lib.campaign.executors import (
@@ -34,6 +37,7 @@ from lesson_lib.campaign.executors import (
 )
 from lesson_lib.campaign.jobs import Job, chunks, episode_seed, iter_jobs, make_jobs
 from lesson_lib.campaign.journal import CampaignKey, Journal, JournalError, journal_path, result_path
+from lesson_lib.campaign.options import CampaignOptions
 from lesson_lib.campaign.run import (
     JournaledCampaign,
     TenthsReport,
@@ -87,6 +91,7 @@ __all__ = [
     "check_scheduler",
     "run_campaign",
     "run_journaled_campaign",
+    "CampaignOptions",
     "JournaledCampaign",
     "TenthsReport",
     "CampaignKey",

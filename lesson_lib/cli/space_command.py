@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
 
 import numpy as np
 
@@ -36,9 +37,26 @@ def add_arm_options(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--space-backend",
         choices=backends,
-        default=DEFAULT_SPACE_BACKEND,
+        default=None,  # given with the planar arm: refused (``check_arm_options``)
         help=f"with --arm panda: the meeting OCP's solver (default {DEFAULT_SPACE_BACKEND}; -c: compiled)",
     )
+
+
+def check_arm_options(args: argparse.Namespace) -> None:
+    """The Panda's solver given with the planar arm is a usage error in one line (it would be
+    ignored: the planar arm's MPC is ``--backend``)."""
+    if getattr(args, "arm", None) == "prr" and getattr(args, "space_backend", None) is not None:
+        args.parser.error(
+            f"argument --space-backend: {args.space_backend} is the Panda's solver; add --arm panda "
+            "(the planar arm's MPC is --backend)"
+        )
+
+
+def space_backend(args: argparse.Namespace) -> str:
+    """The Panda's meeting-OCP solver from ``--space-backend``, else the default."""
+    from lesson_lib.mpc.space_mpc import DEFAULT_SPACE_BACKEND
+
+    return args.space_backend or DEFAULT_SPACE_BACKEND
 
 
 def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
@@ -46,8 +64,14 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
     from lesson_lib.control.rules import EarlyRule
     from lesson_lib.control.space_interceptor import SpaceEarlyRule, SpaceWindowRule
     from lesson_lib.loop.space_config import SPACE_ESTIMATORS, SpaceLoopConfig
+    from lesson_lib.mpc.backends import DEFAULT_BACKEND
     from lesson_lib.sensing.vision import StereoCameraConfig
 
+    if getattr(args, "backend", DEFAULT_BACKEND) != DEFAULT_BACKEND:
+        args.parser.error(
+            f"argument --backend: {args.backend} is a back-end of the planar arm's MPC; "
+            "with --arm panda the meeting OCP's solver is --space-backend"
+        )
     planar = world_config(args)
     if isinstance(planar.camera, StereoCameraConfig):
         args.parser.error(
@@ -69,7 +93,7 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
         catching=planar.catching is not None,
         estimator=estimator,
         decision=decision,
-        backend=args.space_backend,
+        backend=space_backend(args),
     )
     return config, dropped
 
@@ -104,21 +128,37 @@ def run_space_demo(args: argparse.Namespace) -> int:
 
 def run_space_campaign_command(args: argparse.Namespace) -> int:
     """n throws of ``PANDA_THROWS`` through a journal, as the planar campaigns run
-    (``campaign_command.run_through_journal_command``): the summary printed, records and
-    summary to ``--json``, a stopped or killed campaign continued with ``--resume``."""
+    (``campaign_command.run_through_journal_command``): on ``--workers`` or a Dask
+    ``--scheduler``, the summary printed, records and summary to ``--json``, a stopped or
+    killed campaign continued with ``--resume``."""
     from lesson_lib.campaign.space_campaign import run_journaled_space_campaign
     from lesson_lib.cli.campaign_command import run_through_journal_command
 
-    if args.scheduler is not None:
-        args.parser.error("argument --scheduler: campaigns of the Panda run on local workers (--workers)")
     config, dropped = space_config(args)
     _say_dropped("campaign", dropped)
-    return run_through_journal_command(
-        args,
-        lambda journal, resume, progress: run_journaled_space_campaign(
-            args.n, args.seed, journal, config, args.workers, resume, progress, handle_signals=True
-        ),
-    )
+    return run_through_journal_command(args, run_journaled_space_campaign, config)
+
+
+def space_policy_configs(args: argparse.Namespace) -> list[tuple[str, object]]:
+    """Each of ``--policies`` with its SpaceLoopConfig, as ``campaign --arm panda --policy``
+    builds it; what does not carry over is said once on stderr."""
+    configs, dropped = [], []
+    for name in args.policies:
+        config, dropped = space_config(argparse.Namespace(**{**vars(args), "policy": name}))
+        configs.append((name, config))
+    _say_dropped("compare", dropped)
+    return configs
+
+
+def space_comparison(args: argparse.Namespace) -> tuple[Callable[[], list], str, Callable[[list], str]]:
+    """``compare --arm panda``: the rows' campaign (the same throws of ``PANDA_THROWS`` and
+    noise under each of ``--policies``, their estimator and decision rule carried over as
+    ``space_config`` does), the table's header and its format, for ``main._table``."""
+    from lesson_lib.campaign.space_tables import compare_space_policies, format_space_comparison
+
+    configs = space_policy_configs(args)
+    header = f"{args.n} Panda throws, campaign seed {args.seed}, the same noise for every policy"
+    return lambda: compare_space_policies(args.n, args.seed, configs, args.workers), header, format_space_comparison
 
 
 def run_space_bench(args: argparse.Namespace) -> int:
@@ -127,6 +167,6 @@ def run_space_bench(args: argparse.Namespace) -> int:
     from lesson_lib.campaign.space_bench import format_space_bench, space_bench
     from lesson_lib.loop.space_config import SpaceLoopConfig
 
-    result = space_bench(args.episodes, config=SpaceLoopConfig(backend=args.space_backend))
+    result = space_bench(args.episodes, config=SpaceLoopConfig(backend=space_backend(args)))
     print(format_space_bench(result))
     return save_output(json.dumps(result, indent=1), args.json, "bench", "measurements") if args.json else 0
