@@ -186,3 +186,69 @@ def test_clipped_deadbeat_is_numpys_clip(rng):
         np.testing.assert_array_equal(np.array(got), expected)
         clipped += bool(np.any(np.abs(expected) == v_max))
     assert 0 < clipped < 300  # both branches were exercised
+
+
+def _series(ep) -> list[np.ndarray]:
+    return [np.asarray(getattr(ep, name), dtype=float) for name in ("t", "q", "qdot", "qdot_cmd", "tau", "ee", "ball")]
+
+
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_the_torque_drive_in_floats_sends_what_the_hooked_servo_sends(arm, feedforward):
+    """The torque drive goes from the plan to the motors in plain floats, unless
+    ``servo.command`` is replaced (lesson 10 records the tracking error through it), when the
+    reference travels as arrays: both give the same episode, every step's torque to the bit,
+    and the hook was called once per step."""
+    from dataclasses import replace
+
+    from lesson_lib.core.scenarios import DEMO_THROW
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig, real_world, with_policy
+    from lesson_lib.world.motors import TorqueMotors
+
+    config = real_world(with_policy(LoopConfig(), "early"), measured_latency=False)
+    config = replace(config, motors=TorqueMotors(feedforward=feedforward))
+    with InterceptionLoop(arm, config) as loop:
+        in_floats = loop.run(DEMO_THROW, seed=3)
+        calls, command = [], loop.drive.servo.command
+
+        def hooked(ref, q, qdot):
+            calls.append(ref)
+            return command(ref, q, qdot)
+
+        loop.drive.servo.command = hooked
+        through_hook = loop.run(DEMO_THROW, seed=3)
+    assert len(calls) == len(through_hook.tau) > 100 and isinstance(calls[0], Reference)
+    assert in_floats.plans and in_floats.n_saturated_steps == through_hook.n_saturated_steps
+    for a, b in zip(_series(in_floats), _series(through_hook), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_drag_in_floats_is_the_arrays_numbers(arm, rng):
+    """The world pushes the ball with ``AirDrag``'s acceleration in plain floats; a force that
+    gives only ``acceleration``, as an array from NumPy's -k sqrt(sum(v v)) v, is applied as
+    its floats: the same numbers (to the bit) and the same flight."""
+    from lesson_lib.core.ballistics import DRAG_K, drag_acceleration
+
+    def numpy_drag(v):
+        v = np.asarray(v, dtype=float)
+        return (-DRAG_K * np.sqrt(np.sum(v * v))) * v
+
+    for v in rng.normal(0.0, 8.0, size=(500, 3)):
+        np.testing.assert_array_equal(drag_acceleration(v), numpy_drag(v))
+
+    class ArrayDrag:  # a BallForce with no float path of its own
+        def acceleration(self, v):
+            return numpy_drag(v)
+
+    throw = BallState(np.array([3.0, 2.5, 1.0]), np.array([-4.0, -2.0, 5.0]))
+    flights = []
+    for force in (AirDrag(), ArrayDrag()):
+        with World(arm, forces=[force]) as world:
+            world.reset(np.zeros(3), throw)
+            flight = []
+            for _ in range(150):
+                world.step()
+                state = world.ball_state()
+                flight.append(np.concatenate([state.p, state.v]))
+        flights.append(np.array(flight))
+    np.testing.assert_array_equal(flights[0], flights[1])

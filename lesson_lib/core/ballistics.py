@@ -85,9 +85,14 @@ def propagate_discrete(ball: BallState, n_steps: int | np.ndarray, dt: float = P
 
 def drag_acceleration(v: np.ndarray, k: float = DRAG_K) -> np.ndarray:
     """The acceleration quadratic drag gives a ball moving at v: -k |v| v (m/s^2)."""
-    vx, vy, vz = (float(c) for c in v)  # three floats: the simulator calls this every step
+    return np.array(drag_acceleration_floats(v, k))
+
+
+def drag_acceleration_floats(v: Sequence[float], k: float = DRAG_K) -> tuple[float, float, float]:
+    """``drag_acceleration`` as three plain floats (the simulator's per-step call)."""
+    vx, vy, vz = (float(c) for c in v)
     c = -k * math.sqrt(vx * vx + vy * vy + vz * vz)
-    return np.array([c * vx, c * vy, c * vz])
+    return c * vx, c * vy, c * vz
 
 
 def step_with_drag(P: np.ndarray, V: np.ndarray, dt: float, k: float = DRAG_K) -> tuple[np.ndarray, np.ndarray]:
@@ -167,6 +172,10 @@ class AirDrag:
     def acceleration(self, v: Sequence[float]) -> np.ndarray:
         """The drag's acceleration at velocity v: -k |v| v (m/s^2; ``BallForce``)."""
         return drag_acceleration(v, self.k)
+
+    def acceleration_floats(self, v: Sequence[float]) -> tuple[float, float, float]:
+        """``acceleration`` as three plain floats (what the world applies every step)."""
+        return drag_acceleration_floats(v, self.k)
 
     def describe(self, config: object = None) -> str:
         what = "air drag" if self.k == DRAG_K else f"air drag (k = {self.k:g} 1/m)"

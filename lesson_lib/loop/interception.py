@@ -85,7 +85,8 @@ class InterceptionLoop:
         )
         self.camera = self.camera_config.build(self.observer, PHYSICS_DT, self.world)  # the stereo pair renders it
         self.catch_judge = CatchJudge() if catching else None
-        self.drive = config.motors.build(self.arm, self.world.inverse_dynamics, np.array(config.q_start, dtype=float))
+        q_start = np.array(config.q_start, dtype=float)
+        self.drive = config.motors.build(self.arm, self.world.inverse_dynamics_floats, q_start)  # floats in and out
         self.backend, fallback_backend = config.meeting_backends()
         planners = Planners(
             self._meeting_mpc(self.backend),

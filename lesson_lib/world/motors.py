@@ -34,7 +34,8 @@ import numpy as np
 from lesson_lib.core.dynamics import Reference
 from lesson_lib.core.robot import ArmModel
 
-InverseDynamics = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray]  # (q, qdot, qddot) -> tau
+# (q, qdot, qddot) -> tau, as an array or as plain floats (``World.inverse_dynamics_floats``)
+InverseDynamics = Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray | Sequence[float]]
 
 BANDWIDTH_RAD_S = 40.0  # omega: 6.4 Hz, 0.16 of the 240 Hz loop's rate (omega dt = 0.17)
 DAMPING_RATIO = 1.0  # zeta: critically damped, no overshoot
@@ -42,9 +43,10 @@ DAMPING_RATIO = 1.0  # zeta: critically damped, no overshoot
 
 class TorqueCommand(NamedTuple):
     """The torques sent to the motors (after clipping) and whether any joint asked for more
-    than its effort (and was clipped).  (Named tuples: the loop makes these every step.)"""
+    than its effort (and was clipped).  (Named tuples: the loop makes these every step; its
+    drive keeps the torques as the plain floats it sent.)"""
 
-    tau: np.ndarray
+    tau: np.ndarray | list[float]
     saturated: bool
 
 
@@ -92,20 +94,26 @@ class TorqueController:
         # joint by joint in plain floats (the arithmetic NumPy would do, without its cost on 3-vectors)
         Kp, Kd = self.Kp, self.Kd
         q_now, qdot_now = _floats(q), _floats(qdot)
-        e = [r - x for r, x in zip(q_r, q_now, strict=True)]
-        e_dot = [r - x for r, x in zip(qdot_r, qdot_now, strict=True)]
+        (r0, r1, r2), (x0, x1, x2) = q_r, q_now
+        (w0, w1, w2), (v0, v1, v2) = qdot_r, qdot_now
+        e0, e1, e2 = r0 - x0, r1 - x1, r2 - x2
+        d0, d1, d2 = w0 - v0, w1 - v1, w2 - v2
         if self.feedforward:
-            a = [r + Kp * e_j + Kd * ed_j for r, e_j, ed_j in zip(qddot_r, e, e_dot, strict=True)]
-            tau = _floats(self.inverse_dynamics(q_now, qdot_now, a))
+            a0, a1, a2 = qddot_r
+            a = [a0 + Kp * e0 + Kd * d0, a1 + Kp * e1 + Kd * d1, a2 + Kp * e2 + Kd * d2]
+            t0, t1, t2 = _floats(self.inverse_dynamics(q_now, qdot_now, a))
         else:
-            tau = [m * (Kp * e_j + Kd * ed_j) for m, e_j, ed_j in zip(self._M0, e, e_dot, strict=True)]
-        effort = self._effort
-        clipped = [min(max(t, -lim), lim) for t, lim in zip(tau, effort, strict=True)]
-        return clipped, any([abs(t) > lim for t, lim in zip(tau, effort, strict=True)])
+            m0, m1, m2 = self._M0
+            t0, t1, t2 = m0 * (Kp * e0 + Kd * d0), m1 * (Kp * e1 + Kd * d1), m2 * (Kp * e2 + Kd * d2)
+        l0, l1, l2 = self._effort
+        clipped = [min(max(t0, -l0), l0), min(max(t1, -l1), l1), min(max(t2, -l2), l2)]
+        return clipped, abs(t0) > l0 or abs(t1) > l1 or abs(t2) > l2
 
 
-def _floats(v: np.ndarray) -> list[float]:
-    """A vector's elements as plain floats."""
+def _floats(v: np.ndarray | Sequence[float]) -> list[float] | tuple[float, ...]:
+    """A vector's elements as plain floats: a list or tuple (the simulator's) as it is."""
+    if type(v) is list or type(v) is tuple:
+        return v
     return np.asarray(v, dtype=float).tolist()
 
 
@@ -152,11 +160,19 @@ class TorqueDrive:
         self.servo = servo
 
     def command(self, controller: Any, world: Any, t: float, q: np.ndarray, qdot: np.ndarray) -> Drive:
-        # through servo.command, the seam lesson 10 hooks to record the tracking error
-        reference = controller.reference(t)
-        torque = self.servo.command(reference, q, qdot)
-        world.apply_torques(torque.tau)
-        return Drive(reference.qdot, torque)
+        """The reference at t, its torques, sent: in plain floats from the plan to the motors,
+        unless ``servo.command`` has been replaced on the servo (lesson 10 hooks it to record
+        the tracking error), which then sees the reference as arrays, as it always has."""
+        servo = self.servo
+        if "command" in vars(servo):  # hooked: through the seam, with arrays
+            reference = controller.reference(t)
+            torque = servo.command(reference, q, qdot)
+            world.apply_torques(torque.tau)
+            return Drive(reference.qdot, torque)
+        q_r, qdot_r, qddot_r = controller.reference_floats(t)
+        tau, saturated = servo.torques(q_r, qdot_r, qddot_r, q, qdot)
+        world.apply_torques_floats(tau)
+        return Drive(qdot_r, TorqueCommand(tau, saturated))
 
 
 class Drive(NamedTuple):

@@ -14,7 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from time import perf_counter
 
 import numpy as np
@@ -50,7 +50,26 @@ with _quiet_stderr():
 
 
 Vector3 = tuple[float, float, float]  # a position or joint vector as PyBullet returns it
+
+
+def _float_list(v: Sequence[float] | np.ndarray) -> list[float]:
+    """A vector as the list of floats PyBullet takes: a list or tuple of Python floats as it
+    is (a list of the same floats), anything else through NumPy."""
+    if type(v) is list or type(v) is tuple:
+        return list(v)
+    return np.asarray(v, dtype=float).tolist()
+
+
 IDEAL_MOTOR_FORCE = 500.0  # the write-up's velocity motors: N (slider) or N m, never reached
+
+
+def _acceleration_floats(force: BallForce) -> Callable[[Sequence[float]], Sequence[float]]:
+    """A force's acceleration as three floats: its own ``acceleration_floats`` (``AirDrag``'s),
+    else its ``acceleration`` made plain floats."""
+    floats = getattr(force, "acceleration_floats", None)
+    if floats is not None:
+        return floats
+    return lambda v: np.asarray(force.acceleration(v), dtype=float).tolist()
 
 
 class World:
@@ -76,6 +95,7 @@ class World:
             raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTORS)}")
         self.arm, self.dt, self.max_force, self.motors = arm, dt, max_force, motors
         self.forces = tuple(forces)
+        self._accelerations = [_acceleration_floats(f) for f in self.forces]
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
         c = self.client
@@ -145,10 +165,11 @@ class World:
             m = self.ball_mass
             for body in self._balls:
                 v = pb.getBaseVelocity(body, physicsClientId=c)[0]
-                a = self.forces[0].acceleration(v)
-                for more in self.forces[1:]:
-                    a = a + more.acceleration(v)
-                force = [m * ai for ai in a.tolist()]  # m a, element by element (as NumPy's m * a)
+                ax, ay, az = self._accelerations[0](v)
+                for more in self._accelerations[1:]:  # a sum, element by element (as NumPy's a + b)
+                    bx, by, bz = more(v)
+                    ax, ay, az = ax + bx, ay + by, az + bz
+                force = [m * ax, m * ay, m * az]  # m a, element by element (as NumPy's m * a)
                 position = self._positions.get(body) or pb.getBasePositionAndOrientation(body, physicsClientId=c)[0]
                 pb.applyExternalForce(body, -1, force, position, pb.WORLD_FRAME, physicsClientId=c)
         start = perf_counter()
@@ -254,14 +275,16 @@ class World:
         """tau = M(q) qddot + c(q, qdot) + g(q): the joint torques that give the acceleration
         qddot at (q, qdot), from the URDF's inertias and the world's gravity (PyBullet's
         recursive Newton-Euler; the arm's state in the simulation is not touched)."""
-        tau = pb.calculateInverseDynamics(
-            self.robot,
-            np.asarray(q, dtype=float).tolist(),
-            np.asarray(qdot, dtype=float).tolist(),
-            np.asarray(qddot, dtype=float).tolist(),
-            physicsClientId=self.client,
+        return np.array(self.inverse_dynamics_floats(q, qdot, qddot))
+
+    def inverse_dynamics_floats(
+        self, q: Sequence[float] | np.ndarray, qdot: Sequence[float] | np.ndarray, qddot: Sequence[float] | np.ndarray
+    ) -> list[float]:
+        """``inverse_dynamics`` in plain floats (the torque motors' per-step call): the same
+        torques, from lists or tuples of floats as they are (arrays become lists first)."""
+        return pb.calculateInverseDynamics(
+            self.robot, _float_list(q), _float_list(qdot), _float_list(qddot), physicsClientId=self.client
         )
-        return np.array(tau)
 
     def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
         """The velocity that lands each joint on q_next at the end of the next step:
