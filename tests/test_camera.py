@@ -91,3 +91,30 @@ def test_the_records_say_how_many_frames_came(loop):
     assert rec.n_frames == len(range(0, steps, 4))  # 60 Hz: a frame every 4th step
     assert 0 < rec.n_frames_lost < rec.n_frames
     assert ep.n_dropped_observations == 0 and len(ep.obs_t) == rec.n_frames - rec.n_frames_lost
+
+
+@pytest.mark.parametrize("kwargs", [{}, {"rate_hz": 60.0, "delay_s": 0.03}, {"rate_hz": 120.0, "drop_rate": 0.25}])
+def test_noise_drawn_ahead_is_one_draw_per_frame(kwargs):
+    """The Gaussian observer's noise, drawn many frames at once by the camera, is the noise one
+    draw per frame gives, frame for frame, across several blocks, and a second run given its
+    own generator draws from that one (the camera at once: even without ``reset``); a camera
+    that loses frames draws one at a time."""
+    from lesson_lib.sensing.camera import NOISE_AHEAD
+
+    sigma = 0.005
+    per_frame = gaussian_observer(sigma)
+
+    def one_at_a_time(p, rng):  # the same sensor without ``noise``: no drawing ahead
+        return per_frame(p, rng)
+
+    steps = 3 * NOISE_AHEAD + 7
+    ahead, plain = Camera(gaussian_observer(sigma), **kwargs), Camera(one_at_a_time, **kwargs)
+    for seed in (0, 1):
+        a, b = _run(ahead, steps, seed), _run(plain, steps, seed)
+        assert len(a) == len(b) > NOISE_AHEAD // 2
+        for (ka, fa), (kb, fb) in zip(a, b, strict=True):
+            assert (ka, fa.t_capture, fa.t_arrival) == (kb, fb.t_capture, fb.t_arrival)
+            np.testing.assert_array_equal(fa.p, fb.p)
+        if kwargs:  # a camera with a rate starts its clock again
+            ahead.reset()
+            plain.reset()

@@ -26,6 +26,10 @@ class Frame(NamedTuple):
     cov: np.ndarray | None = None
 
 
+NOISE_AHEAD = 128  # frames whose noise the camera draws at once (about half a second at 240 Hz)
+NO_NOISE = np.empty((0, 3))
+
+
 class Camera:
     """A camera between the simulator and the controller: a real sensor's rate, delay and
     lost frames (all off by default).
@@ -36,7 +40,10 @@ class Camera:
     physics step at or after that time.  ``step(t, p_true, rng)`` is called once per physics
     step and returns the frames arriving then (in capture order).  With the defaults it is
     the write-up's sensor: a frame every step, delivered at once, no draw of ``rng`` beyond
-    the observer's."""
+    the observer's.  The camera is the only user of the generator it is given (the loop makes
+    one per throw): when it loses no frames and its observer can draw ahead (``noise``, the
+    Gaussian observer's), it draws the noise of ``NOISE_AHEAD`` frames at once, the same
+    numbers in the same order as one draw per frame."""
 
     sight = None  # it renders nothing (the stereo cameras keep a ``vision.SightLog`` here)
 
@@ -51,6 +58,7 @@ class Camera:
         CameraConfig(rate_hz, delay_s, drop_rate)  # the one validation of the camera's numbers
         self.observer, self.rate_hz, self.delay_s, self.drop_rate, self.dt = observer, rate_hz, delay_s, drop_rate, dt
         self._at_once = rate_hz is None and delay_s == 0.0 and drop_rate == 0.0  # the write-up's sensor
+        self._noise_ahead = getattr(observer, "noise", None) if drop_rate == 0.0 else None  # no other draws
         self.reset()
 
     def reset(self) -> None:
@@ -58,12 +66,23 @@ class Camera:
         self._next_capture = 0.0
         self.n_captured = 0
         self.n_lost = 0
+        self._noise, self._noise_rng, self._next_noise = NO_NOISE, None, 0
+
+    def _observe(self, p_true: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """The observer's report of p_true (its noise drawn ahead where it can be)."""
+        if self._noise_ahead is None:
+            return np.asarray(self.observer(p_true, rng), dtype=float)
+        k = self._next_noise
+        if k == len(self._noise) or rng is not self._noise_rng:  # the next frames' noise, from this generator
+            self._noise, self._noise_rng, k = self._noise_ahead(rng, NOISE_AHEAD), rng, 0
+        self._next_noise = k + 1
+        return p_true + self._noise[k]
 
     def step(self, t: float, p_true: np.ndarray, rng: np.random.Generator) -> list[Frame]:
         """Capture at t if a frame is due, then deliver every frame that has arrived by t."""
         if self._at_once:  # a frame every step, delivered at once, none lost: nothing waits in flight
             self.n_captured += 1
-            return [Frame(t, t, np.asarray(self.observer(p_true, rng), dtype=float))]
+            return [Frame(t, t, self._observe(p_true, rng))]
         eps = 1e-9 * self.dt
         if self.rate_hz is None or t >= self._next_capture - eps:
             if self.rate_hz is not None:
@@ -72,7 +91,7 @@ class Camera:
             if self.drop_rate > 0.0 and rng.random() < self.drop_rate:
                 self.n_lost += 1
             else:
-                p = np.asarray(self.observer(p_true, rng), dtype=float)
+                p = self._observe(p_true, rng)
                 self._in_flight.append(Frame(t, t + self.delay_s, p))
         arrived = []
         while self._in_flight and self._in_flight[0].t_arrival <= t + eps:
