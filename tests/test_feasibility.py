@@ -62,3 +62,44 @@ def test_grids_of_different_sizes_are_not_nested(arm):
 def test_a_grid_of_fewer_than_two_points_is_refused(grids):
     with pytest.raises(ValueError, match="at least 2 positions"):
         SliderGrids(**grids)
+
+
+def test_reachable_boxes_are_the_lessons_interval_to_the_bit(arm, rng, monkeypatch):
+    """``reachable_boxes`` (as arrays for many horizons, in floats for few) gives each joint's
+    ``reachable_interval``, the lesson's loop of u = clip((v_max - v) / dt, -a, a), exactly."""
+    from lesson_lib.core import dynamics
+
+    for few in (dynamics.FEW_HORIZONS, 0):  # the float path, then every call as arrays
+        monkeypatch.setattr(dynamics, "FEW_HORIZONS", few)
+        for _ in range(60):
+            q = rng.uniform(arm.q_lower, arm.q_upper)
+            qdot = rng.uniform(-arm.qdot_max, arm.qdot_max) * rng.integers(0, 2)  # at rest, or moving
+            T = rng.uniform(0.02, 2.5, size=rng.integers(1, 8))
+            boxes = dynamics.reachable_boxes(arm, q, qdot, T, 20)
+            for m, horizon in enumerate(T):
+                for j, lim in enumerate(arm.limits):
+                    interval = dynamics.reachable_interval(
+                        q[j], qdot[j], lim.lower, lim.upper, lim.velocity, lim.acceleration, horizon, 20
+                    )
+                    assert tuple(boxes[m, j]) == interval
+
+
+def test_ik_grid_is_the_formula_on_the_whole_grid(arm, rng):
+    """``ik_grid`` computes the angles only where the target is within the links' reach
+    (|c2| <= 1): the same joint vectors, to the bit, as the two-link formula evaluated on every
+    slider position (NaN outside the reach), and the same mask."""
+    from lesson_lib.core.robot import within_bounds
+
+    for _ in range(40):
+        M, n = rng.integers(1, 20), rng.integers(1, 200)
+        targets = np.column_stack([rng.uniform(-2.5, 3.0, M), rng.uniform(-0.8, 2.5, M)])
+        q0 = rng.uniform(arm.q_lower[0] - 0.3, arm.q_upper[0] + 0.3, (M, n))
+        dx, dz = targets[:, :1] - arm.x_base - q0, targets[:, 1:] - arm.z_base
+        c2 = (dx * dx + dz * dz - arm.l1**2 - arm.l2**2) / (2 * arm.l1 * arm.l2)
+        with np.errstate(invalid="ignore"):
+            q2 = -np.arccos(np.where(np.abs(c2) <= 1.0, c2, np.nan))
+        q1 = np.arctan2(dz, dx) - np.arctan2(arm.l2 * np.sin(q2), arm.l1 + arm.l2 * np.cos(q2))
+        ik, ok = arm.ik_grid(targets, q0)
+        np.testing.assert_array_equal(ik, np.stack([q0, q1, q2], axis=-1))  # NaN where NaN
+        np.testing.assert_array_equal(ok, within_bounds((q0, q1, q2), arm.q_lower - 1e-9, arm.q_upper + 1e-9))
+        assert 0 < np.isnan(q2).sum() < q2.size or M * n < 20

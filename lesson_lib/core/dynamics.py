@@ -73,10 +73,12 @@ def reachable_boxes(arm: Any, q: np.ndarray, qdot: np.ndarray, T: np.ndarray, N:
     T = np.asarray(T, dtype=float).reshape(-1)
     if T.shape[0] <= FEW_HORIZONS and bool(np.all(T > 0.0)) and bool(np.all(np.isfinite(T))):
         return _reachable_boxes_in_floats(limits, q, qdot, T, N)
-    dt = (T / N)[:, None]  # (M, 1)
-    sign = np.repeat([1.0, -1.0], n)  # lanes: joints pushed up, then pushed down
-    v_max = np.tile([lim.velocity for lim in limits], 2)
-    a_max = np.tile([lim.acceleration for lim in limits], 2)
+    lanes = (T.shape[0], 2 * n)  # per horizon: joints pushed up, then pushed down
+    # every operand as a whole (M, 2n) array: NumPy's loops are fastest without broadcasting
+    dt = np.repeat((T / N)[:, None], 2 * n, axis=1)
+    sign = np.repeat([1.0, -1.0], n)
+    v_max = np.broadcast_to(np.tile([lim.velocity for lim in limits], 2), lanes).copy()
+    a_max = np.broadcast_to(np.tile([lim.acceleration for lim in limits], 2), lanes).copy()
     p = np.tile(np.asarray(q, dtype=float), 2) * sign + 0.0 * dt
     v = np.tile(np.asarray(qdot, dtype=float), 2) * sign + 0.0 * dt
     # double_integrator_step's operations in their order, in place (no array made per step)
@@ -107,12 +109,14 @@ def _reachable_boxes_in_floats(limits: Any, q: np.ndarray, qdot: np.ndarray, T: 
         dt = horizon / N
         dt2 = dt * dt  # NumPy's dt**2 is this product
         for j, lim in enumerate(limits):
-            v_max, a_max = lim.velocity, lim.acceleration
+            v_max, a_max, minus_a = lim.velocity, lim.acceleration, -lim.acceleration
             ends = []
             for sign in (1.0, -1.0):  # pushed up, then pushed down
                 p, v = q_list[j] * sign + 0.0, qdot_list[j] * sign + 0.0
-                for _ in range(N):
-                    u = min(max((v_max - v) / dt, -a_max), a_max)
+                for _ in range(N):  # u = min(max((v_max - v) / dt, -a_max), a_max), as builtins pick
+                    u = (v_max - v) / dt
+                    u = minus_a if minus_a > u else u
+                    u = a_max if a_max < u else u
                     p, v = p + v * dt + 0.5 * u * dt2, v + u * dt
                 ends.append(p * sign)
             hi, lo = ends

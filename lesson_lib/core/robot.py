@@ -176,15 +176,20 @@ class ArmModel:
 
     def ik_grid(self, targets_xz: np.ndarray, q0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``ik_batch`` for M targets (M, 2), each with its own n slider positions q0 (M, n):
-        joint vectors (M, n, 3) and the mask (M, n)."""
+        joint vectors (M, n, 3) and the mask (M, n).  With (dx, dz) the target from the
+        shoulder and c2 = (dx^2 + dz^2 - l1^2 - l2^2) / (2 l1 l2): q2 = -arccos(c2) and
+        q1 = atan2(dz, dx) - atan2(l2 sin q2, l1 + l2 cos q2), computed only where |c2| <= 1
+        (the angles cost most; elsewhere the target is out of the links' reach: NaN)."""
         targets = np.asarray(targets_xz, dtype=float).reshape(-1, 2)
         q0 = np.asarray(q0, dtype=float).reshape(targets.shape[0], -1)
         x, z = targets[:, :1], targets[:, 1:]
         dx, dz = x - self.x_base - q0, z - self.z_base
         c2 = (dx * dx + dz * dz - self.l1**2 - self.l2**2) / (2 * self.l1 * self.l2)
-        with np.errstate(invalid="ignore"):
-            q2 = -np.arccos(np.where(np.abs(c2) <= 1.0, c2, np.nan))
-        q1 = np.arctan2(dz, dx) - np.arctan2(self.l2 * np.sin(q2), self.l1 + self.l2 * np.cos(q2))
+        in_reach = np.abs(c2) <= 1.0  # the links can span the distance
+        q1, q2 = np.full(c2.shape, np.nan), np.full(c2.shape, np.nan)
+        q2[in_reach] = q2_in = -np.arccos(c2[in_reach])
+        shoulder_to_target = np.arctan2(np.broadcast_to(dz, c2.shape)[in_reach], dx[in_reach])
+        q1[in_reach] = shoulder_to_target - np.arctan2(self.l2 * np.sin(q2_in), self.l1 + self.l2 * np.cos(q2_in))
         q = np.stack([q0, q1, q2], axis=-1)
         return q, within_bounds((q0, q1, q2), self.q_lower - 1e-9, self.q_upper + 1e-9)
 
