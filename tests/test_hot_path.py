@@ -252,3 +252,54 @@ def test_drag_in_floats_is_the_arrays_numbers(arm, rng):
                 flight.append(np.concatenate([state.p, state.v]))
         flights.append(np.array(flight))
     np.testing.assert_array_equal(flights[0], flights[1])
+
+
+@pytest.mark.parametrize(
+    "throw",
+    [
+        BallState(np.array([3.8, 3.2, 1.0]), np.array([-4.0, -4.2, 4.6])),  # reached (or nearly)
+        BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, 2.0, 5.0])),  # never crosses: runs to t_max
+        BallState(np.array([3.82, 2.12, 1.02]), np.array([-4.01, -3.92, 4.17])),  # skipped, not in time
+    ],
+)
+def test_the_end_effector_read_late_is_the_one_read_each_step(arm, throw):
+    """The loop reads each step's end effector one step late (PyBullet's link frame as the
+    next step found it, without forward kinematics), and at once only where the ball crosses
+    and when the throw ends: the episode is the one a fresh read after every step gives,
+    every series and the true crossing to the bit; and a throw cut short by an error still
+    has one end effector per step."""
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig
+
+    with InterceptionLoop(arm, LoopConfig()) as loop:
+        late = loop.run(throw, seed=5)
+        loop._record_late = loop._record  # the read after every step, with forward kinematics
+        fresh = loop.run(throw, seed=5)
+    assert len(late.ee) == len(late.t) > 100
+    for a, b in zip(_series(late), _series(fresh), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert (late.crossing is None) == (fresh.crossing is None)
+    if late.crossing is not None:
+        np.testing.assert_array_equal(late.crossing.ee, fresh.crossing.ee)
+        assert late.crossing.miss == fresh.crossing.miss
+    assert late.to_record().ee_at_crossing == fresh.to_record().ee_at_crossing
+
+
+def test_a_throw_cut_short_keeps_one_end_effector_per_step(arm):
+    """An error mid-throw (here the controller's, at step 40) ends the throw with an end
+    effector for every step written down, the last one the arm's pose then."""
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig
+
+    with InterceptionLoop(arm, LoopConfig()) as loop:
+        step = loop.controller.step
+
+        def failing(t, q, qdot):
+            if loop.controller.step_index == 40:
+                raise RuntimeError("a controller that breaks")
+            step(t, q, qdot)
+
+        loop.controller.step = failing
+        ep = loop.run(BallState(np.array([3.8, 3.2, 1.0]), np.array([-4.0, -4.2, 4.6])), seed=5)
+        assert ep.outcome.value == "error" and len(ep.t) == len(ep.ee) == 41
+        np.testing.assert_array_equal(ep.ee[-1], loop.world.ee_position())

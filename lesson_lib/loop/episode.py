@@ -151,6 +151,17 @@ class Episode(ControlLog):
     def solve_times_ms(self) -> list[float]:
         return [1e3 * s.solve_time_s for s in self.solves]
 
+    def add_step(
+        self, t: float, q: Sequence[float], qdot: Sequence[float], qdot_cmd: Sequence[float], ball: Sequence[float]
+    ) -> None:
+        """One step's time, joints, command and ball, as the loop has them (plain floats; the
+        end effector's series is written beside, it may come one step late)."""
+        self.t.append(t)
+        self.q.append(q)
+        self.qdot.append(qdot)
+        self.qdot_cmd.append(qdot_cmd)
+        self.ball.append(ball)
+
     def as_arrays(self) -> None:
         """Each step's joints, command, end effector and ball as an array (the loop writes
         them down as the simulator's plain floats while it runs), all made at once at the

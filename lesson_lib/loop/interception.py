@@ -160,9 +160,10 @@ class InterceptionLoop:
         controller.reset(self.new_estimator(), log=ep)
         camera, stamp = self.camera, self.camera_config.stamp
         camera.reset()
-        q, qdot, ball = self._record(ep, np.zeros(3))
+        record = self._record if self.catch_judge is not None else self._record_late  # the judge looks each step
+        q, qdot, ball = record(ep, np.zeros(3))
         # the names the loop calls every physics step, looked up once
-        observe, control, command, record = controller.observe, controller.step, self.drive.command, self._record
+        observe, control, command = controller.observe, controller.step, self.drive.command
         try:
             for _ in range(cfg.max_steps):
                 t_now = world.time  # the state just recorded is the state now
@@ -178,6 +179,8 @@ class InterceptionLoop:
                 if referee.finished(world.time):
                     break
         finally:
+            if len(ep.ee) < len(ep.t):  # the last step's end effector, read late: read it now
+                ep.ee.append(world.ee_floats(late=world.steps >= len(ep.t)))
             ep.as_arrays()
             self._copy_observations(ep)
             ep.n_frames, ep.n_frames_lost, ep.sight = camera.n_captured, camera.n_lost, camera.sight
@@ -215,12 +218,8 @@ class InterceptionLoop:
         world = self.world
         q, qdot, ball, ee = world.read_state()
         t = world.time
-        ep.t.append(t)
-        ep.q.append(q)
-        ep.qdot.append(qdot)
-        ep.qdot_cmd.append(qdot_cmd)
+        ep.add_step(t, q, qdot, qdot_cmd, ball)
         ep.ee.append(ee)
-        ep.ball.append(ball)
         # the miss is measured as ever, on the flight the ball would have had (in a catching
         # world the ball itself may meet the cup's rim before its centre reaches the plane)
         referee = self.referee
@@ -232,6 +231,23 @@ class InterceptionLoop:
             rel = judge.track(world.ball_velocity(), world.ee_velocity())
             if judge.start(t, ep.crossing.t if ep.crossing else None, touching) is not None:
                 judge.watch(t, np.array(ball), np.array(ee), q[1] + q[2], touching, rel)
+        return q, qdot, ball
+
+    def _record_late(self, ep: Episode, qdot_cmd: np.ndarray | list[float]) -> tuple[Vector3, Vector3, Vector3]:
+        """``_record`` reading the end effector one step late (``World.read_state``'s
+        ``late_ee``: half the cost of the read), for a world without a catcher (nothing
+        else looks at the end effector every step): each step's end effector is written
+        down at the next step, and the referee reads it at once only in the step in which
+        the ball crosses the plane.  The loop writes down the last one when the throw ends."""
+        world = self.world
+        q, qdot, ball, ee_before = world.read_state(late_ee=True)
+        t = world.time
+        if ep.t:  # the step before's (the first record, after the reset, has none before it)
+            ep.ee.append(ee_before)
+        ep.add_step(t, q, qdot, qdot_cmd, ball)
+        referee = self.referee
+        referee.watch_late(t, ball, q, ee_before, world.ee_floats)
+        ep.crossing = referee.crossing
         return q, qdot, ball
 
     def _copy_observations(self, ep: Episode) -> None:

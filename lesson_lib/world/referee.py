@@ -14,6 +14,7 @@ from the state it decided in (was a "no" the world's or the estimate's?).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -79,18 +80,39 @@ class Referee:
 
     def reset(self) -> None:
         self.crossing: TrueCrossing | None = None
-        self._before: tuple[float, Point, Point, Point] | None = None
+        self._before: tuple[float, Point, Point | None, Point] | None = None  # its end effector may come late
         self._y_before = float("nan")
 
     def watch(self, t: float, ball: Point, ee: Point, q: Point) -> None:
         """One physics step's truth: time, ball position, end effector and joint positions
         (each as an array or as the plain tuple the simulator gives)."""
-        y = ball[1]
+        s = self._fraction(ball)
+        if s is not None:
+            self.crossing = interpolated_crossing(np.float64(s), self._before, (t, ball, ee, q))
+        self._advance(t, ball, ee, q)
+
+    def watch_late(self, t: float, ball: Point, q: Point, ee_before: Point, read_ee: Callable[[], Point]) -> None:
+        """``watch`` for a loop that learns each step's end effector one step late:
+        ``ee_before`` is the end effector of the step watched last, and ``read_ee()`` reads
+        the one now, called only in the step in which the ball crosses the plane."""
         before = self._before
-        if self.crossing is None and before is not None:
-            s = crossing_fraction(before[1][1] - self.y_plane, y - self.y_plane)
-            if s is not None:
-                self.crossing = interpolated_crossing(np.float64(s), before, (t, ball, ee, q))
+        if before is not None:
+            self._before = (before[0], before[1], ee_before, before[3])
+        s = self._fraction(ball)
+        if s is not None:
+            self.crossing = interpolated_crossing(np.float64(s), self._before, (t, ball, read_ee(), q))
+        self._advance(t, ball, None, q)  # its own end effector comes with the next step
+
+    def _fraction(self, ball: Point) -> float | None:
+        """How far into the step from the last one watched the ball crossed the plane (None:
+        it did not, or the crossing is known already)."""
+        before = self._before
+        if self.crossing is not None or before is None:
+            return None
+        return crossing_fraction(before[1][1] - self.y_plane, ball[1] - self.y_plane)
+
+    def _advance(self, t: float, ball: Point, ee: Point | None, q: Point) -> None:
+        before = self._before
         self._y_before = before[1][1] if before is not None else float("nan")
         self._before = (t, ball, ee, q)
 

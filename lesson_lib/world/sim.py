@@ -188,16 +188,25 @@ class World:
             return np.array((q0, q1, q2)), np.array((v0, v1, v2))
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])  # any other arm (the Panda's 7)
 
-    def read_state(self) -> tuple[Vector3, Vector3, Vector3, Vector3]:
+    def read_state(self, late_ee: bool = False) -> tuple[Vector3, Vector3, Vector3, Vector3]:
         """(q, qdot, ball position, end-effector position) as the simulator has them now, as
         plain tuples of floats, for the planar arm's three joints: ``joint_state``,
         ``ball_position`` and ``ee_position`` in three PyBullet calls, in that order, without
-        an array each (the loop reads them after every physics step)."""
+        an array each (the loop reads them after every physics step).  ``late_ee``: the end
+        effector as it was one step ago instead, the link frame the last step started from
+        (PyBullet's, kept without forward kinematics: half the cost of the read, and to the
+        bit the end effector ``read_state`` gave before that step)."""
         c = self.client
         (q0, v0, *_), (q1, v1, *_), (q2, v2, *_) = pb.getJointStates(self.robot, self.joints, physicsClientId=c)
         ball = self._positions[self.ball] = pb.getBasePositionAndOrientation(self.ball, physicsClientId=c)[0]
-        ee = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=True, physicsClientId=c)[4]
+        ee = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=not late_ee, physicsClientId=c)[4]
         return (q0, q1, q2), (v0, v1, v2), ball, ee
+
+    def ee_floats(self, late: bool = False) -> Vector3:
+        """The end effector's position now as PyBullet's tuple (``late``: one step ago, as in
+        ``read_state``)."""
+        c = self.client
+        return pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=not late, physicsClientId=c)[4]
 
     def ball_state(self) -> BallState:
         """The ball's true state (the controller never sees this; observations do)."""
