@@ -303,3 +303,39 @@ def test_a_throw_cut_short_keeps_one_end_effector_per_step(arm):
         ep = loop.run(BallState(np.array([3.8, 3.2, 1.0]), np.array([-4.0, -4.2, 4.6])), seed=5)
         assert ep.outcome.value == "error" and len(ep.t) == len(ep.ee) == 41
         np.testing.assert_array_equal(ep.ee[-1], loop.world.ee_position())
+
+
+def test_a_velocity_target_held_is_not_sent_again_and_nothing_changes(arm, rng):
+    """The velocity motors keep their target, so the world does not send one equal to what
+    they hold: commands that repeat, change in one joint only, or come back to an old value
+    move the arm exactly as sending every one of them to PyBullet does."""
+    targets = []
+    for _ in range(60):
+        target = rng.normal(0.0, 1.0, 3).tolist()
+        for _ in range(int(rng.integers(1, 4))):  # held for a few steps
+            targets.append(list(target))
+        target[int(rng.integers(0, 3))] += 0.5  # then one joint changes
+        targets.append(target)
+    paths = []
+    for send_all in (False, True):
+        with World(arm) as world:
+            world.reset(np.array([0.1, 0.2, -0.3]), BallState(np.zeros(3), np.zeros(3)))
+            path = []
+            for target in targets:
+                if send_all:
+                    pb.setJointMotorControlArray(
+                        world.robot,
+                        world.joints,
+                        pb.VELOCITY_CONTROL,
+                        targetVelocities=target,
+                        forces=world._max_forces,
+                        physicsClientId=world.client,
+                    )
+                else:
+                    world.command_floats(target)
+                world.step()
+                q, qdot, _, _ = world.read_state()
+                path.append(q + qdot)
+        paths.append(np.array(path))
+    np.testing.assert_array_equal(paths[0], paths[1])
+    assert np.abs(np.diff(paths[0][:, 3:], axis=0)).max() > 0.1  # the arm did follow the changes

@@ -125,7 +125,8 @@ class World:
             pb.changeDynamics(self.ghost, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
             pb.setCollisionFilterGroupMask(self.ghost, -1, 0, 0, physicsClientId=c)
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
-        self._max_forces = [float(max_force)] * len(self.joints)  # the velocity motors' forces, sent every step
+        self._max_forces = [float(max_force)] * len(self.joints)  # the velocity motors' forces, sent with each target
+        self._velocity_target: list[float] | None = None  # what the velocity motors hold (None: not known)
         self._positions: dict[int, tuple[float, float, float]] = {}  # bodies' positions read since the last step
         self.physics_s = 0.0  # wall-clock seconds spent inside PyBullet's stepSimulation (for ``bench``)
         self.time = 0.0
@@ -141,6 +142,7 @@ class World:
         for body in self._balls:
             pb.resetBasePositionAndOrientation(body, ball.p.tolist(), [0, 0, 0, 1], physicsClientId=c)
             pb.resetBaseVelocity(body, ball.v.tolist(), [0, 0, 0], physicsClientId=c)
+        self._velocity_target = None  # send the first command whatever it is
         if self.motors == "torque":  # PyBullet's velocity motors hold every joint unless switched off
             pb.setJointMotorControlArray(
                 self.robot, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(self.joints), physicsClientId=c
@@ -259,7 +261,12 @@ class World:
         self.command_floats(np.asarray(qdot_target, dtype=float).tolist())
 
     def command_floats(self, qdot_target: list[float]) -> None:
-        """``command`` for a target already in plain floats (the loop's per-step call)."""
+        """``command`` for a target already in plain floats (the loop's per-step call).  The
+        motors keep their target from step to step, so a target equal to the one they hold
+        is not sent again (a held pose asks for the same velocities step after step)."""
+        if qdot_target == self._velocity_target:
+            return
+        self._velocity_target = list(qdot_target)
         pb.setJointMotorControlArray(
             self.robot,
             self.joints,
@@ -276,6 +283,7 @@ class World:
 
     def apply_torques_floats(self, tau: list[float]) -> None:
         """``apply_torques`` for torques already in plain floats (the loop's per-step call)."""
+        self._velocity_target = None  # a velocity command after this is sent whatever it is
         pb.setJointMotorControlArray(
             self.robot, self.joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=self.client
         )
