@@ -178,3 +178,40 @@ def test_the_coarsely_stepped_samples_are_the_exact_ones():
     assert max(abs(a.t_cross - b) for a, b in zip(coarse, t, strict=True)) < 1e-4
     assert max(np.abs(a.point - b).max() for a, b in zip(coarse, points, strict=True)) < 1.5e-3
     assert np.std([s.point[2] for s in coarse]) > 5e-3
+
+
+def _random_states(rng: np.random.Generator, m: int) -> np.ndarray:
+    """Balls on either side of the plane, towards it, away from it, slow, fast or at rest."""
+    P = np.column_stack([rng.uniform(-2, 2, m), rng.uniform(-6, 6, m), rng.uniform(0, 3, m)])
+    V = rng.normal(size=(m, 3)) * rng.uniform(0.0, 15.0, (m, 1))
+    V[rng.random(m) < 0.1] = 0.0
+    return np.hstack([P, V])
+
+
+def test_the_fits_float_steps_are_the_array_steps(rng):
+    """The drag fit's hot loops step the library's model in plain floats (``advance_in_floats``,
+    ``_to_plane_in_floats``): the same states, crossings and statuses as ``step_with_drag`` on
+    arrays, bit for bit, for every kind of ball and stride."""
+    from lesson_lib.core.ballistics import PHYSICS_DT, step_with_drag
+    from lesson_lib.estimation.drag import DragEstimator, advance_in_floats
+
+    for _ in range(300):
+        S, n = _random_states(rng, int(rng.integers(1, 18))), int(rng.integers(0, 9))
+        P, V = S[:, :3].copy(), S[:, 3:].copy()
+        for _ in range(n):
+            P, V = step_with_drag(P, V, PHYSICS_DT)
+        np.testing.assert_array_equal(advance_in_floats(S, n, PHYSICS_DT), np.hstack([P, V]))
+    library, as_arrays = DragEstimator(), DragEstimator(step=lambda P, V, dt, k: step_with_drag(P, V, dt, k))
+    statuses = set()
+    for _ in range(12):
+        S = _random_states(rng, 17)
+        for stride in (1, 4):
+            t_cross = as_arrays._to_plane(S, 0.1, 0.1, stride)[0]
+            k_cross = np.floor((t_cross[np.isfinite(t_cross)][:1] - 0.1) / (stride * PHYSICS_DT))
+            # now: at the start, later, and the very step in which a ball crosses
+            for t_now in [0.0, 0.05, 0.3, *(k_cross * stride * PHYSICS_DT)]:
+                floats = library._to_plane(S, 0.1, 0.1 + t_now, stride)
+                for a, b in zip(floats, as_arrays._to_plane(S, 0.1, 0.1 + t_now, stride), strict=True):
+                    np.testing.assert_array_equal(a, b)
+                statuses |= set(floats[2].tolist())
+    assert statuses == {0, 1, 2, 3}  # crosses, crossed before now, moves away, too late: all seen

@@ -99,7 +99,10 @@ class DragEstimator(BatchEstimator):
 
     # ------------------------------------------------------------ the fit
     def _advance(self, S: np.ndarray, n_steps: int) -> np.ndarray:
-        """The states S (m, 6) after n_steps steps."""
+        """The states S (m, 6) after n_steps steps (the library's step in plain floats,
+        ``advance_in_floats``: the fit's hot loop)."""
+        if self.step is step_with_drag:
+            return advance_in_floats(S, n_steps, self.dt, self.k)
         P, V = S[:, :3].copy(), S[:, 3:].copy()
         for _ in range(n_steps):
             P, V = self.step(P, V, self.dt, self.k)
@@ -298,7 +301,10 @@ class DragEstimator(BatchEstimator):
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Step the states S (m, 6) at t_start until each reaches the plane, ``stride``
         physics steps at a time: crossing times (m,), points (m, 3) and a status per state
-        (crosses, crossed before t_now, moves away, or not within 10 s)."""
+        (crosses, crossed before t_now, moves away, or not within 10 s).  The library's step
+        goes one state at a time in plain floats (``_to_plane_in_floats``)."""
+        if self.step is step_with_drag:
+            return self._to_plane_in_floats(S, t_start, t_now, stride)
         dt = self.dt * stride
         P, V = S[:, :3].copy(), S[:, 3:].copy()
         m = S.shape[0]
@@ -334,5 +340,52 @@ class DragEstimator(BatchEstimator):
             P, V, gap = P_next, V_next, gap_next
         return t_cross, points, status
 
+    def _to_plane_in_floats(
+        self, S: np.ndarray, t_start: float, t_now: float, stride: int = 1
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``_to_plane`` with ``step_with_drag``, each state stepped alone in plain floats (as
+        ``advance_in_floats``): the same tests at the same steps, so the same crossings."""
+        dt = self.dt * stride
+        k_drag, gz, y_plane = self.k, float(GRAVITY[2]), self.y_plane
+        steps_now, look_away = round((t_now - t_start) / dt), max(1, 24 // stride)
+        t_cross, points = np.full(S.shape[0], np.nan), np.full((S.shape[0], 3), np.nan)
+        status = np.full(S.shape[0], _TOO_LATE)
+        for i, (x, y, z, vx, vy, vz) in enumerate(S.tolist()):
+            gap_start = gap = y_plane - y
+            for k in range(int(HORIZON_S / dt)):
+                c = k_drag * math.sqrt((vx * vx + vz * vz) + vy * vy)
+                vx, vy, vz = vx + (0.0 - c * vx) * dt, vy + (0.0 - c * vy) * dt, vz + (gz - c * vz) * dt
+                x_next, y_next, z_next = x + vx * dt, y + vy * dt, z + vz * dt
+                gap_next = y_plane - y_next
+                if gap * gap_next <= 0.0:
+                    f = gap / (gap - gap_next) if gap != gap_next else 0.0
+                    t_cross[i] = t_start + (k + f) * dt
+                    points[i] = (x + f * (x_next - x), y_plane, z + f * (z_next - z))
+                    status[i] = _CROSSES if k >= steps_now else _BEFORE_NOW
+                    break
+                if k % look_away == 0 and gap_next * vy <= 0.0 and gap_next * gap_start > 0.0:
+                    status[i] = _AWAY  # every 0.1 s: a ball whose vy points away never comes back
+                    break
+                x, y, z, gap = x_next, y_next, z_next, gap_next
+        return t_cross, points, status
+
 
 _CROSSES, _BEFORE_NOW, _AWAY, _TOO_LATE = 0, 1, 2, 3
+
+
+def advance_in_floats(S: np.ndarray, n_steps: int, dt: float, k: float = DRAG_K) -> np.ndarray:
+    """``ballistics.step_with_drag`` n_steps times on each state (x, y, z, vx, vy, vz) of S
+    (m, 6), one state at a time in plain floats (NumPy calls on a few 3-vectors cost more than
+    the arithmetic): c = k |v|, v += (g - c v) dt, p += v dt, with the arrays' operations in
+    their order, so the same numbers.  |v|^2 is summed as (vx^2 + vz^2) + vy^2, the order in
+    which NumPy's einsum sums the three squares here (``tests/test_drag.py`` holds the two
+    steps equal to the bit)."""
+    gz = float(GRAVITY[2])
+    out = []
+    for x, y, z, vx, vy, vz in S.tolist():
+        for _ in range(n_steps):
+            c = k * math.sqrt((vx * vx + vz * vz) + vy * vy)
+            vx, vy, vz = vx + (0.0 - c * vx) * dt, vy + (0.0 - c * vy) * dt, vz + (gz - c * vz) * dt
+            x, y, z = x + vx * dt, y + vy * dt, z + vz * dt
+        out.append((x, y, z, vx, vy, vz))
+    return np.array(out, dtype=float).reshape(-1, 6)
