@@ -50,9 +50,14 @@ COMMAND_MARGIN = 1.1  # commands may exceed the velocity limits by 10 %, to corr
 def clipped_deadbeat(q_next: Sequence[float], q: Sequence[float], dt: float, v_max: Sequence[float]) -> list[float]:
     """The dead-beat velocity that lands each of the three joints on q_next after dt,
     clipped to +-v_max: qdot_j = min(max((q_next_j - q_j) / dt, -v_j), v_j), in plain floats
-    joint by joint (NumPy on a 3-vector costs more than the arithmetic)."""
+    joint by joint (NumPy on a 3-vector costs more than the arithmetic), each min and max
+    written as the comparison the builtin makes (max(u, -v) is -v if -v > u else u)."""
     (n0, n1, n2), (q0, q1, q2), (v0, v1, v2) = q_next, q, v_max
-    return [min(max((n0 - q0) / dt, -v0), v0), min(max((n1 - q1) / dt, -v1), v1), min(max((n2 - q2) / dt, -v2), v2)]
+    u0, u1, u2 = (n0 - q0) / dt, (n1 - q1) / dt, (n2 - q2) / dt
+    u0 = -v0 if -v0 > u0 else u0
+    u1 = -v1 if -v1 > u1 else u1
+    u2 = -v2 if -v2 > u2 else u2
+    return [v0 if v0 < u0 else u0, v1 if v1 < u1 else u1, v2 if v2 < u2 else u2]
 
 
 class Phase(str, Enum):

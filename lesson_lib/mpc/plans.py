@@ -74,7 +74,11 @@ class MPCResult:
         the same arithmetic element by element (the loop asks every physics step, and NumPy
         on a 3-vector costs more than the sums)."""
         x, u, tau = self._node(t)
-        return [x[i] + x[i + 3] * tau + 0.5 * u[i] * tau * tau for i in range(3)]
+        return [
+            x[0] + x[3] * tau + 0.5 * u[0] * tau * tau,
+            x[1] + x[4] * tau + 0.5 * u[1] * tau * tau,
+            x[2] + x[5] * tau + 0.5 * u[2] * tau * tau,
+        ]
 
     def reference_at(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(q, qdot, qddot) planned at one time t (the same as ``state_at`` and
@@ -94,9 +98,11 @@ class MPCResult:
         """The node k that holds time t (clamped to [0, T]), as floats: its state x_k, its
         control u_k, and the time tau = t - k dt into it."""
         T, N = self.T, self.U.shape[0]
-        t = min(max(t, 0.0), T)
+        t = 0.0 if 0.0 > t else t  # min(max(t, 0.0), T), as the builtins pick
+        t = T if T < t else t
         dt = T / N
-        k = min(int(t / dt), N - 1)
+        k = int(t / dt)
+        k = N - 1 if N - 1 < k else k
         return self._nodes[0][k], self._nodes[1][k], t - k * dt
 
     @functools.cached_property
