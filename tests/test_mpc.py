@@ -190,3 +190,26 @@ def test_free_time_mpc_warm_starts_and_checks_its_terminal_error(arm):
     capped = FreeTimeMPC(arm, MPCConfig(max_iter=2))
     short = capped.solve(X0, coeffs, T_guess=0.6, q_goal=arm.ik_nearest(np.array([1.2, 1.04])).q)
     assert not short.result.success and short.result.terminal_error > 1e-5
+
+
+@pytest.mark.parametrize("backend", ["sqp-qrqp", "opti-ipopt"])
+def test_a_solves_wall_time_leaves_out_the_cpu_clocks_reading(arm, backend, monkeypatch):
+    """Reading the thread's CPU time is a system call, at which a loaded machine may set the
+    process aside for milliseconds; the solve's reported wall time starts after it and ends
+    before the closing one, so such a wait (here a 0.2 s sleep in each reading) is not
+    charged to the solver."""
+    import time
+
+    mpc = FixedTimeMPC(arm, MPCConfig(), backend)
+    q_goal = arm.ik_nearest(TARGET).q
+    mpc.solve(X0, TARGET, 0.8, q_goal=q_goal)  # built and warmed first
+    real = time.thread_time
+
+    def slow_cpu_clock() -> float:
+        time.sleep(0.2)
+        return real()
+
+    monkeypatch.setattr(time, "thread_time", slow_cpu_clock)
+    result = mpc.solve(X0, TARGET, 0.8, q_goal=q_goal)
+    assert result.success, result.status
+    assert result.solve_time_s < 0.15

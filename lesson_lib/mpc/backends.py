@@ -222,7 +222,7 @@ class ParametricNLP:
         if self.backend.via_opti:
             return self._solve_opti(p, w0)
         args = self._args
-        start, cpu_start = time.perf_counter(), time.thread_time()
+        cpu_start, start = time.thread_time(), time.perf_counter()  # the CPU clock's system call outside the wall time
         args["x0"][:], args["p"][:] = w0, p
         same_problem = lam_g0 is not None and lam_g0.shape == (self.n_g,)
         same_problem = same_problem and lam_x0 is not None and lam_x0.shape == (self.n_w,)
@@ -254,7 +254,7 @@ class ParametricNLP:
 
     def _solve_opti(self, p: np.ndarray, w0: np.ndarray) -> tuple[dict, dict, float]:
         opti = self.opti
-        start, cpu_start = time.perf_counter(), time.thread_time()
+        cpu_start, start = time.thread_time(), time.perf_counter()
         opti.set_value(self._p, p)
         opti.set_initial(self._w, w0)
         try:
