@@ -378,8 +378,9 @@ def advance_in_floats(S: np.ndarray, n_steps: int, dt: float, k: float = DRAG_K)
     (m, 6), one state at a time in plain floats (NumPy calls on a few 3-vectors cost more than
     the arithmetic): c = k |v|, v += (g - c v) dt, p += v dt, with the arrays' operations in
     their order, so the same numbers.  |v|^2 is summed as (vx^2 + vz^2) + vy^2, the order in
-    which NumPy's einsum sums the three squares here (``tests/test_drag.py`` holds the two
-    steps equal to the bit)."""
+    which NumPy's einsum sums three squares on the course's machine (its vector units pair
+    x with z); ``tests/test_drag.py`` holds the two steps equal to the bit, and would say so
+    on a processor where einsum sums in another order."""
     gz = float(GRAVITY[2])
     out = []
     for x, y, z, vx, vy, vz in S.tolist():
