@@ -95,7 +95,9 @@ class World:
             raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTORS)}")
         self.arm, self.dt, self.max_force, self.motors = arm, dt, max_force, motors
         self.forces = tuple(forces)
-        self._accelerations = [_acceleration_floats(f) for f in self.forces]
+        accelerations = [_acceleration_floats(f) for f in self.forces]
+        self._acceleration = accelerations[0] if accelerations else None  # the first force's (the others' added)
+        self._more_accelerations = accelerations[1:]
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
         c = self.client
@@ -125,6 +127,8 @@ class World:
             pb.changeDynamics(self.ghost, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
             pb.setCollisionFilterGroupMask(self.ghost, -1, 0, 0, physicsClientId=c)
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
+        # the ball, and its twin that collides with nothing in a catching world
+        self._balls = (self.ball,) if self.ghost is None else (self.ball, self.ghost)
         self._max_forces = [float(max_force)] * len(self.joints)  # the velocity motors' forces, sent with each target
         self._velocity_target: list[float] | None = None  # what the velocity motors hold (None: not known)
         self._positions: dict[int, tuple[float, float, float]] = {}  # bodies' positions read since the last step
@@ -155,11 +159,6 @@ class World:
         self._positions = {}
         self.time, self.steps = 0.0, 0
 
-    @property
-    def _balls(self) -> tuple[int, ...]:
-        """The ball, and its twin that collides with nothing in a catching world."""
-        return (self.ball,) if self.ghost is None else (self.ball, self.ghost)
-
     # --------------------------------------------------------------- stepping
     def step(self) -> None:
         c = self.client
@@ -167,8 +166,8 @@ class World:
             m = self.ball_mass
             for body in self._balls:
                 v = pb.getBaseVelocity(body, physicsClientId=c)[0]
-                ax, ay, az = self._accelerations[0](v)
-                for more in self._accelerations[1:]:  # a sum, element by element (as NumPy's a + b)
+                ax, ay, az = self._acceleration(v)
+                for more in self._more_accelerations:  # a sum, element by element (as NumPy's a + b)
                     bx, by, bz = more(v)
                     ax, ay, az = ax + bx, ay + by, az + bz
                 force = [m * ax, m * ay, m * az]  # m a, element by element (as NumPy's m * a)
