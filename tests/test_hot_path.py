@@ -339,3 +339,25 @@ def test_a_velocity_target_held_is_not_sent_again_and_nothing_changes(arm, rng):
         paths.append(np.array(path))
     np.testing.assert_array_equal(paths[0], paths[1])
     assert np.abs(np.diff(paths[0][:, 3:], axis=0)).max() > 0.1  # the arm did follow the changes
+
+
+def test_a_servo_whose_command_is_overridden_is_called(arm):
+    """A subclass of the torque servo that overrides ``command`` is called by the drive, every
+    step (the plain-float path is only for ``TorqueController.command`` itself)."""
+    from lesson_lib.core.scenarios import DEMO_THROW
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig
+    from lesson_lib.world.motors import TorqueMotors
+
+    calls = []
+
+    class Counting(TorqueController):
+        def command(self, ref, q, qdot):
+            calls.append(ref)
+            return super().command(ref, q, qdot)
+
+    with InterceptionLoop(arm, LoopConfig(motors=TorqueMotors())) as loop:
+        servo = loop.drive.servo
+        loop.drive.servo = Counting(arm, servo.inverse_dynamics, q_nominal=np.array(LoopConfig().q_start))
+        ep = loop.run(DEMO_THROW, seed=0)
+    assert len(calls) == len(ep.tau) > 100

@@ -161,10 +161,11 @@ class TorqueDrive:
 
     def command(self, controller: Any, world: Any, t: float, q: np.ndarray, qdot: np.ndarray) -> Drive:
         """The reference at t, its torques, sent: in plain floats from the plan to the motors,
-        unless ``servo.command`` has been replaced on the servo (lesson 10 hooks it to record
-        the tracking error), which then sees the reference as arrays, as it always has."""
+        unless ``servo.command`` is not ``TorqueController.command`` itself (lesson 10 replaces
+        it on the servo to record the tracking error; a subclass may override it), which then
+        sees the reference as arrays, as it always has."""
         servo = self.servo
-        if "command" in vars(servo):  # hooked: through the seam, with arrays
+        if getattr(servo.command, "__func__", None) is not TorqueController.command:  # through the seam
             reference = controller.reference(t)
             torque = servo.command(reference, q, qdot)
             world.apply_torques(torque.tau)
