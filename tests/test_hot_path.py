@@ -186,3 +186,178 @@ def test_clipped_deadbeat_is_numpys_clip(rng):
         np.testing.assert_array_equal(np.array(got), expected)
         clipped += bool(np.any(np.abs(expected) == v_max))
     assert 0 < clipped < 300  # both branches were exercised
+
+
+def _series(ep) -> list[np.ndarray]:
+    return [np.asarray(getattr(ep, name), dtype=float) for name in ("t", "q", "qdot", "qdot_cmd", "tau", "ee", "ball")]
+
+
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_the_torque_drive_in_floats_sends_what_the_hooked_servo_sends(arm, feedforward):
+    """The torque drive goes from the plan to the motors in plain floats, unless
+    ``servo.command`` is replaced (lesson 10 records the tracking error through it), when the
+    reference travels as arrays: both give the same episode, every step's torque to the bit,
+    and the hook was called once per step."""
+    from dataclasses import replace
+
+    from lesson_lib.core.scenarios import DEMO_THROW
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig, real_world, with_policy
+    from lesson_lib.world.motors import TorqueMotors
+
+    config = real_world(with_policy(LoopConfig(), "early"), measured_latency=False)
+    config = replace(config, motors=TorqueMotors(feedforward=feedforward))
+    with InterceptionLoop(arm, config) as loop:
+        in_floats = loop.run(DEMO_THROW, seed=3)
+        calls, command = [], loop.drive.servo.command
+
+        def hooked(ref, q, qdot):
+            calls.append(ref)
+            return command(ref, q, qdot)
+
+        loop.drive.servo.command = hooked
+        through_hook = loop.run(DEMO_THROW, seed=3)
+    assert len(calls) == len(through_hook.tau) > 100 and isinstance(calls[0], Reference)
+    assert in_floats.plans and in_floats.n_saturated_steps == through_hook.n_saturated_steps
+    for a, b in zip(_series(in_floats), _series(through_hook), strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+def test_drag_in_floats_is_the_arrays_numbers(arm, rng):
+    """The world pushes the ball with ``AirDrag``'s acceleration in plain floats; a force that
+    gives only ``acceleration``, as an array from NumPy's -k sqrt(sum(v v)) v, is applied as
+    its floats: the same numbers (to the bit) and the same flight."""
+    from lesson_lib.core.ballistics import DRAG_K, drag_acceleration
+
+    def numpy_drag(v):
+        v = np.asarray(v, dtype=float)
+        return (-DRAG_K * np.sqrt(np.sum(v * v))) * v
+
+    for v in rng.normal(0.0, 8.0, size=(500, 3)):
+        np.testing.assert_array_equal(drag_acceleration(v), numpy_drag(v))
+
+    class ArrayDrag:  # a BallForce with no float path of its own
+        def acceleration(self, v):
+            return numpy_drag(v)
+
+    throw = BallState(np.array([3.0, 2.5, 1.0]), np.array([-4.0, -2.0, 5.0]))
+    flights = []
+    for force in (AirDrag(), ArrayDrag()):
+        with World(arm, forces=[force]) as world:
+            world.reset(np.zeros(3), throw)
+            flight = []
+            for _ in range(150):
+                world.step()
+                state = world.ball_state()
+                flight.append(np.concatenate([state.p, state.v]))
+        flights.append(np.array(flight))
+    np.testing.assert_array_equal(flights[0], flights[1])
+
+
+@pytest.mark.parametrize(
+    "throw",
+    [
+        BallState(np.array([3.8, 3.2, 1.0]), np.array([-4.0, -4.2, 4.6])),  # reached (or nearly)
+        BallState(np.array([4.0, 3.0, 1.5]), np.array([-4.0, 2.0, 5.0])),  # never crosses: runs to t_max
+        BallState(np.array([3.82, 2.12, 1.02]), np.array([-4.01, -3.92, 4.17])),  # skipped, not in time
+    ],
+)
+def test_the_end_effector_read_late_is_the_one_read_each_step(arm, throw):
+    """The loop reads each step's end effector one step late (PyBullet's link frame as the
+    next step found it, without forward kinematics), and at once only where the ball crosses
+    and when the throw ends: the episode is the one a fresh read after every step gives,
+    every series and the true crossing to the bit; and a throw cut short by an error still
+    has one end effector per step."""
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig
+
+    with InterceptionLoop(arm, LoopConfig()) as loop:
+        late = loop.run(throw, seed=5)
+        loop._record_late = loop._record  # the read after every step, with forward kinematics
+        fresh = loop.run(throw, seed=5)
+    assert len(late.ee) == len(late.t) > 100
+    for a, b in zip(_series(late), _series(fresh), strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert (late.crossing is None) == (fresh.crossing is None)
+    if late.crossing is not None:
+        np.testing.assert_array_equal(late.crossing.ee, fresh.crossing.ee)
+        assert late.crossing.miss == fresh.crossing.miss
+    assert late.to_record().ee_at_crossing == fresh.to_record().ee_at_crossing
+
+
+def test_a_throw_cut_short_keeps_one_end_effector_per_step(arm):
+    """An error mid-throw (here the controller's, at step 40) ends the throw with an end
+    effector for every step written down, the last one the arm's pose then."""
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig
+
+    with InterceptionLoop(arm, LoopConfig()) as loop:
+        step = loop.controller.step
+
+        def failing(t, q, qdot):
+            if loop.controller.step_index == 40:
+                raise RuntimeError("a controller that breaks")
+            step(t, q, qdot)
+
+        loop.controller.step = failing
+        ep = loop.run(BallState(np.array([3.8, 3.2, 1.0]), np.array([-4.0, -4.2, 4.6])), seed=5)
+        assert ep.outcome.value == "error" and len(ep.t) == len(ep.ee) == 41
+        np.testing.assert_array_equal(ep.ee[-1], loop.world.ee_position())
+
+
+def test_a_velocity_target_held_is_not_sent_again_and_nothing_changes(arm, rng):
+    """The velocity motors keep their target, so the world does not send one equal to what
+    they hold: commands that repeat, change in one joint only, or come back to an old value
+    move the arm exactly as sending every one of them to PyBullet does."""
+    targets = []
+    for _ in range(60):
+        target = rng.normal(0.0, 1.0, 3).tolist()
+        for _ in range(int(rng.integers(1, 4))):  # held for a few steps
+            targets.append(list(target))
+        target[int(rng.integers(0, 3))] += 0.5  # then one joint changes
+        targets.append(target)
+    paths = []
+    for send_all in (False, True):
+        with World(arm) as world:
+            world.reset(np.array([0.1, 0.2, -0.3]), BallState(np.zeros(3), np.zeros(3)))
+            path = []
+            for target in targets:
+                if send_all:
+                    pb.setJointMotorControlArray(
+                        world.robot,
+                        world.joints,
+                        pb.VELOCITY_CONTROL,
+                        targetVelocities=target,
+                        forces=world._max_forces,
+                        physicsClientId=world.client,
+                    )
+                else:
+                    world.command_floats(target)
+                world.step()
+                q, qdot, _, _ = world.read_state()
+                path.append(q + qdot)
+        paths.append(np.array(path))
+    np.testing.assert_array_equal(paths[0], paths[1])
+    assert np.abs(np.diff(paths[0][:, 3:], axis=0)).max() > 0.1  # the arm did follow the changes
+
+
+def test_a_servo_whose_command_is_overridden_is_called(arm):
+    """A subclass of the torque servo that overrides ``command`` is called by the drive, every
+    step (the plain-float path is only for ``TorqueController.command`` itself)."""
+    from lesson_lib.core.scenarios import DEMO_THROW
+    from lesson_lib.loop import InterceptionLoop
+    from lesson_lib.loop.config import LoopConfig
+    from lesson_lib.world.motors import TorqueMotors
+
+    calls = []
+
+    class Counting(TorqueController):
+        def command(self, ref, q, qdot):
+            calls.append(ref)
+            return super().command(ref, q, qdot)
+
+    with InterceptionLoop(arm, LoopConfig(motors=TorqueMotors())) as loop:
+        servo = loop.drive.servo
+        loop.drive.servo = Counting(arm, servo.inverse_dynamics, q_nominal=np.array(LoopConfig().q_start))
+        ep = loop.run(DEMO_THROW, seed=0)
+    assert len(calls) == len(ep.tau) > 100

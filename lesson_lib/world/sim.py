@@ -14,7 +14,7 @@ from __future__ import annotations
 import contextlib
 import os
 import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from time import perf_counter
 
 import numpy as np
@@ -50,7 +50,26 @@ with _quiet_stderr():
 
 
 Vector3 = tuple[float, float, float]  # a position or joint vector as PyBullet returns it
+
+
+def _float_list(v: Sequence[float] | np.ndarray) -> list[float]:
+    """A vector as the list of floats PyBullet takes: a list or tuple of Python floats as it
+    is (a list of the same floats), anything else through NumPy."""
+    if type(v) is list or type(v) is tuple:
+        return list(v)
+    return np.asarray(v, dtype=float).tolist()
+
+
 IDEAL_MOTOR_FORCE = 500.0  # the write-up's velocity motors: N (slider) or N m, never reached
+
+
+def _acceleration_floats(force: BallForce) -> Callable[[Sequence[float]], Sequence[float]]:
+    """A force's acceleration as three floats: its own ``acceleration_floats`` (``AirDrag``'s),
+    else its ``acceleration`` made plain floats."""
+    floats = getattr(force, "acceleration_floats", None)
+    if floats is not None:
+        return floats
+    return lambda v: np.asarray(force.acceleration(v), dtype=float).tolist()
 
 
 class World:
@@ -76,6 +95,9 @@ class World:
             raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTORS)}")
         self.arm, self.dt, self.max_force, self.motors = arm, dt, max_force, motors
         self.forces = tuple(forces)
+        accelerations = [_acceleration_floats(f) for f in self.forces]
+        self._acceleration = accelerations[0] if accelerations else None  # the first force's (the others' added)
+        self._more_accelerations = accelerations[1:]
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
         c = self.client
@@ -105,7 +127,10 @@ class World:
             pb.changeDynamics(self.ghost, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
             pb.setCollisionFilterGroupMask(self.ghost, -1, 0, 0, physicsClientId=c)
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
-        self._max_forces = [float(max_force)] * len(self.joints)  # the velocity motors' forces, sent every step
+        # the ball, and its twin that collides with nothing in a catching world
+        self._balls = (self.ball,) if self.ghost is None else (self.ball, self.ghost)
+        self._max_forces = [float(max_force)] * len(self.joints)  # the velocity motors' forces, sent with each target
+        self._velocity_target: list[float] | None = None  # what the velocity motors hold (None: not known)
         self._positions: dict[int, tuple[float, float, float]] = {}  # bodies' positions read since the last step
         self.physics_s = 0.0  # wall-clock seconds spent inside PyBullet's stepSimulation (for ``bench``)
         self.time = 0.0
@@ -121,6 +146,7 @@ class World:
         for body in self._balls:
             pb.resetBasePositionAndOrientation(body, ball.p.tolist(), [0, 0, 0, 1], physicsClientId=c)
             pb.resetBaseVelocity(body, ball.v.tolist(), [0, 0, 0], physicsClientId=c)
+        self._velocity_target = None  # send the first command whatever it is
         if self.motors == "torque":  # PyBullet's velocity motors hold every joint unless switched off
             pb.setJointMotorControlArray(
                 self.robot, self.joints, pb.VELOCITY_CONTROL, forces=[0.0] * len(self.joints), physicsClientId=c
@@ -133,11 +159,6 @@ class World:
         self._positions = {}
         self.time, self.steps = 0.0, 0
 
-    @property
-    def _balls(self) -> tuple[int, ...]:
-        """The ball, and its twin that collides with nothing in a catching world."""
-        return (self.ball,) if self.ghost is None else (self.ball, self.ghost)
-
     # --------------------------------------------------------------- stepping
     def step(self) -> None:
         c = self.client
@@ -145,10 +166,11 @@ class World:
             m = self.ball_mass
             for body in self._balls:
                 v = pb.getBaseVelocity(body, physicsClientId=c)[0]
-                a = self.forces[0].acceleration(v)
-                for more in self.forces[1:]:
-                    a = a + more.acceleration(v)
-                force = [m * ai for ai in a.tolist()]  # m a, element by element (as NumPy's m * a)
+                ax, ay, az = self._acceleration(v)
+                for more in self._more_accelerations:  # a sum, element by element (as NumPy's a + b)
+                    bx, by, bz = more(v)
+                    ax, ay, az = ax + bx, ay + by, az + bz
+                force = [m * ax, m * ay, m * az]  # m a, element by element (as NumPy's m * a)
                 position = self._positions.get(body) or pb.getBasePositionAndOrientation(body, physicsClientId=c)[0]
                 pb.applyExternalForce(body, -1, force, position, pb.WORLD_FRAME, physicsClientId=c)
         start = perf_counter()
@@ -167,16 +189,25 @@ class World:
             return np.array((q0, q1, q2)), np.array((v0, v1, v2))
         return np.array([s[0] for s in states]), np.array([s[1] for s in states])  # any other arm (the Panda's 7)
 
-    def read_state(self) -> tuple[Vector3, Vector3, Vector3, Vector3]:
+    def read_state(self, late_ee: bool = False) -> tuple[Vector3, Vector3, Vector3, Vector3]:
         """(q, qdot, ball position, end-effector position) as the simulator has them now, as
         plain tuples of floats, for the planar arm's three joints: ``joint_state``,
         ``ball_position`` and ``ee_position`` in three PyBullet calls, in that order, without
-        an array each (the loop reads them after every physics step)."""
+        an array each (the loop reads them after every physics step).  ``late_ee``: the end
+        effector as it was one step ago instead, the link frame the last step started from
+        (PyBullet's, kept without forward kinematics: half the cost of the read, and to the
+        bit the end effector ``read_state`` gave before that step)."""
         c = self.client
         (q0, v0, *_), (q1, v1, *_), (q2, v2, *_) = pb.getJointStates(self.robot, self.joints, physicsClientId=c)
         ball = self._positions[self.ball] = pb.getBasePositionAndOrientation(self.ball, physicsClientId=c)[0]
-        ee = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=True, physicsClientId=c)[4]
+        ee = pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=not late_ee, physicsClientId=c)[4]
         return (q0, q1, q2), (v0, v1, v2), ball, ee
+
+    def ee_floats(self, late: bool = False) -> Vector3:
+        """The end effector's position now as PyBullet's tuple (``late``: one step ago, as in
+        ``read_state``)."""
+        c = self.client
+        return pb.getLinkState(self.robot, self.ee_link, computeForwardKinematics=not late, physicsClientId=c)[4]
 
     def ball_state(self) -> BallState:
         """The ball's true state (the controller never sees this; observations do)."""
@@ -229,7 +260,12 @@ class World:
         self.command_floats(np.asarray(qdot_target, dtype=float).tolist())
 
     def command_floats(self, qdot_target: list[float]) -> None:
-        """``command`` for a target already in plain floats (the loop's per-step call)."""
+        """``command`` for a target already in plain floats (the loop's per-step call).  The
+        motors keep their target from step to step, so a target equal to the one they hold
+        is not sent again (a held pose asks for the same velocities step after step)."""
+        if qdot_target == self._velocity_target:
+            return
+        self._velocity_target = list(qdot_target)
         pb.setJointMotorControlArray(
             self.robot,
             self.joints,
@@ -246,6 +282,7 @@ class World:
 
     def apply_torques_floats(self, tau: list[float]) -> None:
         """``apply_torques`` for torques already in plain floats (the loop's per-step call)."""
+        self._velocity_target = None  # a velocity command after this is sent whatever it is
         pb.setJointMotorControlArray(
             self.robot, self.joints, pb.TORQUE_CONTROL, forces=tau, physicsClientId=self.client
         )
@@ -254,14 +291,16 @@ class World:
         """tau = M(q) qddot + c(q, qdot) + g(q): the joint torques that give the acceleration
         qddot at (q, qdot), from the URDF's inertias and the world's gravity (PyBullet's
         recursive Newton-Euler; the arm's state in the simulation is not touched)."""
-        tau = pb.calculateInverseDynamics(
-            self.robot,
-            np.asarray(q, dtype=float).tolist(),
-            np.asarray(qdot, dtype=float).tolist(),
-            np.asarray(qddot, dtype=float).tolist(),
-            physicsClientId=self.client,
+        return np.array(self.inverse_dynamics_floats(q, qdot, qddot))
+
+    def inverse_dynamics_floats(
+        self, q: Sequence[float] | np.ndarray, qdot: Sequence[float] | np.ndarray, qddot: Sequence[float] | np.ndarray
+    ) -> list[float]:
+        """``inverse_dynamics`` in plain floats (the torque motors' per-step call): the same
+        torques, from lists or tuples of floats as they are (arrays become lists first)."""
+        return pb.calculateInverseDynamics(
+            self.robot, _float_list(q), _float_list(qdot), _float_list(qddot), physicsClientId=self.client
         )
-        return np.array(tau)
 
     def deadbeat_velocity(self, q_next: np.ndarray) -> np.ndarray:
         """The velocity that lands each joint on q_next at the end of the next step:
