@@ -95,9 +95,6 @@ class World:
             raise ValueError(f"World motors = {motors!r}; choose one of {', '.join(MOTORS)}")
         self.arm, self.dt, self.max_force, self.motors = arm, dt, max_force, motors
         self.forces = tuple(forces)
-        accelerations = [_acceleration_floats(f) for f in self.forces]
-        self._acceleration = accelerations[0] if accelerations else None  # the first force's (the others' added)
-        self._more_accelerations = accelerations[1:]
         with _quiet_stderr():
             self.client = pb.connect(pb.DIRECT)
         c = self.client
@@ -127,6 +124,15 @@ class World:
             pb.changeDynamics(self.ghost, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=c)
             pb.setCollisionFilterGroupMask(self.ghost, -1, 0, 0, physicsClientId=c)
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
+        self._prepare_stepping(max_force)
+
+    def _prepare_stepping(self, max_force: float) -> None:
+        """What ``step``, ``reset`` and ``command`` keep between calls, for any arm's world
+        (``SpaceWorld`` builds its bodies its own way and then calls this too): set once the
+        robot, its joints, the ball (and its ghost) and the forces are in place."""
+        accelerations = [_acceleration_floats(f) for f in self.forces]
+        self._acceleration = accelerations[0] if accelerations else None  # the first force's (the others' added)
+        self._more_accelerations = accelerations[1:]
         # the ball, and its twin that collides with nothing in a catching world
         self._balls = (self.ball,) if self.ghost is None else (self.ball, self.ghost)
         self._max_forces = [float(max_force)] * len(self.joints)  # the velocity motors' forces, sent with each target

@@ -90,10 +90,7 @@ class SpaceWorld(World):
         else:
             pb.setCollisionFilterGroupMask(self.ball, -1, 0, 0, physicsClientId=c)
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
-        self._max_forces = [float(max_force)] * len(self.joints)
-        self._positions: dict[int, tuple[float, float, float]] = {}
-        self.physics_s = 0.0
-        self.time, self.steps = 0.0, 0
+        self._prepare_stepping(max_force)
 
     def _static_box(self, centre: Sequence[float], half: Sequence[float]) -> int:
         c = self.client
