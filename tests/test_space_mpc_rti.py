@@ -11,7 +11,7 @@ import pytest
 
 from lesson_lib.mpc.space_arm import panda_model
 from lesson_lib.mpc.space_config import SpaceMPCConfig
-from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, incoming_direction
+from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, ocp_parameters
 from lesson_lib.mpc.space_ocp import held_still_guess
 
 P_MEET = np.array([0.5, 0.2, 1.0])
@@ -45,7 +45,7 @@ def replan(arm, full):
 
 
 def _worst_violation(mpc, plan, q0, qdot0, p_meet, T):
-    p = np.concatenate([q0, qdot0, p_meet, incoming_direction(V_BALL), [T]])
+    p = ocp_parameters(np.concatenate([q0, qdot0]), p_meet, V_BALL, T)
     return mpc.guess_violation(plan.w, p)
 
 
@@ -70,7 +70,7 @@ def test_the_step_keeps_the_double_integrators_exactly(rti, replan):
     plan's gaps close to rounding, though the shifted guess's first gap is open (its first
     state is the measured one)."""
     q, qdot, p_meet, T, shifted = replan
-    p = np.concatenate([q, qdot, p_meet, incoming_direction(V_BALL), [T]])
+    p = ocp_parameters(np.concatenate([q, qdot]), p_meet, V_BALL, T)
     n = rti.boxes.dof
 
     def gaps(w: np.ndarray) -> np.ndarray:
@@ -90,7 +90,7 @@ def test_a_guess_the_steps_cannot_finish_goes_to_the_full_solve(arm, rti, full, 
     strict = replace(SpaceMPCConfig(), rti_max_steps=1, rti_tolerance=1e-4)
     one_step = SpaceFixedTimeMPC(arm.chain, arm.boxes, strict, backend="rti")
     moved = P_MEET + np.array([0.0, 0.02, 0.0])
-    p = np.concatenate([q, qdot, moved, incoming_direction(V_BALL), [T]])
+    p = ocp_parameters(np.concatenate([q, qdot]), moved, V_BALL, T)
     step = one_step.rti.iterate(shifted, p)
     assert not step.accepted and "violated" in step.reason
     plan = one_step.solve(q, qdot, moved, V_BALL, T, warm=shifted, real_time=True)
@@ -126,7 +126,7 @@ def test_a_step_that_cannot_be_evaluated_is_a_reason_not_a_traceback(rti, replan
     the arm held still) makes CasADi refuse the QP's bounds: the step says so in words and is
     not accepted, so the full solve would take over."""
     q, qdot, p_meet, T, shifted = replan
-    p = np.concatenate([q, qdot, p_meet, incoming_direction(V_BALL), [T]])
+    p = ocp_parameters(np.concatenate([q, qdot]), p_meet, V_BALL, T)
     broken = shifted.copy()
     broken[3] = np.nan
     step = rti.rti.iterate(broken, p)

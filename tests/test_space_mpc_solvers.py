@@ -14,7 +14,8 @@ from lesson_lib.mpc.space_config import SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC
 from lesson_lib.mpc.space_solvers import CACHE_ENV, WARM_MU_INIT, compiler_available, split_backend
 
-CONFIG = SpaceMPCConfig(N=4)  # a short horizon: the same problem, compiled in seconds
+# a short horizon: the same problem, compiled in seconds; the meeting alone (tests/test_space_mpc.py's MEETING_ALONE)
+CONFIG = SpaceMPCConfig(N=4, match_weight=0.0, upright_weight=0.0)
 P_MEET, V_BALL, T = np.array([0.5, 0.2, 1.0]), np.array([-4.0, 0.0, -3.0]), 0.8
 
 

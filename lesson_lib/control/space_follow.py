@@ -7,12 +7,17 @@ Between re-plans the arm follows the plan it has: each physics step the velocity
 the velocity that lands each joint on the plan's next point (clipped to 1.1 times the limits,
 as the planar interceptor does), and torque motors get the plan's (q, qdot, qddot) at t.
 
-A meeting plan ends at T with the joints still moving (the OCP only asks them to arrive
-slowing down), so after T every joint brakes on its own at its full acceleration limit a_i,
+A meeting plan ends at T with the joints moving: the OCP asks the cup to meet the ball
+moving with a fraction of its velocity (``space_ocp``'s velocity matching).  After T the arm
+brakes to rest in s_b (``SpaceMPCConfig.brake_s``), every joint decelerating uniformly,
 
-    qdot_i(s) = qdot_Ni - sign(qdot_Ni) a_i s,   until it is at rest at s_i = |qdot_Ni| / a_i,
+    qdot(T + s) = qdot_N (1 - s / s_b),   q(T + s) = q_N + qdot_N (s - s^2 / (2 s_b)),   s <= s_b,
 
-which is the quickest stop the limits allow (the ball, once in the cup, rides with it).
+so the joints stop together at q_stop = q_N + qdot_N s_b / 2 and the joint velocity keeps its
+direction: the cup slows down along the direction it met the ball with, and the ball, pressed
+on the back plate, slows down with it.  The OCP kept |qdot_Ni| <= a_i s_b and q_stop within
+the boxes and above the table; a plan that ends faster than that (none should) brakes in
+max_i |qdot_Ni| / a_i instead, never beyond a joint's acceleration limit.
 """
 
 from __future__ import annotations
@@ -25,25 +30,36 @@ from lesson_lib.control.interceptor import COMMAND_MARGIN
 from lesson_lib.core.dynamics import Reference
 
 
-def braking_reference(q_end: np.ndarray, qdot_end: np.ndarray, a_max: np.ndarray, s: float) -> Reference:
-    """(q, qdot, qddot) s seconds after the plan's end, each joint braking at a_max from qdot_end."""
+def braking_time(qdot_end: np.ndarray, a_max: np.ndarray, brake_s: float) -> float:
+    """s_b, or longer when a joint could not stop in s_b at its limit: max(s_b, max_i |qdot_i| / a_i)."""
+    slowest = np.abs(np.asarray(qdot_end, dtype=float)) / np.asarray(a_max, dtype=float)
+    return max(float(brake_s), float(np.max(slowest)))
+
+
+def braking_reference(
+    q_end: np.ndarray, qdot_end: np.ndarray, a_max: np.ndarray, s: float, brake_s: float
+) -> Reference:
+    """(q, qdot, qddot) s seconds after the plan's end: every joint decelerating uniformly from
+    qdot_end to rest in the same ``braking_time`` s_stop (the module's docstring)."""
     v0 = np.asarray(qdot_end, dtype=float)
-    a = -np.sign(v0) * np.asarray(a_max, dtype=float)
-    stop = np.abs(v0) / np.asarray(a_max, dtype=float)
-    s_i = np.minimum(max(float(s), 0.0), stop)
-    q = np.asarray(q_end, dtype=float) + v0 * s_i + 0.5 * a * s_i * s_i
-    moving = s < stop
-    return Reference(q, np.where(moving, v0 + a * s_i, 0.0), np.where(moving, a, 0.0))
+    stop = braking_time(v0, a_max, brake_s)
+    s = min(max(float(s), 0.0), stop)
+    q = np.asarray(q_end, dtype=float) + v0 * (s - 0.5 * s * s / stop)
+    if s >= stop:
+        return Reference(q, np.zeros_like(v0), np.zeros_like(v0))
+    return Reference(q, v0 * (1.0 - s / stop), -v0 / stop)
 
 
 class PlanFollower:
     """The plan being followed (any plan with ``T`` and ``reference_at(t)``, a ``SpacePlan``)
     from the time it started, or a pose held at rest."""
 
-    def __init__(self, q_hold: np.ndarray, qdot_max: np.ndarray, qddot_max: np.ndarray, dt: float):
+    def __init__(
+        self, q_hold: np.ndarray, qdot_max: np.ndarray, qddot_max: np.ndarray, dt: float, brake_s: float = 0.3
+    ):
         self.v_max = COMMAND_MARGIN * np.asarray(qdot_max, dtype=float)
         self.a_max = np.asarray(qddot_max, dtype=float)
-        self.dt = dt
+        self.dt, self.brake_s = dt, brake_s
         self.hold(q_hold)
 
     def hold(self, q: np.ndarray) -> None:
@@ -64,7 +80,7 @@ class PlanFollower:
         s = t - self.t0
         if s <= self.plan.T:
             return Reference(*self.plan.reference_at(s))
-        return braking_reference(self.plan.q[-1], self.plan.qdot[-1], self.a_max, s - self.plan.T)
+        return braking_reference(self.plan.q[-1], self.plan.qdot[-1], self.a_max, s - self.plan.T, self.brake_s)
 
     def velocity_command(self, t: float, q: np.ndarray) -> np.ndarray:
         """qdot_cmd = (q_ref(t + dt) - q) / dt, clipped to +-1.1 qdot_max."""

@@ -186,7 +186,8 @@ class SpaceInterceptor:
         self.window_samples, self.steps_per_solve = window_samples, steps_per_solve
         self.failsafe_time_s, self.dt, self.last_look_step = failsafe_time_s, dt, last_look_step
         self.latency = latency
-        self.follower = PlanFollower(arm.q_start, arm.boxes.qdot_max, arm.boxes.qddot_max, dt)
+        boxes = arm.boxes
+        self.follower = PlanFollower(arm.q_start, boxes.qdot_max, boxes.qddot_max, dt, mpc.config.brake_s)
         self.estimator: Any = None
         self.log = SpaceControlLog()
 

@@ -26,7 +26,7 @@ from lesson_lib.core.panda import PANDA_THROWS
 from lesson_lib.mpc.space_arm import panda_model
 from lesson_lib.mpc.space_config import SpaceMPCConfig
 from lesson_lib.mpc.space_meeting import BallisticFlight, choose_meeting
-from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, incoming_direction
+from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, ocp_parameters
 from lesson_lib.mpc.space_solvers import compiler_available
 
 SPACE_BENCH_BACKENDS = ("ipopt", "fatrop", "ipopt-c", "fatrop-c", "sqp-qrqp-c", "fatrop-warm", "fatrop-warm-c", "rti")
@@ -160,8 +160,7 @@ def rti_landing(n_throws: int = 20, seed: int = 0, config: SpaceMPCConfig = Spac
     steps = SpaceFixedTimeMPC(arm.chain, arm.boxes, config, backend="rti")
     errors, accepted, warm = [], 0, [p for p in recorded_problems(n_throws, seed, config) if p.warm is not None]
     for problem in warm:
-        direction = incoming_direction(problem.v_ball)
-        p = np.concatenate([problem.q0, problem.qdot0, problem.p_meet, direction, [problem.T]])
+        p = ocp_parameters(np.concatenate([problem.q0, problem.qdot0]), problem.p_meet, problem.v_ball, problem.T)
         step = one.rti.iterate(problem.warm, p)
         end = np.asarray(one._plan_numbers(step.w, problem.T)[1]).reshape(-1)
         errors.append(float(np.linalg.norm(end - problem.p_meet)))

@@ -71,8 +71,26 @@ class SpaceMPCConfig:
       slowing down (a joint at its top speed at T costs w_v);
     * ``cone_half_angle_deg``: the cup's +z axis within this angle of the ball's incoming
       direction -v_ball(T) / |v_ball(T)| (an inequality on their dot product);
+    * ``match_fraction`` alpha and ``match_weight`` w_m (s^2/m^2): velocity matching,
+      + w_m |J(q_N) qdot_N - alpha v_ball(T)|^2: the cup arrives moving with a fraction of the
+      ball's velocity, which softens the impact from |v_ball| to |v_ball - v_cup|.  alpha = 0.3
+      asks 1.5-2.1 m/s of the cup for the throws' 5-7 m/s, about what the joints' velocity
+      limits give the cup along the ball's direction in the meeting poses (the cost asks, the
+      boxes decide); w_m = 0.5 makes a cup 1 m/s off cost as much as a plan's typical effort;
+    * ``brake_s`` s_b: after T the arm brakes to rest in s_b, every joint decelerating
+      uniformly, qdot(T + s) = qdot_N (1 - s / s_b), so that the joints stop together and the
+      cup keeps moving along the direction it met the ball with; the OCP keeps that stop
+      feasible: |qdot_Ni| <= a_i s_b (the deceleration within the limits), and the stop pose
+      q_N + qdot_N s_b / 2 inside the joints' boxes, its cup and links above the table;
+    * ``upright_weight`` w_u: + w_u |a_cup(q_stop) - e_z|^2, the stopped cup's axis towards
+      upright, so that its back plate is nearly level and the ball lies still on it;
     * ``cup_min_height_m``: the cup's opening at least this high (world z, m) at every node
       but the first: clear of the table the pedestal stands on and of the floor;
+    * ``cup_back_min_height_m``: the four corners of the cup's back plate at least this high
+      (m) at the same nodes and at the stop (the braking carries the cup back over the table);
+    * ``link_min_height_m``: the origins of the elbow (panda_link4), the wrist (panda_link6)
+      and the flange (panda_link8) at least this high at every node but the first and at the
+      stop: the links' own radius (about 0.06-0.09 m) plus a margin above the table's top;
     * ``terminal_tolerance_m``: a solve whose |p_cup(q_N) - p(T)| exceeds this is no success.
 
     Choosing the meeting time (``space_meeting``):
@@ -112,7 +130,13 @@ class SpaceMPCConfig:
     N: int = 20
     terminal_velocity_weight: float = 0.1
     cone_half_angle_deg: float = 30.0
+    match_fraction: float = 0.3
+    match_weight: float = 0.5
+    brake_s: float = 0.3
+    upright_weight: float = 1.0
     cup_min_height_m: float = 0.55
+    cup_back_min_height_m: float = 0.52
+    link_min_height_m: float = 0.6
     terminal_tolerance_m: float = 1e-6
     time_weight: float = 0.2
     T_bounds: tuple[float, float] = (0.15, 1.5)
@@ -132,6 +156,9 @@ class SpaceMPCConfig:
             raise ValueError(f"need N >= 2 and scan_points >= 2, got {self.N} and {self.scan_points}")
         if not 0.0 < self.cone_half_angle_deg <= 180.0:
             raise ValueError(f"the cone's half angle must be in (0, 180] degrees, got {self.cone_half_angle_deg}")
+        if not (0.0 <= self.match_fraction <= 1.0 and self.match_weight >= 0.0 and self.brake_s > 0.0):
+            got = (self.match_fraction, self.match_weight, self.brake_s)
+            raise ValueError(f"need 0 <= match_fraction <= 1, match_weight >= 0 and brake_s > 0, got {got}")
         lo, hi = self.T_bounds
         if not 0.0 < lo < hi:
             raise ValueError(f"T_bounds must be 0 < lo < hi, got {self.T_bounds}")

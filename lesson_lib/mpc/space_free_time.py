@@ -2,7 +2,7 @@
 
 The fixed-time OCP of ``space_mpc`` with T free in ``T_bounds`` and the meeting moving with it,
 
-    minimise    effort + w_v |qdot_N|^2 + w_T T
+    minimise    effort + w_v |qdot_N|^2 + w_m |J(q_N) qdot_N - alpha v(t_now + T)|^2 + w_T T
     subject to  the fixed-time OCP's constraints with dt = T / N,
                 p_cup(q_N) = p(t_now + T),   a_cup(q_N) . d(t_now + T) >= cos(half angle),
 
@@ -83,7 +83,9 @@ class SpaceFreeTimeMPC:
         ball = FlightParabola(c[0:3], c[3:6], c[6:9])
         p_meet, v_meet = ball.at(T)
         direction = -v_meet / ca.norm_2(v_meet)
-        ocp, _, _ = meeting_ocp(self.fixed.pose, self.boxes, config, x0, p_meet, direction, T, config.time_weight * T)
+        heights = self.fixed.link_heights
+        extra = config.time_weight * T
+        ocp, _, _ = meeting_ocp(self.fixed.pose, self.boxes, config, x0, p_meet, direction, T, extra, v_meet, heights)
         lbw = np.append(ocp.lbw, config.T_bounds[0])
         ubw = np.append(ocp.ubw, config.T_bounds[1])
         self.nlp = SpaceNLP(

@@ -5,14 +5,16 @@ With the meeting time T fixed (chosen by ``space_meeting``), dt = T / N and the 
 predicted position p(T) and velocity v(T) at the meeting,
 
     minimise    sum_k dt sum_i (u_ki / a_i)^2 + w_v sum_i (qdot_Ni / v_i)^2
+                + w_m |J(q_N) qdot_N - alpha v(T)|^2
     subject to  x_0 = measured state, the double-integrator dynamics,
                 p_cup(q_N) = p(T),   a_cup(q_N) . (-v(T) / |v(T)|) >= cos(half angle),
-                z_cup(q_k) >= table height (k >= 1),  the joints' boxes
+                the cup and the links above the table (k >= 1 and at the braking's end),
+                a stop in s_b within the limits,  the joints' boxes
 
 (``space_ocp`` writes it down).  The arm has seven joints and the meeting pins five numbers
 (three of position, two of direction): the two left over are the arm's null space, and the
 effort decides what they do.  Built once as a CasADi NLP with parameters
-(x_0, p(T), direction, T) and re-solved from warm starts.
+(x_0, p(T), direction, T, v(T)) (``ocp_parameters``) and re-solved from warm starts.
 """
 
 from __future__ import annotations
@@ -28,7 +30,7 @@ import numpy as np
 from lesson_lib.core.dynamics import double_integrator_step
 from lesson_lib.mpc.backends import solver_status
 from lesson_lib.mpc.space_config import JointBoxes, SpaceMPCConfig
-from lesson_lib.mpc.space_ocp import held_still_guess, meeting_ocp, pack, unpack
+from lesson_lib.mpc.space_ocp import held_still_guess, link_height_function, meeting_ocp, pack, unpack
 from lesson_lib.mpc.space_rti import BoundFunction, MeetingRTI
 from lesson_lib.mpc.space_solvers import COMPILED_SUFFIX, RTI_BACKEND, SpaceNLP, split_backend
 
@@ -104,6 +106,11 @@ def incoming_direction(v_ball: np.ndarray) -> np.ndarray:
     return -v / speed
 
 
+def ocp_parameters(x0: np.ndarray, p_meet: np.ndarray, v_ball: np.ndarray, T: float) -> np.ndarray:
+    """The fixed-time OCP's parameter vector (x_0, p(T), d = -v / |v|, T, v(T))."""
+    return np.concatenate([x0, p_meet, incoming_direction(v_ball), [T], v_ball])
+
+
 class SpaceFixedTimeMPC:
     """Minimum-effort motion of an n-joint chain that puts the cup's opening on p_meet at
     exactly T, its axis within the cone around the ball's incoming direction.
@@ -128,11 +135,14 @@ class SpaceFixedTimeMPC:
         if chain.dof != n:
             raise ValueError(f"the chain has {chain.dof} joints, the limits {n}")
         x0, p_meet, direction, T = ca.MX.sym("x0", 2 * n), ca.MX.sym("p", 3), ca.MX.sym("d", 3), ca.MX.sym("T")
-        ocp, _, _ = meeting_ocp(self.pose, self.boxes, config, x0, p_meet, direction, T)
+        v_ball, self.link_heights = ca.MX.sym("v", 3), link_height_function(chain)
+        ocp, _, _ = meeting_ocp(
+            self.pose, self.boxes, config, x0, p_meet, direction, T, v_ball=v_ball, link_heights=self.link_heights
+        )
         self.ocp = ocp
         self._effort = ca.Function("effort", [ocp.w, T], [ocp.effort])
         self._plan_numbers = self._plan_numbers_function(ocp.w.numel(), config.N)
-        label, parameters = f"space_fixed_{n}_{config.N}", ca.vertcat(x0, p_meet, direction, T)
+        label, parameters = f"space_fixed_{n}_{config.N}", ca.vertcat(x0, p_meet, direction, T, v_ball)
         base, compiled = split_backend(backend)
 
         def nlp(name: str, plugin_options: dict) -> SpaceNLP:
@@ -189,7 +199,7 @@ class SpaceFixedTimeMPC:
             lam_g, lam_x = (warm.lam_g, warm.lam_x) if w0 is not None else (None, None)
         else:
             w0 = None if warm is None else np.asarray(warm, dtype=float).reshape(-1)
-        p = np.concatenate([x0, p_meet, incoming_direction(v_ball), [T]])
+        p = ocp_parameters(x0, p_meet, v_ball, T)
         if w0 is None or w0.size != self.nlp.n_w or not np.all(np.isfinite(w0)):
             w0 = held_still_guess(x0, q_goal, T, N)
         elif self.warm_nlp is not None:

@@ -12,7 +12,9 @@ quadratic programme
 
 with J = dg/dw and H = d^2 f / dw^2, the Hessian of the cost alone (Gauss-Newton: the
 effort is a sum of squares, so H is constant for a given T, diagonal and positive on the
-accelerations, and the QP is convex without any regularisation; the constraints' curvature
+accelerations; the OCP's nonlinear squared residuals w |r(w)|^2 (velocity matching, the
+upright stop: ``MeetingOCP.residuals``) enter as 2 w J_r' J_r, so the QP stays convex
+without any regularisation; the constraints' curvature
 is left out, which slows the convergence of repeated steps, not the point they converge to).
 The dynamics are linear, so the step keeps them exactly; the terminal equality
 p_cup(q_N) = p(T) is met to second order in the step: a prediction that moved by 1 cm leaves
@@ -75,7 +77,13 @@ class MeetingRTI:
         self.terminal_rows = ocp.terminal_rows
         w, g = ocp.w, ocp.g
         J = ca.jacobian(g, w)
-        H = ca.hessian(ocp.f, w)[0]
+        # Gauss-Newton on the OCP's squared residuals (velocity matching, the upright stop): their
+        # w |r|^2 contributes 2 w J_r' J_r, positive semi-definite, where its exact Hessian is not
+        squares = sum((weight * ca.sumsqr(r) for weight, r in ocp.residuals), ca.MX(0))
+        H = ca.hessian(ocp.f - squares, w)[0]
+        for weight, r in ocp.residuals:
+            J_r = ca.jacobian(r, w)
+            H = H + 2.0 * weight * ca.mtimes(J_r.T, J_r)
         linearised = ca.Function("rti_lin", [w, parameters], [g, J, ca.gradient(ocp.f, w), H]).expand()
         if len(ocp.gap_starts) != N or sum(ocp.stage_rows) + 2 * n * N != n_g:
             raise ValueError(f"the OCP's rows are not laid out in {N} stages of {n} joints")
