@@ -35,6 +35,14 @@ FLANGE_LINK = "panda_link8"
 CUP_OPENING_LINK = "cup_opening"  # origin at the centre of the cup's opening, +z out of it
 CUP_DEPTH = 0.15  # m, from the flange to the opening along the flange's z (urdf/panda_cup.urdf)
 CUP_HALF_OPENING = 0.10  # m, half the lip's inner width
+CUP_HALF_WIDTH = 0.12  # m, half the cup's outer width (its walls' outer faces, urdf/panda_cup.urdf)
+#: The base's column, the links that never leave the vertical axis through the base (panda_link0
+#: and panda_link1, which joint 1 turns about it): from the table's top to 0.392 m above the base
+#: (link1's top), every point of their collision meshes within 0.16 m of the axis (PyBullet's
+#: bounding boxes of the two links over joint 1's range: link0 reaches 0.158 m behind the axis,
+#: link1 0.146 m from it)
+PANDA_BASE_COLUMN_HEIGHT_M = 0.392
+PANDA_BASE_COLUMN_RADIUS_M = 0.16
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from lesson_lib.core.panda import CUP_DEPTH, PANDA_BASE_POSITION, PANDA_LIMITS, PANDA_START_POSE, panda_chain
+from lesson_lib.core.panda import (
+    CUP_DEPTH,
+    CUP_HALF_WIDTH,
+    PANDA_BASE_COLUMN_HEIGHT_M,
+    PANDA_BASE_COLUMN_RADIUS_M,
+    PANDA_BASE_POSITION,
+    PANDA_LIMITS,
+    PANDA_START_POSE,
+    panda_chain,
+)
 from lesson_lib.mpc.space_config import JointBoxes
 
 SHOULDER_HEIGHT_M = 0.333  # panda_joint2's axis above the base (the URDF's joint origins)
@@ -23,6 +32,9 @@ LINK7_TO_FLANGE_M = 0.107  # panda_link8 0.107 m along panda_link7's z (the URDF
 # joints' boxes: 0.8074 m, maximised by IPOPT from the best of 200000 random joint vectors;
 # rounded up, so that the reach test never calls a reachable point out of reach
 WRIST_REACH_M = 0.81
+# panda_link7 (the flange's disc and the wrist's housing) within 0.085 m of its axis: PyBullet's
+# bounding box of its collision mesh
+WRIST_RADIUS_M = 0.085
 
 
 @dataclass(frozen=True)
@@ -30,7 +42,11 @@ class SpaceArm:
     """A chain to the cup's opening, its joints' boxes, where its shoulder is in the world
     (the centre of the reach test), a start pose, and for the reach test the distance from the
     cup's opening back along its axis to the wrist and the wrist's reach from the shoulder
-    (by default the Panda's with its cup)."""
+    (by default the Panda's with its cup).  For the self-collision test: ``base_column``,
+    the capsule around the links that stay on the vertical axis through the shoulder (from
+    and to these heights relative to the shoulder, m, and its radius), and ``cup_radius``,
+    the radius of the capsule around the cup (``cup_depth`` long), ``wrist_radius`` that of
+    the wrist's behind it."""
 
     chain: Any
     boxes: JointBoxes
@@ -38,6 +54,14 @@ class SpaceArm:
     q_start: np.ndarray
     cup_to_wrist: float = LINK7_TO_FLANGE_M + CUP_DEPTH
     wrist_reach: float = WRIST_REACH_M
+    base_column: tuple[float, float, float] = (
+        -SHOULDER_HEIGHT_M,
+        PANDA_BASE_COLUMN_HEIGHT_M - SHOULDER_HEIGHT_M,
+        PANDA_BASE_COLUMN_RADIUS_M,
+    )
+    cup_radius: float = CUP_HALF_WIDTH
+    cup_depth: float = CUP_DEPTH
+    wrist_radius: float = WRIST_RADIUS_M
 
 
 @lru_cache(maxsize=1)

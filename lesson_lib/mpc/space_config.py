@@ -106,9 +106,8 @@ class SpaceMPCConfig:
     * ``rescan_every``: the receding horizon re-chooses T every this many re-plans, near the
       kept T: at it and ``rechoose_step_s`` (s) either side.
 
-    The reach test (``space_reach``): the meeting point at least ``inner_radius_m`` from the
-    shoulder's vertical axis below the shoulder (inside that the cup would be in the arm's
-    own base: ``self_collision``); the wrist's reach is the arm's (``space_arm``).
+    The reach test (``space_reach``) takes the wrist's reach and the capsules of the base's
+    column and of the cup (``self_collision``) from the arm (``space_arm``).
 
     ``solver``: caps and tolerances of the solvers, as the planar ``MPCConfig`` names them;
     ``fatrop_mu_init``: fatrop's initial barrier parameter (None: fatrop's default), which a
@@ -144,7 +143,6 @@ class SpaceMPCConfig:
     scan_stop_after: int = 0
     rescan_every: int = 5
     rechoose_step_s: float = 0.03
-    inner_radius_m: float = 0.15
     solver: MPCConfig = field(default_factory=_solver_caps)
     fatrop_mu_init: float | None = None
     warm_violation: float = 0.03

@@ -47,7 +47,8 @@ class MeetingCheck:
 _MESSAGES = {
     MeetingReason.OUT_OF_REACH.value: "no point of the predicted flight in {window} is within the shoulder's reach",
     MeetingReason.BELOW_TABLE.value: "in {window} the ball is within reach only below the table (z < {height:.2f} m)",
-    MeetingReason.SELF_COLLISION.value: "in {window} the ball is within reach only inside the arm's own base",
+    MeetingReason.SELF_COLLISION.value: "in {window} the ball is within reach only where the cup or the wrist would "
+    "be in the arm's own base",
     MeetingReason.NOT_IN_TIME.value: "the ball comes within reach, but no meeting time in {window} leaves the joints "
     "time enough under their velocity and acceleration limits",
     MeetingReason.ESTIMATION_FAILED.value: "the predicted flight is not finite",

@@ -17,8 +17,17 @@ predicted flight at once.  A point p is
   joints' limits may forbid what this distance allows);
 * ``below_table`` when within reach but z < the table's height (``cup_min_height_m``): the cup
   would have to go through the table the pedestal stands on, or the floor;
-* ``self_collision`` when above the table but within ``inner_radius_m`` of the vertical axis through the base
-  and below the shoulder: inside the arm's own base column;
+* ``self_collision`` when above the table but the cup would be in the arm's own base: the
+  links that stay on the vertical axis through the shoulder (the base and the first link)
+  are a capsule around that axis, from ``arm.base_column``'s bottom to its top, of radius
+  R_b; the cup is a capsule around its axis from the opening p back to its back plate
+  p - D a* (D the cup's depth), of radius R_c (``arm.cup_radius``, the cup's half width),
+  and the wrist behind it one from there to c = p - L a*, of radius R_w (``arm.wrist_radius``),
+  with a* the axis of the cone nearest u, the one the reach test uses (the cup turned as far
+  away from the shoulder as the cone lets it); the point collides when the cup's segment
+  comes closer to the column's than R_b + R_c, or the wrist's closer than R_b + R_w
+  (``segment_distance``).  Like the reach, this is a test of the one
+  cup pose that gives the most room, not of every joint vector that puts the cup at p;
 * ``feasible`` otherwise (which is necessary, not sufficient: the timing is the OCP's to say).
 """
 
@@ -58,16 +67,63 @@ def nearest_wrist_distance(arm: Any, points: np.ndarray, directions: np.ndarray,
     return np.where(theta <= cone_half_angle, np.abs(r - L), tilted)
 
 
+def nearest_cup_axis(points: np.ndarray, directions: np.ndarray, shoulder: np.ndarray, cone: float) -> np.ndarray:
+    """a* (M, 3): the unit axis within ``cone`` (rad) of the incoming direction d nearest to
+    u = (p - s) / |p - s|: u itself inside the cone, else d turned by the cone's half angle
+    towards u (in the plane of d and u)."""
+    d = np.asarray(directions, dtype=float).reshape(-1, 3)
+    offset = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(shoulder, dtype=float)
+    u = offset / np.maximum(np.linalg.norm(offset, axis=1), 1e-12)[:, None]
+    along = np.sum(u * d, axis=1)
+    across = u - along[:, None] * d
+    width = np.linalg.norm(across, axis=1)
+    w = across / np.maximum(width, 1e-12)[:, None]
+    turned = math.cos(cone) * d + math.sin(cone) * w
+    inside = along >= math.cos(cone)
+    return np.where(inside[:, None], u, turned)
+
+
+def segment_distance(a0: np.ndarray, a1: np.ndarray, b0: np.ndarray, b1: np.ndarray) -> np.ndarray:
+    """The least distance between the segments [a0, a1] and [b0, b1] (each (M, 3)): minimise
+    |a0 + s (a1 - a0) - b0 - t (b1 - b0)| over s, t in [0, 1], by the closest points of the
+    two lines clamped to the segments (t for the clamped s, then s for the clamped t)."""
+    u, v, w0 = a1 - a0, b1 - b0, a0 - b0
+    a, b, c = np.sum(u * u, 1), np.sum(u * v, 1), np.sum(v * v, 1)
+    d, e = np.sum(u * w0, 1), np.sum(v * w0, 1)
+    det = a * c - b * b
+    safe = np.maximum(det, 1e-12)
+    s = np.where(det > 1e-12, np.clip((b * e - c * d) / safe, 0.0, 1.0), 0.0)
+    t = np.clip((b * s + e) / np.maximum(c, 1e-12), 0.0, 1.0)
+    s = np.clip((b * t - d) / np.maximum(a, 1e-12), 0.0, 1.0)
+    return np.linalg.norm(w0 + s[:, None] * u - t[:, None] * v, axis=1)
+
+
+def cup_in_base(arm: Any, points: np.ndarray, directions: np.ndarray, cone: float) -> np.ndarray:
+    """Whether the cup-and-wrist capsule at each point meets the base's column (the module's
+    docstring), as a boolean array."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    shoulder = np.asarray(arm.shoulder, dtype=float)
+    bottom, top, radius = arm.base_column
+    axis = nearest_cup_axis(p, directions, shoulder, cone)
+    back, wrist = p - arm.cup_depth * axis, p - arm.cup_to_wrist * axis
+    b0 = np.broadcast_to(shoulder + [0.0, 0.0, bottom], p.shape)
+    b1 = np.broadcast_to(shoulder + [0.0, 0.0, top], p.shape)
+    cup = segment_distance(p, back, b0, b1) < radius + arm.cup_radius
+    return cup | (segment_distance(back, wrist, b0, b1) < radius + arm.wrist_radius)
+
+
 def reach_verdicts(arm: Any, points: np.ndarray, directions: np.ndarray, config: SpaceMPCConfig) -> np.ndarray:
     """The module's verdict for each point (M, 3) met facing the unit incoming direction
     (M, 3), as an array of ``MeetingReason`` values.  ``arm.shoulder`` is the shoulder's
-    world position; the base's axis is vertical under it."""
+    world position; the base's column is vertical through it."""
     p = np.asarray(points, dtype=float).reshape(-1, 3)
-    shoulder = np.asarray(arm.shoulder, dtype=float)
     wrist = nearest_wrist_distance(arm, p, directions, math.radians(config.cone_half_angle_deg))
     verdict = np.full(p.shape[0], MeetingReason.FEASIBLE.value, dtype=object)
-    column = np.hypot(p[:, 0] - shoulder[0], p[:, 1] - shoulder[1]) < config.inner_radius_m
-    verdict[column & (p[:, 2] < shoulder[2])] = MeetingReason.SELF_COLLISION.value
+    finite = np.all(np.isfinite(p), axis=1)
+    in_base = np.zeros(p.shape[0], dtype=bool)
+    cone = math.radians(config.cone_half_angle_deg)
+    in_base[finite] = cup_in_base(arm, p[finite], np.asarray(directions, dtype=float).reshape(-1, 3)[finite], cone)
+    verdict[in_base] = MeetingReason.SELF_COLLISION.value
     verdict[p[:, 2] < config.cup_min_height_m] = MeetingReason.BELOW_TABLE.value
     verdict[~(wrist <= arm.wrist_reach)] = MeetingReason.OUT_OF_REACH.value
     verdict[~np.all(np.isfinite(p), axis=1)] = MeetingReason.ESTIMATION_FAILED.value
