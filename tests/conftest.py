@@ -9,6 +9,8 @@ import lesson_lib.world.sim  # noqa: F401  (imports pybullet quietly before anyt
 from lesson_lib import load_arm
 from lesson_lib.loop import InterceptionLoop
 
+pytest_plugins = ("space_mpc_fixtures",)  # the 7-DOF OCP tests' arms and solvers (tests/space_mpc_fixtures.py)
+
 
 @pytest.fixture(scope="session")
 def arm():

@@ -8,36 +8,19 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from space_mpc_fixtures import P_MEET, V_BALL
 
-from lesson_lib.mpc.space_arm import panda_model
 from lesson_lib.mpc.space_config import SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, incoming_direction
 from lesson_lib.mpc.space_ocp import held_still_guess
 
-P_MEET = np.array([0.5, 0.2, 1.0])
-V_BALL = np.array([-4.0, 0.0, -3.0])
 ELAPSED = 0.05  # one re-planning period
 
 
 @pytest.fixture(scope="module")
-def arm():
-    return panda_model()
-
-
-@pytest.fixture(scope="module")
-def full(arm):
-    return SpaceFixedTimeMPC(arm.chain, arm.boxes, SpaceMPCConfig(), backend="fatrop-warm")
-
-
-@pytest.fixture(scope="module")
-def rti(arm):
-    return SpaceFixedTimeMPC(arm.chain, arm.boxes, SpaceMPCConfig(), backend="rti")
-
-
-@pytest.fixture(scope="module")
-def replan(arm, full):
+def replan(catching_arm, catching_fatrop_warm):
     """A plan, then the re-plan problem 50 ms later with the prediction moved by 5 mm."""
-    plan = full.solve(arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8)
+    plan = catching_fatrop_warm.solve(catching_arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8)
     assert plan.success
     q, qdot, _ = plan.reference_at(ELAPSED)
     T = plan.T - ELAPSED
@@ -49,79 +32,85 @@ def _worst_violation(mpc, plan, q0, qdot0, p_meet, T):
     return mpc.guess_violation(plan.w, p)
 
 
-def test_a_re_plan_by_the_real_time_iteration_meets_the_moved_ball(arm, rti, full, replan):
+def test_a_re_plan_by_the_real_time_iteration_meets_the_moved_ball(
+    catching_arm, catching_rti, catching_fatrop_warm, replan
+):
     """One or two QP steps: the cup within ``rti_tolerance`` (1 mm) of the new meeting point,
     no constraint violated by more than that, from the measured state, and the cost within
     0.1 % of the full solve's (the step is not iterated to the optimum)."""
     q, qdot, p_meet, T, shifted = replan
-    fast = rti.solve(q, qdot, p_meet, V_BALL, T, warm=shifted, real_time=True)
-    slow = full.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
+    fast = catching_rti.solve(q, qdot, p_meet, V_BALL, T, warm=shifted, real_time=True)
+    slow = catching_fatrop_warm.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
     assert fast.success and slow.success
-    assert fast.status.startswith("real-time iteration") and 1 <= fast.iterations <= rti.config.rti_max_steps
-    tolerance = rti.config.rti_tolerance
-    assert np.linalg.norm(arm.chain.position(fast.q[-1]) - p_meet) <= tolerance
-    assert _worst_violation(rti, fast, q, qdot, p_meet, T) <= tolerance
+    assert fast.status.startswith("real-time iteration") and 1 <= fast.iterations <= catching_rti.config.rti_max_steps
+    tolerance = catching_rti.config.rti_tolerance
+    assert np.linalg.norm(catching_arm.chain.position(fast.q[-1]) - p_meet) <= tolerance
+    assert _worst_violation(catching_rti, fast, q, qdot, p_meet, T) <= tolerance
     assert np.abs(fast.q[0] - q).max() < 1e-9 and np.abs(fast.qdot[0] - qdot).max() < 1e-9
     assert fast.cost == pytest.approx(slow.cost, rel=1e-3)
 
 
-def test_the_step_keeps_the_double_integrators_exactly(rti, replan):
+def test_the_step_keeps_the_double_integrators_exactly(catching_rti, replan):
     """The dynamics are linear in w: the QP's linearisation of them is exact, so the stepped
     plan's gaps close to rounding, though the shifted guess's first gap is open (its first
     state is the measured one)."""
     q, qdot, p_meet, T, shifted = replan
     p = np.concatenate([q, qdot, p_meet, incoming_direction(V_BALL), [T]])
-    n = rti.boxes.dof
+    n = catching_rti.boxes.dof
 
     def gaps(w: np.ndarray) -> np.ndarray:
-        g = rti.constraints(w, p)
-        return np.concatenate([g[s : s + 2 * n] for s in rti.ocp.gap_starts])
+        g = catching_rti.constraints(w, p)
+        return np.concatenate([g[s : s + 2 * n] for s in catching_rti.ocp.gap_starts])
 
-    step = rti.rti.iterate(shifted, p)
+    step = catching_rti.rti.iterate(shifted, p)
     assert np.abs(gaps(shifted)).max() > 1e-4
     assert step.accepted and np.abs(gaps(step.w)).max() < 1e-9
 
 
-def test_a_guess_the_steps_cannot_finish_goes_to_the_full_solve(arm, rti, full, replan):
+def test_a_guess_the_steps_cannot_finish_goes_to_the_full_solve(
+    catching_arm, catching_rti, catching_fatrop_warm, replan
+):
     """With the meeting point moved 2 cm, a single step allowed and a 0.1 mm tolerance, the
     step leaves the cup further off: the plan is the full solve's (fatrop-warm's, to its
     tolerance)."""
     q, qdot, _, T, shifted = replan
     strict = replace(SpaceMPCConfig(), rti_max_steps=1, rti_tolerance=1e-4)
-    one_step = SpaceFixedTimeMPC(arm.chain, arm.boxes, strict, backend="rti")
+    one_step = SpaceFixedTimeMPC(catching_arm.chain, catching_arm.boxes, strict, backend="rti")
     moved = P_MEET + np.array([0.0, 0.02, 0.0])
     p = np.concatenate([q, qdot, moved, incoming_direction(V_BALL), [T]])
     step = one_step.rti.iterate(shifted, p)
     assert not step.accepted and "violated" in step.reason
     plan = one_step.solve(q, qdot, moved, V_BALL, T, warm=shifted, real_time=True)
-    reference = full.solve(q, qdot, moved, V_BALL, T, warm=shifted)
+    reference = catching_fatrop_warm.solve(q, qdot, moved, V_BALL, T, warm=shifted)
     assert plan.success and not plan.status.startswith("real-time")
     assert plan.terminal_error <= 1e-6 and plan.cost == pytest.approx(reference.cost, rel=1e-9)
     assert plan.solve_s >= step.solve_s  # the step's time is charged to the plan
 
 
-def test_a_cold_guess_is_solved_in_full(arm, rti, full, monkeypatch):
+def test_a_cold_guess_is_solved_in_full(catching_arm, catching_rti, catching_fatrop_warm, monkeypatch):
     """From the arm held still (far from feasible: the cup 0.4 m off the ball) the real-time
     iteration is not even tried, though it is a re-plan: the full solve, fatrop-warm's plan."""
-    x0 = np.concatenate([arm.q_start, np.zeros(7)])
-    guess = held_still_guess(x0, None, 0.8, rti.config.N)
+    x0 = np.concatenate([catching_arm.q_start, np.zeros(7)])
+    guess = held_still_guess(x0, None, 0.8, catching_rti.config.N)
 
     def never(*args):
         raise AssertionError("the real-time iteration was tried on a cold guess")
 
-    monkeypatch.setattr(rti.rti, "iterate", never)
-    cold = rti.solve(arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8, warm=guess, real_time=True)
-    reference = full.solve(arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8, warm=guess)
+    monkeypatch.setattr(catching_rti.rti, "iterate", never)
+    cold = catching_rti.solve(catching_arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8, warm=guess, real_time=True)
+    reference = catching_fatrop_warm.solve(catching_arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8, warm=guess)
     assert cold.success and not cold.status.startswith("real-time")
     assert np.abs(cold.q - reference.q).max() < 1e-12
 
 
-def test_bad_settings_are_refused_with_a_reason(arm):
+def test_bad_settings_are_refused_with_a_reason(catching_arm):
     with pytest.raises(ValueError, match="max_steps"):
-        SpaceFixedTimeMPC(arm.chain, arm.boxes, replace(SpaceMPCConfig(), rti_max_steps=0), backend="rti")
+        SpaceFixedTimeMPC(
+            catching_arm.chain, catching_arm.boxes, replace(SpaceMPCConfig(), rti_max_steps=0), backend="rti"
+        )
 
 
-def test_a_step_that_cannot_be_evaluated_is_a_reason_not_a_traceback(rti, replan):
+def test_a_step_that_cannot_be_evaluated_is_a_reason_not_a_traceback(catching_rti, replan):
     """A guess with NaN in it (``solve`` never hands one over: it starts such a problem from
     the arm held still) makes CasADi refuse the QP's bounds: the step says so in words and is
     not accepted, so the full solve would take over."""
@@ -129,16 +118,16 @@ def test_a_step_that_cannot_be_evaluated_is_a_reason_not_a_traceback(rti, replan
     p = np.concatenate([q, qdot, p_meet, incoming_direction(V_BALL), [T]])
     broken = shifted.copy()
     broken[3] = np.nan
-    step = rti.rti.iterate(broken, p)
+    step = catching_rti.rti.iterate(broken, p)
     assert not step.accepted and "could not be evaluated" in step.reason and "LBX" in step.reason
 
 
-def test_a_solve_that_is_no_re_plan_is_solved_to_the_ocps_tolerance(rti, full, replan):
+def test_a_solve_that_is_no_re_plan_is_solved_to_the_ocps_tolerance(catching_rti, catching_fatrop_warm, replan):
     """The same nearly feasible guess outside the receding horizon (a scan's candidate, the
     bound: ``real_time`` left False) gets no real-time iteration: fatrop-warm's plan, the cup
     on the ball to 1e-6 m."""
     q, qdot, p_meet, T, shifted = replan
-    plan = rti.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
-    reference = full.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
+    plan = catching_rti.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
+    reference = catching_fatrop_warm.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
     assert plan.success and not plan.status.startswith("real-time") and plan.terminal_error <= 1e-6
     assert np.abs(plan.q - reference.q).max() < 1e-12

@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from space_mpc_fixtures import P_MEET, V_BALL
 
 from lesson_lib.core.panda import PANDA_READY_POSE
 from lesson_lib.mpc.space_arm import panda_model
@@ -15,7 +16,7 @@ from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC
 from lesson_lib.mpc.space_solvers import CACHE_ENV, WARM_MU_INIT, compiler_available, split_backend
 
 CONFIG = SpaceMPCConfig(N=4)  # a short horizon: the same problem, compiled in seconds
-P_MEET, V_BALL, T = np.array([0.5, 0.2, 1.0]), np.array([-4.0, 0.0, -3.0]), 0.8
+T = 0.8
 
 
 def _solve(backend: str):
