@@ -5,7 +5,9 @@ defaults, the Panda's of ``PANDA_THROWS``), in passes that take turns, so that t
 noise hits both alike.  Reported per arm: the median and p90 of one OCP solve (the planar
 MPC's solves; the Panda's meeting OCP, its scans counted solve by solve), and the loop's speed,
 simulated seconds per wall-clock second of ``run`` (the Panda's all-knowing bound, a scan
-outside the loop, left out); then each Panda figure as a ratio to the planar one.  When the
+outside the loop, left out), and per second of this process's processor time (which a loaded
+machine inflates much less: the wall clock waits for a core); then each Panda figure as a
+ratio to the planar one, and the 1-minute load average at the start and the end.  When the
 Panda's back-end is not ``REFERENCE_BACKEND`` (the fatrop default of before the real-time
 iteration), the Panda's loop runs with that one too, in the same passes, as "panda_reference".
 """
@@ -13,6 +15,7 @@ iteration), the Panda's loop runs with that one too, in the same passes, as "pan
 from __future__ import annotations
 
 import dataclasses
+import os
 import time
 from typing import Any
 
@@ -28,28 +31,31 @@ from lesson_lib.loop.space_loop import SpaceLoop
 REFERENCE_BACKEND = "fatrop-warm"
 
 
-def _planar_pass(loop: InterceptionLoop, n: int, seed: int) -> tuple[float, float, list[float]]:
-    simulated = wall = 0.0
+Pass = tuple[float, float, float, list[float]]  # simulated s, wall s, processor s, solve ms
+
+
+def _planar_pass(loop: InterceptionLoop, n: int, seed: int) -> Pass:
+    simulated = wall = cpu = 0.0
     ms: list[float] = []
     for i in range(n):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         ep = loop.run(WRITE_UP_THROWS.throw(seed, i), seed * 100003 + i)
-        wall += time.perf_counter() - start
+        wall, cpu = wall + time.perf_counter() - start, cpu + time.process_time() - cpu_start
         simulated += ep.t[-1]
         ms += [1e3 * s.solve_time_s for s in ep.solves]
-    return simulated, wall, ms
+    return simulated, wall, cpu, ms
 
 
-def _panda_pass(loop: SpaceLoop, n: int, seed: int) -> tuple[float, float, list[float]]:
-    simulated = wall = 0.0
+def _panda_pass(loop: SpaceLoop, n: int, seed: int) -> Pass:
+    simulated = wall = cpu = 0.0
     ms: list[float] = []
     for i in range(n):
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.process_time()
         ep = loop.run(PANDA_THROWS.throw(seed, i), seed * 100003 + i, bound=False)
-        wall += time.perf_counter() - start
+        wall, cpu = wall + time.perf_counter() - start, cpu + time.process_time() - cpu_start
         simulated += ep.t[-1]
         ms += [1e3 * s.solve_s / s.solves for s in ep.solves for _ in range(s.solves)]
-    return simulated, wall, ms
+    return simulated, wall, cpu, ms
 
 
 def space_bench(
@@ -68,7 +74,8 @@ def space_bench(
     panda_loops = {"panda": SpaceLoop(config)}
     if reference != config:
         panda_loops["panda_reference"] = SpaceLoop(reference)
-    runs: dict[str, list[tuple[float, float, list[float]]]] = {"planar": [], **{name: [] for name in panda_loops}}
+    runs: dict[str, list[Pass]] = {"planar": [], **{name: [] for name in panda_loops}}
+    load_start = os.getloadavg()[0]
     try:
         for _ in range(passes):
             runs["planar"].append(_planar_pass(planar_loop, n_throws, seed))
@@ -79,20 +86,23 @@ def space_bench(
         for loop in panda_loops.values():
             loop.close()
     out: dict[str, Any] = {"throws_per_pass": n_throws, "passes": passes, "panda_backend": _label(config, reference)}
+    out["load_average"] = (load_start, os.getloadavg()[0])
     if "panda_reference" in panda_loops:
         out["panda_reference_backend"] = _label(reference, config)
     for arm, passes_of_arm in runs.items():
-        ms = [m for _, _, pass_ms in passes_of_arm for m in pass_ms]
-        factors = [sim / wall for sim, wall, _ in passes_of_arm]
+        ms = [m for *_, pass_ms in passes_of_arm for m in pass_ms]
+        factors = [sim / wall for sim, wall, _, _ in passes_of_arm]
         out[arm] = {
             "solve_ms_median": float(np.median(ms)),
             "solve_ms_p90": float(np.percentile(ms, 90)),
             "solves": len(ms),
             "realtime_factor": float(np.median(factors)),
             "realtime_factor_range": (float(min(factors)), float(max(factors))),
+            "realtime_factor_cpu": float(np.median([sim / cpu for sim, _, cpu, _ in passes_of_arm])),
         }
     out["ratio_solve_median"] = out["panda"]["solve_ms_median"] / out["planar"]["solve_ms_median"]
     out["ratio_realtime"] = out["panda"]["realtime_factor"] / out["planar"]["realtime_factor"]
+    out["ratio_realtime_cpu"] = out["panda"]["realtime_factor_cpu"] / out["planar"]["realtime_factor_cpu"]
     if "panda_reference" in out:
         ref = out["panda_reference"]
         out["reference_ratio_realtime"] = ref["realtime_factor"] / out["planar"]["realtime_factor"]
@@ -107,7 +117,11 @@ def _label(config: SpaceLoopConfig, other: SpaceLoopConfig) -> str:
 
 
 def format_space_bench(result: dict[str, Any]) -> str:
-    lines = [f"{result['passes']} passes of {result['throws_per_pass']} throws per arm, taking turns:"]
+    load = result["load_average"]
+    lines = [
+        f"{result['passes']} passes of {result['throws_per_pass']} throws per arm, taking turns "
+        f"(load average {load[0]:.2f} at the start, {load[1]:.2f} at the end):"
+    ]
     labels = {"planar": "planar", "panda": f"panda ({result['panda_backend']})"}
     if "panda_reference" in result:
         labels["panda_reference"] = f"panda ({result['panda_reference_backend']})"
@@ -118,11 +132,13 @@ def format_space_bench(result: dict[str, Any]) -> str:
         lines.append(
             f"{label:<{width}} solve median {r['solve_ms_median']:.2f} ms "
             f"(p90 {r['solve_ms_p90']:.2f}, {r['solves']} solves); "
-            f"loop {r['realtime_factor']:.2f}x real time ({lo:.2f}-{hi:.2f}x)"
+            f"loop {r['realtime_factor']:.2f}x real time ({lo:.2f}-{hi:.2f}x), "
+            f"{r['realtime_factor_cpu']:.2f}x per processor second"
         )
     lines.append(
         f"panda / planar: solve median x{result['ratio_solve_median']:.1f}, "
-        f"loop speed x{result['ratio_realtime']:.3f} (Panda back-end {result['panda_backend']})"
+        f"loop speed x{result['ratio_realtime']:.3f} (per processor second x{result['ratio_realtime_cpu']:.3f}; "
+        f"Panda back-end {result['panda_backend']})"
     )
     if "panda_reference" in result:
         lines.append(f"the reference back-end's loop speed / planar: x{result['reference_ratio_realtime']:.3f}")
