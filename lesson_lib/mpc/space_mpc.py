@@ -134,7 +134,8 @@ class SpaceFixedTimeMPC:
         ocp, _, _ = meeting_ocp(self.pose, self.boxes, config, x0, p_meet, direction, T)
         self.ocp = ocp
         self._effort = ca.Function("effort", [ocp.w, T], [ocp.effort])
-        self._plan_numbers = self._plan_numbers_function(ocp.w.numel(), config.N)
+        # on bound arrays: a plain call converts each argument and result (of every solve, the scans' too)
+        self._plan_numbers = BoundFunction(self._plan_numbers_function(ocp.w.numel(), config.N))
         label, parameters = f"space_fixed_{n}_{config.N}", ca.vertcat(x0, p_meet, direction, T)
         base, compiled = split_backend(backend)
 
@@ -269,7 +270,7 @@ class SpaceFixedTimeMPC:
         success, status, iterations = solver_status(stats)
         w = np.asarray(out["x"]).reshape(-1)[: self.nlp.n_w]
         X, U = unpack(w, n, N)
-        heights, p_end, axis, effort = (np.asarray(v).reshape(-1) for v in self._plan_numbers(w, T))
+        heights, p_end, axis, effort = self._plan_numbers(w, T)
         terminal_error = float(np.linalg.norm(p_end - p_meet))
         cone = float(np.degrees(np.arccos(np.clip(axis @ incoming_direction(v_ball), -1.0, 1.0))))
         reason = ""
