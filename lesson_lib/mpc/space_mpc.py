@@ -32,12 +32,15 @@ from lesson_lib.mpc.backends import solver_status
 from lesson_lib.mpc.space_config import JointBoxes, SpaceMPCConfig
 from lesson_lib.mpc.space_ocp import held_still_guess, link_height_function, meeting_ocp, pack, unpack
 from lesson_lib.mpc.space_rti import BoundFunction, MeetingRTI
-from lesson_lib.mpc.space_solvers import COMPILED_SUFFIX, RTI_BACKEND, SpaceNLP, split_backend
+from lesson_lib.mpc.space_solvers import COMPILED_SUFFIX, RTI_BACKEND, SpaceNLP, compiler_available, split_backend
 
 # the real-time iteration from the shifted last plan (space_rti), fatrop-warm for every other
 # guess and when the iteration is not accepted: the same outcomes as fatrop-warm on 30 throws
-# of PANDA_THROWS, a re-plan in one QP step (docs/performance.md)
-DEFAULT_SPACE_BACKEND = "rti"
+# of PANDA_THROWS, a re-plan in one QP step (docs/performance.md).  Compiled where gcc is
+# (``space_solvers``: built once a machine, about 20 s of processor time, then loaded from the
+# cache): the same iterations and plans as interpreted (bit for bit on the 81 solves of
+# ``bench --arm panda``'s throws), in 15 % less processor time
+DEFAULT_SPACE_BACKEND = "rti" + COMPILED_SUFFIX * compiler_available()
 
 
 @dataclass
@@ -141,7 +144,8 @@ class SpaceFixedTimeMPC:
         )
         self.ocp = ocp
         self._effort = ca.Function("effort", [ocp.w, T], [ocp.effort])
-        self._plan_numbers = self._plan_numbers_function(ocp.w.numel(), config.N)
+        # on bound arrays: a plain call converts each argument and result (of every solve, the scans' too)
+        self._plan_numbers = BoundFunction(self._plan_numbers_function(ocp.w.numel(), config.N))
         label, parameters = f"space_fixed_{n}_{config.N}", ca.vertcat(x0, p_meet, direction, T, v_ball)
         base, compiled = split_backend(backend)
 
@@ -276,7 +280,7 @@ class SpaceFixedTimeMPC:
         success, status, iterations = solver_status(stats)
         w = np.asarray(out["x"]).reshape(-1)[: self.nlp.n_w]
         X, U = unpack(w, n, N)
-        heights, p_end, axis, effort = (np.asarray(v).reshape(-1) for v in self._plan_numbers(w, T))
+        heights, p_end, axis, effort = self._plan_numbers(w, T)
         terminal_error = float(np.linalg.norm(p_end - p_meet))
         cone = float(np.degrees(np.arccos(np.clip(axis @ incoming_direction(v_ball), -1.0, 1.0))))
         reason = ""
