@@ -1,7 +1,7 @@
 """Catching in space (lesson 12): the cup meets the ball moving with a fraction of its
 velocity (velocity matching), the arm brakes to rest with every joint stopping together
-(within its limits, the cup and the links above the table), and a throw the old plan left
-``loose`` in the cup is caught."""
+(within its limits, the cup and the links above the table), and a throw the fourth
+session's arm left ``loose`` in the cup is caught."""
 
 from __future__ import annotations
 
@@ -26,7 +26,7 @@ from lesson_lib.mpc.space_ocp import CUP_BACK_CORNERS, LINK_HEIGHT_LINKS, link_h
 CONFIG = SpaceMPCConfig()
 # the OCP of the fourth session: no velocity matching, no upright stop
 NO_MATCHING = dataclasses.replace(CONFIG, match_weight=0.0, upright_weight=0.0)
-LOOSE_BEFORE = 111  # PANDA_THROWS seed 0: 'loose' without matching (0.25 m/s in the cup at the end), caught with it
+LOOSE_BEFORE = 111  # PANDA_THROWS seed 0: 'loose' in the fourth session (0.25 m/s in the cup at the end)
 
 
 @pytest.fixture(scope="module")
@@ -148,13 +148,13 @@ def test_a_raised_link_height_keeps_every_link_above_it(arm, meeting):
     assert low_now >= lowest + 3e-3 - 1e-6
 
 
-@pytest.mark.parametrize("config, catch", [(CONFIG, "caught"), (NO_MATCHING, "loose")])
-def test_a_throw_left_loose_without_matching_is_caught_with_it(config, catch):
-    """Throw 111 of PANDA_THROWS (seed 0): the arm met it nearly at rest and stopped with the
-    cup tilted, and the ball was still rolling on the back plate 0.5 s after the meeting
-    (``loose``); with velocity matching, braking and the upright stop it is caught."""
+def test_a_throw_left_loose_by_the_fourth_sessions_arm_is_caught():
+    """Throw 111 of PANDA_THROWS (seed 0): the fourth session's arm (no matching, each joint
+    braking on its own at its limit, only the cup kept above the table) met it and stopped
+    with the cup tilted, the ball still rolling on the back plate 0.5 s after the
+    meeting (``loose``, 0.25 m/s); now it is caught, and no link touches the table."""
     throw = PANDA_THROWS.throw(0, LOOSE_BEFORE)
-    with SpaceLoop(SpaceLoopConfig(catching=True, mpc=config)) as loop:
+    with SpaceLoop(SpaceLoopConfig(catching=True)) as loop:
         ep = loop.run(throw, throw_seed(0, LOOSE_BEFORE), LOOSE_BEFORE, bound=False)
-    assert ep.outcome.value == "intercepted" and ep.catch.catch == catch
-    assert ep.arm_in_table_steps == 0
+    assert ep.outcome.value == "intercepted" and ep.catch.catch == "caught"
+    assert ep.catch.final_speed_mps < 0.01 and ep.arm_in_table_steps == 0

@@ -4,7 +4,7 @@ The planar options are read as they are (``world_options.world_config`` builds t
 ``LoopConfig``) and carried over to the Panda's ``SpaceLoopConfig`` part by part: the camera,
 air drag, the motors, the catcher (``--catch``: the ball collides with the cup), the policy's
 estimator (the drag model too), decision rule and compute latency.  What does not carry over is
-said, once, on stderr: the catching MPC's velocity matching.
+said, once, on stderr: the planar catching MPC (the Panda's meeting OCP does its own matching).
 """
 
 from __future__ import annotations
@@ -58,7 +58,9 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
     estimator = planar.estimator
     assert estimator in SPACE_ESTIMATORS, estimator
     if planar.catching is not None and planar.catching.matching != "off":
-        dropped.append("velocity matching (the Panda's cup meets the ball as the meeting OCP plans, then brakes)")
+        dropped.append(
+            "the planar catching MPC (the Panda's meeting OCP matches a fraction of the ball's velocity, then brakes)"
+        )
     rule = planar.decision
     decision = SpaceEarlyRule(rule.commit) if isinstance(rule, EarlyRule) else SpaceWindowRule()
     config = SpaceLoopConfig(

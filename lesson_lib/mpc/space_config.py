@@ -88,8 +88,8 @@ class SpaceMPCConfig:
       but the first: clear of the table the pedestal stands on and of the floor;
     * ``cup_back_min_height_m``: the four corners of the cup's back plate at least this high
       (m) at the same nodes and at the stop (the braking carries the cup back over the table);
-    * ``link_min_height_m``: the origins of the elbow (panda_link4), the wrist (panda_link6)
-      and the flange (panda_link8) at least this high at every node but the first and at the
+    * ``link_min_height_m``: the origins of the elbow (panda_link4), the wrist (panda_link6,
+      panda_link7) and the flange (panda_link8) at least this high at every node but the first and at the
       stop: the links' own radius (about 0.06-0.09 m) plus a margin above the table's top;
     * ``terminal_tolerance_m``: a solve whose |p_cup(q_N) - p(T)| exceeds this is no success.
 

@@ -94,8 +94,10 @@ def cup_position_and_axis(pose: ca.Function, q: Any) -> tuple[Any, Any]:
 
 
 #: the links whose origins the OCP keeps above ``link_min_height_m``: the elbow, the wrist
-#: (panda_link5's and panda_link6's origins coincide) and the flange with the cup's back plate
-LINK_HEIGHT_LINKS = ("panda_link4", "panda_link6", "panda_link8")
+#: (panda_link5's and panda_link6's origins coincide), panda_link7's (0.088 m along link6's
+#: housing, which reaches 0.136 m that way: with only link6's origin kept at 0.6 m the housing
+#: touched the table at the braking's end) and the flange with the cup's back plate
+LINK_HEIGHT_LINKS = ("panda_link4", "panda_link6", "panda_link7", "panda_link8")
 
 
 #: the corners of the cup's back plate in the frame of its opening (m): 0.12 m either side of
@@ -107,6 +109,20 @@ def cup_corner_heights(pose: ca.Function, q: Any) -> Any:
     """The world heights of the cup's back-plate corners, z of T(q) (c; 1) for each c."""
     T = pose(q)
     return ca.vertcat(*[T[2, 3] + ca.mtimes(T[2, :3], ca.DM(c)) for c in CUP_BACK_CORNERS])
+
+
+def clearance_function(
+    pose: ca.Function, n: int, link_heights: ca.Function | None, config: SpaceMPCConfig
+) -> tuple[ca.Function, np.ndarray]:
+    """q -> [z_cup, the back plate's corners' z, the links' z] as one function (one product of
+    transforms a node, not one a kind of height), and each row's least height."""
+    q = ca.SX.sym("q", n)
+    rows = [pose(q)[2, 3], cup_corner_heights(pose, q)]
+    least = [config.cup_min_height_m] + [config.cup_back_min_height_m] * len(CUP_BACK_CORNERS)
+    if link_heights is not None:
+        rows.append(link_heights(q))
+        least += [config.link_min_height_m] * link_heights.numel_out()
+    return ca.Function("heights", [q], [ca.vertcat(*rows)]), np.array(least)
 
 
 def link_height_function(chain: Any, links: tuple[str, ...] = LINK_HEIGHT_LINKS) -> ca.Function | None:
@@ -183,11 +199,10 @@ def meeting_ocp(
         lbg.append(np.broadcast_to(np.asarray(lower, dtype=float), (rows,)).copy())
         ubg.append(np.broadcast_to(np.asarray(upper, dtype=float), (rows,)).copy())
 
+    heights_of, least = clearance_function(pose, n, link_heights, config)
+
     def clear_of_table(q: ca.MX) -> None:
-        constrain(cup_position_and_axis(pose, q)[0][2], config.cup_min_height_m, np.inf)
-        constrain(cup_corner_heights(pose, q), config.cup_back_min_height_m, np.inf)
-        if link_heights is not None:
-            constrain(link_heights(q), np.full(link_heights.numel_out(), config.link_min_height_m), np.inf)
+        constrain(heights_of(q), least, np.inf)
 
     for k in range(N):  # [gap_0, stage 0's constraints, gap_1, stage 1's, ...], as fatrop reads them
         q_next, qdot_next = double_integrator_step(X[k][:n], X[k][n:], U[k], dt)
@@ -198,7 +213,7 @@ def meeting_ocp(
         else:
             clear_of_table(X[k][:n])
     clear_of_table(X[N][:n])
-    heights = 1 + len(CUP_BACK_CORNERS) + (0 if link_heights is None else link_heights.numel_out())
+    heights = least.size
     p_cup, axis = cup_position_and_axis(pose, X[-1][:n])
     n_rows = sum(len(b) for b in lbg)
     constrain(p_cup - p_meet, np.zeros(3), np.zeros(3))
