@@ -30,18 +30,17 @@ def test_the_segment_distance_is_the_least_over_both_segments():
 def test_the_cup_axis_is_the_nearest_one_in_the_cone():
     """u itself when it lies in the cone; else on the cone's edge (30 degrees from d), in the
     plane of d and u, on u's side."""
-    shoulder = np.zeros(3)
     d = np.array([[0.0, 0.0, 1.0]])
-    inside = nearest_cup_axis(np.array([[0.1, 0.0, 1.0]]), d, shoulder, np.radians(30))
-    assert np.allclose(inside, np.array([0.1, 0.0, 1.0]) / np.linalg.norm([0.1, 0.0, 1.0]))
-    edge = nearest_cup_axis(np.array([[1.0, 0.0, 0.2]]), d, shoulder, np.radians(30))
+    u = np.array([0.1, 0.0, 1.0]) / np.linalg.norm([0.1, 0.0, 1.0])
+    assert np.allclose(nearest_cup_axis(u[None], d, np.radians(30)), u[None])
+    edge = nearest_cup_axis(np.array([[1.0, 0.0, 0.0]]), d, np.radians(30))
     assert np.allclose(edge, [[np.sin(np.radians(30)), 0.0, np.cos(np.radians(30))]])
 
 
 @pytest.mark.parametrize(
     "offset, direction, verdict",
     [
-        ((0.25, 0.0, -0.15), (1.0, 0.0, 0.0), "self_collision"),  # 0.25 m out: the wrist would be in the base
+        ((0.25, 0.0, -0.15), (1.0, 0.0, 0.0), "self_collision"),  # 0.25 m out: the cup's rim in the base
         ((0.50, 0.0, -0.15), (1.0, 0.0, 0.0), "feasible"),  # 0.5 m out: cup and wrist clear of it
         ((0.05, 0.0, 0.30), (0.0, 0.0, 1.0), "self_collision"),  # just over the shoulder, facing up
         ((0.00, 0.5, 0.30), (0.0, 1.0, 1.0), "feasible"),  # to the side, over the shoulder
@@ -49,9 +48,9 @@ def test_the_cup_axis_is_the_nearest_one_in_the_cone():
 )
 def test_the_cup_in_the_base_is_self_collision_beyond_the_old_column(offset, direction, verdict):
     """Points relative to the shoulder: two the old stand-in (inside 0.15 m of the axis and
-    under the shoulder) called feasible are in the base for the capsules (the cup's wrist
-    0.04 m from the axis; the cup's back plate 0.09 m over the column's top), and two clear
-    of it stay feasible."""
+    under the shoulder) called feasible are in the base for the capsules, however the cup
+    turns in its cone (its opening 0.25 m from the axis and 0.24 m over the column's top,
+    under the 0.16 + 0.12 m of the two radii), and two clear of it stay feasible."""
     arm, config = panda_model(), SpaceMPCConfig()
     d = np.array(direction) / np.linalg.norm(direction)
     got = reach_verdicts(arm, np.array([arm.shoulder + np.array(offset)]), d[None], config)

@@ -36,7 +36,7 @@ def test_the_scan_and_the_free_time_ocp_agree_on_an_easy_throw(ready_arm, ready_
     free-time OCP finds a worse local optimum, J 0.77 at 0.65 s: the table counts such cases.)"""
     flight = easy_throw()
     scan = choose_meeting(ready_fatrop, ready_arm, flight, ready_arm.q_start, np.zeros(7), 0.0)
-    free = SpaceFreeTimeMPC(ready_arm.chain, ready_arm.boxes).solve(
+    free = SpaceFreeTimeMPC(ready_arm.chain, ready_arm.boxes, ready_fatrop.config).solve(  # the same OCP
         ready_arm.q_start, np.zeros(7), FlightParabola.from_prediction(flight, 0.0), scan.T - 0.1
     )
     assert scan.feasible and free.success, (scan.reason, free.plan.status)
@@ -154,7 +154,9 @@ def test_the_scan_stopped_after_a_miss_chooses_what_the_whole_scan_does(ready_ar
     """Throws 2 and 3 of ``PANDA_THROWS`` (seed 0, the true flight from the start pose): the
     whole scan finds plans for a run of late candidates and none before it (throw 3 also none
     for its two latest).  Stopped at the first miss after a plan (``scan_stop_after = 1``) it
-    chooses the same meeting, plan and cost in at most half the solves."""
+    chooses the same meeting, plan and cost in fewer solves (at most half before the OCP
+    asked for a stop within the limits; since, a run of late candidates has no plan: 11 of
+    13 and 10 of 12 solves)."""
     from dataclasses import replace
 
     from lesson_lib.core.panda import PANDA_THROWS
@@ -173,4 +175,4 @@ def test_the_scan_stopped_after_a_miss_chooses_what_the_whole_scan_does(ready_ar
     )
     assert whole.feasible and stopped.feasible
     assert stopped.T == whole.T and stopped.J == whole.J and np.array_equal(stopped.plan.q, whole.plan.q)
-    assert stopped.solves <= whole.solves / 2
+    assert stopped.solves < whole.solves

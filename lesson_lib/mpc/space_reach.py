@@ -21,13 +21,14 @@ predicted flight at once.  A point p is
   links that stay on the vertical axis through the shoulder (the base and the first link)
   are a capsule around that axis, from ``arm.base_column``'s bottom to its top, of radius
   R_b; the cup is a capsule around its axis from the opening p back to its back plate
-  p - D a* (D the cup's depth), of radius R_c (``arm.cup_radius``, the cup's half width),
-  and the wrist behind it one from there to c = p - L a*, of radius R_w (``arm.wrist_radius``),
-  with a* the axis of the cone nearest u, the one the reach test uses (the cup turned as far
-  away from the shoulder as the cone lets it); the point collides when the cup's segment
-  comes closer to the column's than R_b + R_c, or the wrist's closer than R_b + R_w
-  (``segment_distance``).  Like the reach, this is a test of the one
-  cup pose that gives the most room, not of every joint vector that puts the cup at p;
+  p - D a (D the cup's depth), of radius R_c (``arm.cup_radius``, the cup's half width),
+  and the wrist behind it one from there to c = p - L a, of radius R_w (``arm.wrist_radius``),
+  with a the axis of the cone that leaves them the most room: the one nearest the horizontal
+  direction from p towards the base's axis (the opening facing the base, the cup and the wrist
+  behind it, away from it); the point collides when even then the cup's segment comes closer
+  to the column's than R_b + R_c, or the wrist's closer than R_b + R_w (``segment_distance``).
+  Like the reach, a necessary condition: a test of the one cup pose that gives the most
+  room, not of every joint vector that puts the cup at p (the links between may still meet);
 * ``feasible`` otherwise (which is necessary, not sufficient: the timing is the OCP's to say).
 """
 
@@ -67,13 +68,12 @@ def nearest_wrist_distance(arm: Any, points: np.ndarray, directions: np.ndarray,
     return np.where(theta <= cone_half_angle, np.abs(r - L), tilted)
 
 
-def nearest_cup_axis(points: np.ndarray, directions: np.ndarray, shoulder: np.ndarray, cone: float) -> np.ndarray:
+def nearest_cup_axis(targets: np.ndarray, directions: np.ndarray, cone: float) -> np.ndarray:
     """a* (M, 3): the unit axis within ``cone`` (rad) of the incoming direction d nearest to
-    u = (p - s) / |p - s|: u itself inside the cone, else d turned by the cone's half angle
-    towards u (in the plane of d and u)."""
+    the unit direction u (``targets``): u itself inside the cone, else d turned by the cone's
+    half angle towards u (in the plane of d and u)."""
     d = np.asarray(directions, dtype=float).reshape(-1, 3)
-    offset = np.asarray(points, dtype=float).reshape(-1, 3) - np.asarray(shoulder, dtype=float)
-    u = offset / np.maximum(np.linalg.norm(offset, axis=1), 1e-12)[:, None]
+    u = np.asarray(targets, dtype=float).reshape(-1, 3)
     along = np.sum(u * d, axis=1)
     across = u - along[:, None] * d
     width = np.linalg.norm(across, axis=1)
@@ -104,7 +104,9 @@ def cup_in_base(arm: Any, points: np.ndarray, directions: np.ndarray, cone: floa
     p = np.asarray(points, dtype=float).reshape(-1, 3)
     shoulder = np.asarray(arm.shoulder, dtype=float)
     bottom, top, radius = arm.base_column
-    axis = nearest_cup_axis(p, directions, shoulder, cone)
+    towards = np.column_stack([shoulder[:2] - p[:, :2], np.zeros(p.shape[0])])
+    towards /= np.maximum(np.linalg.norm(towards, axis=1), 1e-12)[:, None]
+    axis = nearest_cup_axis(towards, directions, cone)
     back, wrist = p - arm.cup_depth * axis, p - arm.cup_to_wrist * axis
     b0 = np.broadcast_to(shoulder + [0.0, 0.0, bottom], p.shape)
     b1 = np.broadcast_to(shoulder + [0.0, 0.0, top], p.shape)
