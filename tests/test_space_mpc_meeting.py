@@ -174,3 +174,24 @@ def test_the_scan_stopped_after_a_miss_chooses_what_the_whole_scan_does(ready_ar
     assert whole.feasible and stopped.feasible
     assert stopped.T == whole.T and stopped.J == whole.J and np.array_equal(stopped.plan.q, whole.plan.q)
     assert stopped.solves <= whole.solves / 2
+
+
+@pytest.mark.parametrize("index", [0, 3])
+def test_the_scan_stopped_past_its_minimum_chooses_what_the_whole_scan_does(catching_arm, catching_fatrop_warm, index):
+    """Throws 0 and 3 of ``PANDA_THROWS`` (seed 0, the true flight from the loop's start pose):
+    J(T) has one minimum over the scan.  Stopped once two candidates in a row cost more than
+    the one before (``scan_stop_rising = 2``) the scan chooses the same meeting, plan and cost
+    (after the same refinement) in at most 10 of the whole scan's 13 solves, never looking at
+    its earliest candidates."""
+    from dataclasses import replace
+
+    from lesson_lib.core.panda import PANDA_THROWS
+
+    ball = PANDA_THROWS.throw(0, index)
+    flight, mpc, arm = BallisticFlight(ball.p, ball.v), catching_fatrop_warm, catching_arm
+    whole = choose_meeting(mpc, arm, flight, arm.q_start, np.zeros(7), 0.0)
+    stopped = choose_meeting(mpc, arm, flight, arm.q_start, np.zeros(7), 0.0, replace(mpc.config, scan_stop_rising=2))
+    assert whole.feasible and stopped.feasible
+    assert stopped.T == whole.T and stopped.J == whole.J and np.array_equal(stopped.plan.q, whole.plan.q)
+    assert stopped.solves <= 10 < whole.solves
+    assert min(c.T for c in stopped.candidates) > min(c.T for c in whole.candidates)

@@ -85,6 +85,9 @@ class SpaceMPCConfig:
       this many candidates in a row without one (0: it solves every candidate): the times
       before a run of "not in time" are rarely in time again, and each such solve costs a
       fatrop run to its failure;
+    * ``scan_stop_rising``: the scan stops once this many candidates with plans in a row each
+      cost more than the one before (0: never): past a minimum of J(T), towards the earlier
+      times, which are dearer and then not in time; a second, earlier minimum is not seen;
     * ``rescan_every``: the receding horizon re-chooses T every this many re-plans, near the
       kept T: at it and ``rechoose_step_s`` (s) either side.
 
@@ -118,6 +121,7 @@ class SpaceMPCConfig:
     T_bounds: tuple[float, float] = (0.15, 1.5)
     scan_points: int = 12
     scan_stop_after: int = 0
+    scan_stop_rising: int = 0
     rescan_every: int = 5
     rechoose_step_s: float = 0.03
     inner_radius_m: float = 0.15

@@ -158,7 +158,9 @@ def choose_meeting(
     Candidates outside reach (``space_reach.reach_verdicts``: out of reach, below the
     table, inside the arm's base) are not solved; the window between the first and the last
     candidate in reach is scanned on ``scan_points`` times (with ``config.scan_stop_after``,
-    no further once that many in a row have no plan after one that had)."""
+    no further once that many in a row have no plan after one that had; with
+    ``config.scan_stop_rising``, once that many with plans in a row cost more than the one
+    before)."""
     config = mpc.config if config is None else config
     q0, qdot0 = np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)
     window, reason = reach_window(arm, prediction, t_now, config)
@@ -172,12 +174,18 @@ def choose_meeting(
     plans: dict[float, SpacePlan] = {}
     warm: np.ndarray | None = None
     misses = 0  # candidates in a row without a plan since the first with one
+    rises, last_J = 0, math.inf  # candidates with plans in a row dearer than the one before
     for T in times[::-1]:  # latest first: the slowest, easiest motion starts the chain of warm starts
         plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(T), warm, q_goal, choice)
         plans[float(T)] = plan
         warm = stretched(plan, float(T), q0, qdot0) if plan.success else warm
         misses = 0 if plan.success else misses + (warm is not None)
+        if plan.success:
+            J = meeting_cost(plan, mpc.config)
+            rises, last_J = (rises + 1 if J > last_J else 0), J
         if config.scan_stop_after and misses >= config.scan_stop_after:
+            break
+        if config.scan_stop_rising and rises >= config.scan_stop_rising:
             break
     choice.candidates.sort(key=lambda c: c.T)
     best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, q_goal)
