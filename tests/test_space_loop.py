@@ -222,6 +222,7 @@ def test_with_latency_charged_a_look_after_a_feasible_one_solves_once_warm():
         assert ep.outcome is Outcome.INTERCEPTED, ep.verdict_message
         looks[latency is None] = [s for s in ep.solves if s.kind == "decision"]
     free, charged = looks[True], looks[False]
-    assert len(free) >= 3 and free[-1].success and free[-1].solves >= 10  # the deciding look scanned
-    assert charged[0].success and charged[0].solves >= 10  # the first look has nothing to start from
+    # a scan: the candidates from the latest down to three past J's minimum (scan_stop_rising)
+    assert len(free) >= 3 and free[-1].success and free[-1].solves >= 5  # the deciding look scanned
+    assert charged[0].success and charged[0].solves >= 5  # the first look has nothing to start from
     assert len(charged) >= 3 and charged[-1].success and charged[-1].solves == 1

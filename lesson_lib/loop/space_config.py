@@ -14,7 +14,11 @@ simulation, no re-planning under 0.1 s to the meeting).  The parts:
   judge says whether it stayed in;
 * ``decision``: ``SpaceWindowRule()`` (the write-up's) or ``SpaceEarlyRule(commit)``;
 * ``mpc``: ``SpaceMPCConfig`` (horizon, weights, the cone, the table's height, the meeting
-  window, the scan); ``backend``: the fixed-time OCP's solver.
+  window, the scan), by default its own defaults but for the scan, stopped once
+  ``LOOP_SCAN_STOP_RISING`` candidates in a row cost more than the one before
+  (``scan_stop_rising``: a verdict of feasible or not never changes, as the scan stops only
+  after plans; a choice does only when J(T) has a second, earlier minimum); ``backend``: the
+  fixed-time OCP's solver.
 """
 
 from __future__ import annotations
@@ -42,6 +46,10 @@ from lesson_lib.world.space_referee import SPACE_HIT_TOLERANCE
 
 SPACE_ESTIMATORS = ("batch", "kalman", "drag")
 SPACE_DECISION_RULES = {"window": SpaceWindowRule, "early": SpaceEarlyRule}
+# the loop's scan stops 3 candidates past a minimum of J(T): on campaign --arm panda --n 30 --seed 0
+# --catch every record as with the whole scan but the solve counts; with 2, one bound's meeting
+# moved from J's earlier, lower minimum to its later one
+LOOP_SCAN_STOP_RISING = 3
 
 
 @dataclass(frozen=True)
@@ -67,7 +75,7 @@ class SpaceLoopConfig:
     catching: bool = False
     estimator: str = "batch"
     decision: SpaceWindowRule | SpaceEarlyRule = SpaceWindowRule()
-    mpc: SpaceMPCConfig = field(default_factory=SpaceMPCConfig)
+    mpc: SpaceMPCConfig = field(default_factory=lambda: SpaceMPCConfig(scan_stop_rising=LOOP_SCAN_STOP_RISING))
     backend: str = DEFAULT_SPACE_BACKEND
 
     def __post_init__(self) -> None:
