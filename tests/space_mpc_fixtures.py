@@ -19,6 +19,11 @@ from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC
 
 P_MEET = np.array([0.5, 0.2, 1.0])  # in front of the Panda, above its shoulder
 V_BALL = np.array([-4.0, 0.0, -3.0])  # coming from +x, falling at 37 degrees
+# the meeting alone, for the ready pose's solvers: without velocity matching and the upright
+# stop, whose squared residuals give these problems (the cup turning over) several local
+# optima, so that two solvers or two cones need not land on the same one
+# (tests/test_space_loop_catching.py holds those terms)
+MEETING_ALONE = SpaceMPCConfig(match_weight=0.0, upright_weight=0.0)
 
 
 @pytest.fixture(scope="session")
@@ -33,18 +38,18 @@ def catching_arm():
     return panda_model()
 
 
-def _fixed_time(arm, backend: str) -> SpaceFixedTimeMPC:
-    return SpaceFixedTimeMPC(arm.chain, arm.boxes, SpaceMPCConfig(), backend=backend)
+def _fixed_time(arm, backend: str, config: SpaceMPCConfig = SpaceMPCConfig()) -> SpaceFixedTimeMPC:
+    return SpaceFixedTimeMPC(arm.chain, arm.boxes, config, backend=backend)
 
 
 @pytest.fixture(scope="session")
 def ready_fatrop(ready_arm):
-    return _fixed_time(ready_arm, "fatrop")
+    return _fixed_time(ready_arm, "fatrop", MEETING_ALONE)
 
 
 @pytest.fixture(scope="session")
 def ready_fatrop_warm(ready_arm):
-    return _fixed_time(ready_arm, "fatrop-warm")
+    return _fixed_time(ready_arm, "fatrop-warm", MEETING_ALONE)
 
 
 @pytest.fixture(scope="session")

@@ -4,15 +4,16 @@ feasibility check's reasons (mpc.space_feasibility)."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
-from space_mpc_fixtures import P_MEET, V_BALL
+from space_mpc_fixtures import MEETING_ALONE, P_MEET, V_BALL
 
 from lesson_lib.core.dynamics import double_integrator_step
-from lesson_lib.mpc.space_config import SpaceMPCConfig
 from lesson_lib.mpc.space_feasibility import all_knowing_check, check_meeting
 from lesson_lib.mpc.space_meeting import BallisticFlight
-from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, incoming_direction
+from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, incoming_direction, ocp_parameters
 from lesson_lib.mpc.space_ocp import held_still_guess
 
 
@@ -58,7 +59,8 @@ def test_the_cup_stays_above_the_table(ready_arm, ready_fatrop):
     low = ready_fatrop.solve(ready_arm.q_start, np.zeros(7), target, V_BALL, 0.8)
     assert low.success and low.min_height < ready_arm.chain.position(ready_arm.q_start)[2] - 5e-3
     top = low.min_height + 3e-3
-    table = SpaceFixedTimeMPC(ready_arm.chain, ready_arm.boxes, SpaceMPCConfig(cup_min_height_m=top), backend="fatrop")
+    raised = replace(MEETING_ALONE, cup_min_height_m=top)
+    table = SpaceFixedTimeMPC(ready_arm.chain, ready_arm.boxes, raised, backend="fatrop")
     high = table.solve(ready_arm.q_start, np.zeros(7), target, V_BALL, 0.8)
     heights = np.array([ready_arm.chain.position(q)[2] for q in high.q[1:]])
     assert high.success and np.linalg.norm(ready_arm.chain.position(high.q[-1]) - target) <= 1e-6
@@ -80,7 +82,7 @@ def test_a_wider_cone_is_cheaper_and_still_meets_the_ball(ready_arm, plan):
     """Loosening the cone to 60 degrees: the same meeting point, a lower effort, an angle
     over 30 degrees (the 30 degree cone did constrain the plan)."""
     loose = SpaceFixedTimeMPC(
-        ready_arm.chain, ready_arm.boxes, SpaceMPCConfig(cone_half_angle_deg=60.0), backend="fatrop"
+        ready_arm.chain, ready_arm.boxes, replace(MEETING_ALONE, cone_half_angle_deg=60.0), backend="fatrop"
     )
     wide = loose.solve(ready_arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8)
     assert wide.success and np.linalg.norm(ready_arm.chain.position(wide.q[-1]) - P_MEET) <= 1e-6
@@ -150,17 +152,19 @@ def test_a_ball_that_is_in_reach_only_right_now_is_not_in_time(ready_arm, ready_
 def test_fatrop_warm_re_plans_to_the_same_optimum_in_fewer_iterations(ready_arm, ready_fatrop, ready_fatrop_warm, plan):
     """The shifted plan of a re-plan 50 ms on is nearly feasible (under ``warm_violation``):
     fatrop-warm starts it from the small barrier parameter and reaches fatrop's plan (the
-    same cost to 1e-6, the same joints to 1e-5 rad, the cup on the ball to 1e-6 m) in at
-    most two thirds of fatrop's iterations (7 against 14 here)."""
+    same cost to 2e-6, the same joints to 5e-4 rad, the cup on the ball to 1e-6 m) in at
+    most two thirds of fatrop's iterations (7 against 14 here).  Two solves to fatrop's 1e-6
+    differ by that much since the stop constraints (braking, ``space_ocp``) joined: the
+    optimum is flat along the null space (1.0e-6 in cost and 2e-4 rad apart here)."""
     q, qdot, _ = plan.reference_at(0.05)
     T = plan.T - 0.05
     shifted = plan.shifted(0.05, q, qdot, T)
-    p = np.concatenate([q, qdot, P_MEET, incoming_direction(V_BALL), [T]])
+    p = ocp_parameters(np.concatenate([q, qdot]), P_MEET, V_BALL, T)
     assert ready_fatrop_warm.guess_violation(shifted, p) <= ready_fatrop_warm.config.warm_violation
     slow, fast = (m.solve(q, qdot, P_MEET, V_BALL, T, warm=shifted) for m in (ready_fatrop, ready_fatrop_warm))
     assert slow.success and fast.success
     assert np.linalg.norm(ready_arm.chain.position(fast.q[-1]) - P_MEET) <= 1e-6
-    assert fast.cost == pytest.approx(slow.cost, rel=1e-6) and np.abs(fast.q - slow.q).max() < 1e-5
+    assert fast.cost == pytest.approx(slow.cost, rel=2e-6) and np.abs(fast.q - slow.q).max() < 5e-4
     assert fast.iterations <= 2 * slow.iterations / 3
 
 
@@ -168,7 +172,7 @@ def test_fatrop_warm_solves_a_cold_guess_as_fatrop_does(ready_arm, ready_fatrop,
     """From the arm held still (a guess far from feasible: the cup 0.4 m off the ball)
     fatrop-warm keeps fatrop's default barrier parameter: the same iterations and plan."""
     x0 = np.concatenate([ready_arm.q_start, np.zeros(7)])
-    p = np.concatenate([x0, P_MEET, incoming_direction(V_BALL), [0.8]])
+    p = ocp_parameters(x0, P_MEET, V_BALL, 0.8)
     guess = held_still_guess(x0, None, 0.8, ready_fatrop_warm.config.N)
     assert ready_fatrop_warm.guess_violation(guess, p) > 10 * ready_fatrop_warm.config.warm_violation
     cold = ready_fatrop_warm.solve(ready_arm.q_start, np.zeros(7), P_MEET, V_BALL, 0.8, warm=guess)
