@@ -36,7 +36,7 @@ def test_the_scan_and_the_free_time_ocp_agree_on_an_easy_throw(ready_arm, ready_
     free-time OCP finds a worse local optimum, J 0.77 at 0.65 s: the table counts such cases.)"""
     flight = easy_throw()
     scan = choose_meeting(ready_fatrop, ready_arm, flight, ready_arm.q_start, np.zeros(7), 0.0)
-    free = SpaceFreeTimeMPC(ready_arm.chain, ready_arm.boxes).solve(
+    free = SpaceFreeTimeMPC(ready_arm.chain, ready_arm.boxes, ready_fatrop.config).solve(
         ready_arm.q_start, np.zeros(7), FlightParabola.from_prediction(flight, 0.0), scan.T - 0.1
     )
     assert scan.feasible and free.success, (scan.reason, free.plan.status)
