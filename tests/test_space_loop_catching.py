@@ -140,11 +140,11 @@ def test_a_raised_link_height_keeps_every_link_above_it(arm, meeting):
     p, v, T = meeting
     heights = link_height_function(arm.chain)
     plan = SpaceFixedTimeMPC(arm.chain, arm.boxes, CONFIG, backend="fatrop").solve(arm.q_start, np.zeros(7), p, v, T)
-    lowest = min(float(np.min(heights(q))) for q in plan.q[1:])
+    lowest = min(float(heights(q).full().min()) for q in plan.q[1:])
     raised = dataclasses.replace(CONFIG, link_min_height_m=lowest + 3e-3)
     high = SpaceFixedTimeMPC(arm.chain, arm.boxes, raised, backend="fatrop").solve(arm.q_start, np.zeros(7), p, v, T)
     assert high.success
-    low_now = min(float(np.min(heights(q))) for q in high.q[1:])
+    low_now = min(float(heights(q).full().min()) for q in high.q[1:])
     assert low_now >= lowest + 3e-3 - 1e-6
 
 
