@@ -133,6 +133,7 @@ INTRODUCED_IN: dict[str, int] = {
     "format_table": 12,
     "summary_rows": 12,
     "SpaceLoop": 12,
+    "braking_reference": 12,
     "SpaceLoopConfig": 12,
     "format_space_episode": 12,
     # 13: seeing the ball
