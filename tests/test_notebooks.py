@@ -54,10 +54,10 @@ def chosen_paths(numbers: list[str] | None) -> list[Path]:
     """The lessons whose two-digit numbers are given (all of them for None or an empty list);
     a number that names no lesson is an error, not an empty run."""
     paths = notebook_paths()
-    if not numbers:
+    wanted = [n.strip().zfill(2) for n in numbers or [] if n.strip()]
+    if not wanted:
         return paths
     by_number = {p.stem[:2]: p for p in paths}
-    wanted = [n.strip().zfill(2) for n in numbers if n.strip()]
     unknown = [n for n in wanted if n not in by_number]
     if unknown:
         raise SystemExit(f"no lesson numbered {', '.join(unknown)}; the lessons are {', '.join(by_number)}")
@@ -66,6 +66,24 @@ def chosen_paths(numbers: list[str] | None) -> list[Path]:
 
 def lessons_from_environment() -> list[Path]:
     return chosen_paths(os.environ.get("LESSON_LIB_LESSONS", "").split(","))
+
+
+def test_the_lesson_choice_is_every_lesson_unless_numbers_are_given(monkeypatch):
+    """Unset or empty, LESSON_LIB_LESSONS means every lesson (what CI runs); "12, 3" means
+    lessons 03 and 12; a number that names no lesson stops the run."""
+    every = notebook_paths()
+    assert len(every) >= 13
+    for unset in (None, "", " , "):
+        if unset is None:
+            monkeypatch.delenv("LESSON_LIB_LESSONS", raising=False)
+        else:
+            monkeypatch.setenv("LESSON_LIB_LESSONS", unset)
+        assert lessons_from_environment() == every
+    monkeypatch.setenv("LESSON_LIB_LESSONS", "12, 3")
+    assert [p.stem[:2] for p in lessons_from_environment()] == ["03", "12"]
+    monkeypatch.setenv("LESSON_LIB_LESSONS", "99")
+    with pytest.raises(SystemExit, match="no lesson numbered 99"):
+        lessons_from_environment()
 
 
 def checked_cells(nb: nbformat.NotebookNode) -> list[nbformat.NotebookNode]:
