@@ -54,9 +54,7 @@ class PlanFollower:
     """The plan being followed (any plan with ``T`` and ``reference_at(t)``, a ``SpacePlan``)
     from the time it started, or a pose held at rest."""
 
-    def __init__(
-        self, q_hold: np.ndarray, qdot_max: np.ndarray, qddot_max: np.ndarray, dt: float, brake_s: float = 0.3
-    ):
+    def __init__(self, q_hold: np.ndarray, qdot_max: np.ndarray, qddot_max: np.ndarray, dt: float, brake_s: float):
         self.v_max = COMMAND_MARGIN * np.asarray(qdot_max, dtype=float)
         self.a_max = np.asarray(qddot_max, dtype=float)
         self.dt, self.brake_s = dt, brake_s
