@@ -93,3 +93,23 @@ def test_fatrop_warm_hands_a_guess_it_finds_no_plan_from_to_fatrop():
     both, warm, fatrop = (m.solve(q, qdot, P_MEET, V_BALL, 0.1, warm=shifted) for m in solvers)
     assert not warm.success and not fatrop.success and not both.success
     assert both.reason == "solver_failed" and both.iterations == warm.iterations + fatrop.iterations
+
+
+@pytest.mark.skipif(not compiler_available(), reason="code generation needs gcc")
+def test_the_compiled_real_time_iteration_steps_as_the_interpreted_one(tmp_path, monkeypatch):
+    """ "rti-c" evaluates the QP step's linearisation and constraints from gcc's library: from
+    the same shifted plan, the same step, to 1e-9, and both libraries in the cache."""
+    from lesson_lib.mpc.space_mpc import ocp_parameters
+
+    monkeypatch.setenv(CACHE_ENV, str(tmp_path))
+    arm, plan = panda_model(), _solve("fatrop")
+    q, qdot, _ = plan.reference_at(0.05)
+    shifted, moved = plan.shifted(0.05, q, qdot, T - 0.05), P_MEET + np.array([0.0, 0.004, 0.0])
+    p = ocp_parameters(np.concatenate([q, qdot]), moved, V_BALL, T - 0.05)
+    steps = [
+        SpaceFixedTimeMPC(arm.chain, arm.boxes, CONFIG, backend=b).rti.iterate(shifted, p, 1) for b in ("rti", "rti-c")
+    ]
+    assert all(np.all(np.isfinite(step.w)) for step in steps) and np.abs(steps[0].w - shifted).max() > 1e-3
+    assert np.abs(steps[1].w - steps[0].w).max() < 1e-9 and steps[1].cost == pytest.approx(steps[0].cost, rel=1e-12)
+    libraries = [path.name for path in tmp_path.glob("rti_*.so")]
+    assert sorted(name.rsplit("_", 1)[0] for name in libraries) == ["rti_g", "rti_lin"]

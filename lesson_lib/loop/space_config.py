@@ -38,7 +38,7 @@ from lesson_lib.core.scenarios import (
     SOLVE_RATE_HZ,
 )
 from lesson_lib.loop.config import LoopConfig
-from lesson_lib.mpc.space_config import SpaceMPCConfig
+from lesson_lib.mpc.space_config import ScanMethod, SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import DEFAULT_SPACE_BACKEND
 from lesson_lib.sensing.camera import CameraConfig
 from lesson_lib.world.motors import TorqueMotors, VelocityMotors
@@ -50,6 +50,13 @@ SPACE_DECISION_RULES = {"window": SpaceWindowRule, "early": SpaceEarlyRule}
 # --catch every record as with the whole scan but the solve counts; with 2, one bound's meeting
 # moved from J's earlier, lower minimum to its later one
 LOOP_SCAN_STOP_RISING = 3
+# the loop's own scan and re-choice: the coarse scan (6 candidates, not 12) and a re-choice of T every
+# LOOP_RESCAN_EVERY re-plans, not 5 (docs/performance.md: each halves what its part costs, and 100 throws
+# of PANDA_THROWS met and caught as before); the all-knowing bound scans thoroughly all the same
+LOOP_RESCAN_EVERY = 10
+LOOP_MPC = SpaceMPCConfig(
+    scan_stop_rising=LOOP_SCAN_STOP_RISING, scan=ScanMethod.COARSE, rescan_every=LOOP_RESCAN_EVERY
+)
 
 
 @dataclass(frozen=True)
@@ -75,7 +82,7 @@ class SpaceLoopConfig:
     catching: bool = False
     estimator: str = "batch"
     decision: SpaceWindowRule | SpaceEarlyRule = SpaceWindowRule()
-    mpc: SpaceMPCConfig = field(default_factory=lambda: SpaceMPCConfig(scan_stop_rising=LOOP_SCAN_STOP_RISING))
+    mpc: SpaceMPCConfig = field(default_factory=lambda: LOOP_MPC)
     backend: str = DEFAULT_SPACE_BACKEND
 
     def __post_init__(self) -> None:

@@ -29,7 +29,7 @@ from lesson_lib.estimation.registry import ESTIMATORS, EstimatorSetting
 from lesson_lib.loop.space_config import SpaceLoopConfig
 from lesson_lib.loop.space_episode import SpaceEpisode
 from lesson_lib.mpc.space_arm import SpaceArm, panda_model
-from lesson_lib.mpc.space_feasibility import MeetingCheck, all_knowing_check, check_meeting
+from lesson_lib.mpc.space_feasibility import BOUND_SCAN, MeetingCheck, all_knowing_check, check_meeting
 from lesson_lib.mpc.space_meeting import BallisticFlight, SpaceMeetingPlanner
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC
 from lesson_lib.sensing.camera import IDEAL_CAMERA
@@ -128,7 +128,8 @@ class SpaceLoop:
         if self.config.drag is None:
             return all_knowing_check(self.mpc, self.arm, throw.p, throw.v, self.config.mpc)
         q0 = np.asarray(self.arm.q_start, dtype=float)
-        return check_meeting(self.mpc, self.arm, self._true_flight(throw), q0, np.zeros_like(q0), 0.0, self.config.mpc)
+        truth, at_rest = self._true_flight(throw), np.zeros_like(q0)
+        return check_meeting(self.mpc, self.arm, truth, q0, at_rest, 0.0, self.config.mpc, scan=BOUND_SCAN)
 
     def _truth_at_decision(self, ep: SpaceEpisode) -> str:
         """The check on the true flight from the state the controller decided in, at its
@@ -137,7 +138,7 @@ class SpaceLoop:
         assert ep.decided_at is not None and ep.decision_state is not None
         truth = self._true_flight(ep.throw)
         q, qdot = ep.decision_state[:n], ep.decision_state[n:]
-        return check_meeting(self.mpc, self.arm, truth, q, qdot, ep.decided_at, self.config.mpc).reason
+        return check_meeting(self.mpc, self.arm, truth, q, qdot, ep.decided_at, self.config.mpc, scan=BOUND_SCAN).reason
 
     def _execute(self, ep: SpaceEpisode, rng: np.random.Generator) -> None:
         cfg, world, ctl, referee, judge = self.config, self.world, self.controller, self.referee, self.judge

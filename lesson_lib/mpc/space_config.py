@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any
 
 import numpy as np
@@ -50,6 +51,28 @@ class JointBoxes:
             return limits
         names = ("q_min", "q_max", "qdot_max", "qddot_max")
         return cls(*(np.asarray(getattr(limits, name), dtype=float) for name in names))
+
+
+class ScanMethod(str, Enum):
+    """How the scan over meeting times (``space_meeting.choose_meeting``) looks at its
+    candidates.  The first (the latest) is solved in full from the arm held still, each next
+    from its neighbour's plan stretched to its own horizon (``stretched``):
+
+    * ``THOROUGH``: ``scan_points`` candidates, the full solve (fatrop) at each;
+    * ``COARSE``: the same on ``coarse_points`` candidates (the parabola's refine has
+      farther neighbours; a second minimum of J(T) between them is missed more often);
+    * ``CONTINUATION``: ``scan_points`` candidates, each after the first by
+      ``continuation_steps`` Gauss-Newton QP steps of the real-time iteration
+      (``space_rti``), its J(T) taken from their plan once it violates no constraint by
+      more than ``continuation_tolerance``, the full solve where it does not; the chosen
+      plan is then brought within ``rti_tolerance`` as a re-plan would be, and
+      ``rechoose_meeting`` takes the same steps.  With a back-end other than "rti" it is
+      the thorough scan.
+    """
+
+    THOROUGH = "thorough"
+    COARSE = "coarse"
+    CONTINUATION = "continuation"
 
 
 def _solver_caps() -> MPCConfig:
@@ -107,7 +130,11 @@ class SpaceMPCConfig:
       cost more than the one before (0: never): past a minimum of J(T), towards the earlier
       times, which are dearer and then not in time; a second, earlier minimum is not seen;
     * ``rescan_every``: the receding horizon re-chooses T every this many re-plans, near the
-      kept T: at it and ``rechoose_step_s`` (s) either side.
+      kept T: at it and ``rechoose_step_s`` (s) either side;
+    * ``scan``: how many candidates, and how they are solved (``ScanMethod``: "thorough",
+      "coarse" on ``coarse_points``, "continuation" by ``continuation_steps`` QP steps
+      accepted within ``continuation_tolerance``, m, rad or rad/s).  The all-knowing
+      bound always scans thoroughly (``space_feasibility.BOUND_SCAN``).
 
     The reach test (``space_reach``) takes the wrist's reach and the capsules of the base's
     column and of the cup (``self_collision``) from the arm (``space_arm``).
@@ -152,10 +179,15 @@ class SpaceMPCConfig:
     warm_violation: float = 0.03
     rti_tolerance: float = 1e-3
     rti_max_steps: int = 2
+    scan: ScanMethod = ScanMethod.THOROUGH
+    coarse_points: int = 6
+    continuation_steps: int = 2
+    continuation_tolerance: float = 0.01
 
     def __post_init__(self) -> None:
-        if self.N < 2 or self.scan_points < 2:
-            raise ValueError(f"need N >= 2 and scan_points >= 2, got {self.N} and {self.scan_points}")
+        if self.N < 2 or self.scan_points < 2 or self.coarse_points < 2:
+            got = (self.N, self.scan_points, self.coarse_points)
+            raise ValueError(f"need N >= 2, scan_points >= 2 and coarse_points >= 2, got {got}")
         if not 0.0 < self.cone_half_angle_deg <= 180.0:
             raise ValueError(f"the cone's half angle must be in (0, 180] degrees, got {self.cone_half_angle_deg}")
         if not (0.0 <= self.match_fraction <= 1.0 and self.match_weight >= 0.0 and self.brake_s > 0.0):
@@ -164,6 +196,13 @@ class SpaceMPCConfig:
         lo, hi = self.T_bounds
         if not 0.0 < lo < hi:
             raise ValueError(f"T_bounds must be 0 < lo < hi, got {self.T_bounds}")
+        methods = [m.value for m in ScanMethod]
+        if self.scan not in methods:
+            raise ValueError(f"SpaceMPCConfig.scan = {self.scan!r}; choose one of {methods}")
+        object.__setattr__(self, "scan", ScanMethod(self.scan))
+        if self.continuation_steps < 1 or not self.continuation_tolerance > 0:
+            got = (self.continuation_steps, self.continuation_tolerance)
+            raise ValueError(f"need continuation_steps >= 1 and continuation_tolerance > 0, got {got}")
 
     @property
     def cone_cos(self) -> float:

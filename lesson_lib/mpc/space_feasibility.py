@@ -22,12 +22,14 @@ from typing import Any
 
 import numpy as np
 
-from lesson_lib.mpc.space_config import SpaceMPCConfig
+from lesson_lib.mpc.space_config import ScanMethod, SpaceMPCConfig
 from lesson_lib.mpc.space_meeting import BallisticFlight, BallPrediction, MeetingChoice, choose_meeting
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC
 from lesson_lib.mpc.space_reach import MeetingReason
 
-__all__ = ["MeetingCheck", "MeetingReason", "check_meeting", "all_knowing_check"]
+__all__ = ["BOUND_SCAN", "MeetingCheck", "MeetingReason", "check_meeting", "all_knowing_check"]
+
+BOUND_SCAN = ScanMethod.THOROUGH  # the all-knowing bound's scan, and the truth's checks (``loop.space_loop``)
 
 
 @dataclass(frozen=True)
@@ -64,10 +66,12 @@ def check_meeting(
     qdot0: np.ndarray,
     t_now: float,
     config: SpaceMPCConfig | None = None,
+    scan: ScanMethod | str | None = None,
 ) -> MeetingCheck:
-    """The two steps of the module's docstring, from state (q0, qdot0) at time t_now."""
+    """The two steps of the module's docstring, from state (q0, qdot0) at time t_now; the
+    scan's candidates solved as ``scan`` says (default ``config.scan``)."""
     config = mpc.config if config is None else config
-    choice = choose_meeting(mpc, arm, prediction, q0, qdot0, t_now, config)
+    choice = choose_meeting(mpc, arm, prediction, q0, qdot0, t_now, config, scan=scan)
     if choice.feasible:
         return MeetingCheck(
             MeetingReason.FEASIBLE.value,
@@ -84,7 +88,9 @@ def all_knowing_check(
     mpc: SpaceFixedTimeMPC, arm: Any, p0: np.ndarray, v0: np.ndarray, config: SpaceMPCConfig | None = None
 ) -> MeetingCheck:
     """The all-knowing bound of one throw: ``check_meeting`` on its true flight (thrown
-    from p0 with velocity v0 at t = 0, no drag) with the arm at rest in ``arm.q_start``."""
+    from p0 with velocity v0 at t = 0, no drag) with the arm at rest in ``arm.q_start``,
+    by the thorough scan whatever ``config.scan`` (``BOUND_SCAN``: the bound is outside the
+    loop, and does not move with the loop's cheaper choice)."""
     q_start = np.asarray(arm.q_start, dtype=float)
     truth = BallisticFlight(np.asarray(p0, dtype=float), np.asarray(v0, dtype=float))
-    return check_meeting(mpc, arm, truth, q_start, np.zeros_like(q_start), 0.0, config)
+    return check_meeting(mpc, arm, truth, q_start, np.zeros_like(q_start), 0.0, config, scan=BOUND_SCAN)

@@ -33,7 +33,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from lesson_lib.core.ballistics import GRAVITY
-from lesson_lib.mpc.space_config import SpaceMPCConfig
+from lesson_lib.mpc.space_config import ScanMethod, SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, SpacePlan
 from lesson_lib.mpc.space_ocp import pack
 from lesson_lib.mpc.space_reach import reach_verdicts, verdict_summary
@@ -120,10 +120,13 @@ def flight_along(prediction: BallPrediction, t: np.ndarray) -> tuple[np.ndarray,
         return np.asarray(prediction.position(t)).reshape(-1, 3), -v / np.linalg.norm(v, axis=1)[:, None]
 
 
-def scan_times(config: SpaceMPCConfig, window: tuple[float, float] | None = None) -> np.ndarray:
-    """``scan_points`` candidate times evenly over ``window`` (default ``T_bounds``)."""
+def scan_times(
+    config: SpaceMPCConfig, window: tuple[float, float] | None = None, points: int | None = None
+) -> np.ndarray:
+    """``points`` (default ``scan_points``) candidate times evenly over ``window`` (default
+    ``T_bounds``)."""
     lo, hi = config.T_bounds if window is None else window
-    return np.linspace(lo, hi, config.scan_points)
+    return np.linspace(lo, hi, config.scan_points if points is None else points)
 
 
 def reach_window(
@@ -152,8 +155,11 @@ def choose_meeting(
     t_now: float,
     config: SpaceMPCConfig | None = None,
     q_goal: np.ndarray | None = None,
+    scan: ScanMethod | str | None = None,
 ) -> MeetingChoice:
-    """The scan of the module's docstring from state (q0, qdot0) at time t_now.
+    """The scan of the module's docstring from state (q0, qdot0) at time t_now, its
+    candidates after the first solved as ``scan`` says (default ``config.scan``,
+    ``ScanMethod``).
 
     Candidates outside reach (``space_reach.reach_verdicts``: out of reach, below the
     table, inside the arm's base) are not solved; the window between the first and the last
@@ -162,11 +168,13 @@ def choose_meeting(
     ``config.scan_stop_rising``, once that many with plans in a row cost more than the one
     before)."""
     config = mpc.config if config is None else config
+    method = ScanMethod(config.scan if scan is None else scan)
+    steps = method is ScanMethod.CONTINUATION
     q0, qdot0 = np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)
     window, reason = reach_window(arm, prediction, t_now, config)
     if window is None:
         return MeetingChoice(math.nan, math.nan, None, reason)
-    times = scan_times(config, window)
+    times = scan_times(config, window, config.coarse_points if method is ScanMethod.COARSE else config.scan_points)
     times = times[reach_verdicts(arm, *flight_along(prediction, t_now + times), config) == "feasible"]
     if times.size == 0:  # a window narrower than the grid: its middle
         times = np.array([0.5 * (window[0] + window[1])])
@@ -176,7 +184,7 @@ def choose_meeting(
     misses = 0  # candidates in a row without a plan since the first with one
     rises, last_J = 0, math.inf  # candidates with plans in a row dearer than the one before
     for T in times[::-1]:  # latest first: the slowest, easiest motion starts the chain of warm starts
-        plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(T), warm, q_goal, choice)
+        plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(T), warm, q_goal, choice, steps)
         plans[float(T)] = plan
         warm = stretched(plan, float(T), q0, qdot0) if plan.success else warm
         misses = 0 if plan.success else misses + (warm is not None)
@@ -188,10 +196,36 @@ def choose_meeting(
         if config.scan_stop_rising and rises >= config.scan_stop_rising:
             break
     choice.candidates.sort(key=lambda c: c.T)
-    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, q_goal)
+    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, q_goal, steps)
+    if best is not None and steps:
+        best = _polished(mpc, prediction, q0, qdot0, t_now, best, choice)
+        if best is None:  # the continuation's best has no plan to the re-plans' tolerance: scan thoroughly
+            thorough = choose_meeting(mpc, arm, prediction, q0, qdot0, t_now, config, q_goal, ScanMethod.THOROUGH)
+            thorough.solves, thorough.solve_s = thorough.solves + choice.solves, thorough.solve_s + choice.solve_s
+            return thorough
     if best is not None:
         choice.t_meet, choice.T, choice.plan, choice.reason = t_now + best.T, best.T, best, "feasible"
     return choice
+
+
+def _polished(
+    mpc: SpaceFixedTimeMPC,
+    prediction: BallPrediction,
+    q0: np.ndarray,
+    qdot0: np.ndarray,
+    t_now: float,
+    plan: SpacePlan,
+    choice: MeetingChoice,
+) -> SpacePlan | None:
+    """The continuation's chosen plan (within ``continuation_tolerance``) brought within
+    the re-plans' ``rti_tolerance`` by a re-plan from it (the real-time iteration, the full
+    solve where that does not get there; one more solve in ``choice``); None when that
+    finds no plan."""
+    t = t_now + plan.T
+    polished = mpc.solve(q0, qdot0, prediction.position(t), prediction.velocity(t), plan.T, warm=plan, real_time=True)
+    choice.solves += 1
+    choice.solve_s += polished.solve_s
+    return polished if polished.success else None
 
 
 def _solve_at(
@@ -204,10 +238,13 @@ def _solve_at(
     warm: np.ndarray | None,
     q_goal: np.ndarray | None,
     choice: MeetingChoice,
+    steps: bool = False,
 ) -> SpacePlan:
-    """One fixed-time solve at candidate T, recorded in ``choice``."""
+    """One fixed-time solve at candidate T, recorded in ``choice``; ``steps``: by the
+    continuation's QP steps from ``warm`` (``ScanMethod.CONTINUATION``) when there is one."""
     t = t_now + T
-    plan = mpc.solve(q0, qdot0, prediction.position(t), prediction.velocity(t), T, warm=warm, q_goal=q_goal)
+    p, v, continuation = prediction.position(t), prediction.velocity(t), steps and warm is not None
+    plan = mpc.solve(q0, qdot0, p, v, T, warm=warm, q_goal=q_goal, continuation=continuation)
     choice.solves += 1
     choice.solve_s += plan.solve_s
     J = meeting_cost(plan, mpc.config)
@@ -225,6 +262,7 @@ def _refined(
     choice: MeetingChoice,
     config: SpaceMPCConfig,
     q_goal: np.ndarray | None,
+    steps: bool = False,
 ) -> SpacePlan | None:
     """The cheapest feasible plan of the scan, after one more solve at the vertex of the
     parabola through the best candidate and its two neighbours (when both have plans)."""
@@ -242,7 +280,7 @@ def _refined(
             vertex = b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / denominator
             if a < vertex < c and abs(vertex - b) > 1e-4:
                 warm = stretched(plans[best], vertex, q0, qdot0)
-                plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(vertex), warm, q_goal, choice)
+                plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(vertex), warm, q_goal, choice, steps)
                 if plan.success and meeting_cost(plan, config) < cost[best]:
                     choice.candidates.sort(key=lambda cand: cand.T)
                     return plan
@@ -263,19 +301,23 @@ def rechoose_meeting(
     """The meeting time re-chosen near the kept one, as the estimate improves: the fixed-time
     OCP at the kept T = t_meet - t_now from ``warm`` (the kept plan shifted to now), then at
     T -/+ ``rechoose_step_s`` from that plan stretched, and the parabola's vertex through the
-    three (as the scan refines its best): three or four solves instead of the scan's dozen."""
+    three (as the scan refines its best): three or four solves instead of the scan's dozen.
+    With ``ScanMethod.CONTINUATION`` (``config.scan``) each is the continuation's QP steps
+    (the full solve where they do not settle)."""
     config = mpc.config if config is None else config
+    steps = ScanMethod(config.scan) is ScanMethod.CONTINUATION
     q0, qdot0 = np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)
     T_kept, h = t_meet - t_now, config.rechoose_step_s
     choice = MeetingChoice(math.nan, math.nan, None, "not_in_time")
-    kept = _solve_at(mpc, prediction, q0, qdot0, t_now, T_kept, warm, None, choice)
+    kept = _solve_at(mpc, prediction, q0, qdot0, t_now, T_kept, warm, None, choice, steps)
     plans = {T_kept: kept}
     if kept.success:
         for T in (T_kept - h, T_kept + h):
             if T >= 0.5 * config.T_bounds[0]:
-                plans[T] = _solve_at(mpc, prediction, q0, qdot0, t_now, T, stretched(kept, T, q0, qdot0), None, choice)
+                guess = stretched(kept, T, q0, qdot0)
+                plans[T] = _solve_at(mpc, prediction, q0, qdot0, t_now, T, guess, None, choice, steps)
     choice.candidates.sort(key=lambda c: c.T)
-    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, None)
+    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, None, steps)
     if best is not None:
         choice.t_meet, choice.T, choice.plan, choice.reason = t_now + best.T, best.T, best, "feasible"
     return choice

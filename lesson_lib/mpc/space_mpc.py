@@ -157,7 +157,8 @@ class SpaceFixedTimeMPC:
         # accepted) what "fatrop-warm" does
         self.rti = None
         if base == RTI_BACKEND:
-            self.rti = MeetingRTI(ocp, parameters, n, config.N, config.rti_tolerance, config.rti_max_steps)
+            rti_args = (config.rti_tolerance, config.rti_max_steps, compiled)
+            self.rti = MeetingRTI(ocp, parameters, n, config.N, *rti_args)
             base = "fatrop-warm"
         mu = {"mu_init": config.fatrop_mu_init} if base.startswith("fatrop") and config.fatrop_mu_init else {}
         # "fatrop-warm": fatrop as it is from a cold guess, from a small mu from a nearly feasible one
@@ -178,6 +179,7 @@ class SpaceFixedTimeMPC:
         warm: SpacePlan | np.ndarray | None = None,
         q_goal: np.ndarray | None = None,
         real_time: bool = False,
+        continuation: bool = False,
     ) -> SpacePlan:
         """Plan from (q0, qdot0) to the cup's opening at p_meet at time T, facing -v_ball.
 
@@ -186,7 +188,11 @@ class SpaceFixedTimeMPC:
         joint space to ``q_goal`` when given, else the arm held still.  ``real_time``: a
         re-plan of the receding horizon, which the "rti" back-end gives the real-time
         iteration (within ``config.rti_tolerance``); every other solve (a scan's candidate,
-        the bound) is solved to the OCP's own tolerance."""
+        the bound) is solved to the OCP's own tolerance.  ``continuation``: a guess from a
+        neighbouring problem (a candidate of the continuation scan, ``space_meeting``), which
+        the "rti" back-end gives ``config.continuation_steps`` QP steps whatever its
+        violation, its plan accepted (a success) within ``config.continuation_tolerance``;
+        else the full solve from the same guess, charged the steps' time."""
         n, N = self.boxes.dof, self.config.N
         q0, qdot0 = (np.asarray(a, dtype=float).reshape(-1) for a in (q0, qdot0))
         p_meet = np.asarray(p_meet, dtype=float).reshape(-1)
@@ -210,10 +216,12 @@ class SpaceFixedTimeMPC:
             start = time.perf_counter()
             nearly_feasible = self.guess_violation(w0, p) <= self.config.warm_violation
             check_s = time.perf_counter() - start  # charged to the solve
-            if nearly_feasible and real_time and self.rti is not None:
-                step = self.rti.iterate(w0, p)
+            if self.rti is not None and (continuation or (nearly_feasible and real_time)):
+                cfg = self.config
+                loose = (cfg.continuation_steps, cfg.continuation_tolerance) if continuation else ()
+                step = self.rti.iterate(w0, p, *loose)
                 if step.accepted:
-                    return self._rti_plan(step, check_s, p_meet, v_ball, T)
+                    return self._rti_plan(step, check_s, p_meet, v_ball, T, *loose[1:])
                 check_s += step.solve_s  # not accepted: the full solve below, charged the step's time
             if nearly_feasible:
                 out, stats, elapsed = self.warm_nlp.solve(p, w0, lam_g, lam_x)
@@ -225,16 +233,23 @@ class SpaceFixedTimeMPC:
                 again = self.plan_from_solution(out, stats, plan.solve_s + elapsed, p_meet, v_ball, T)
                 again.iterations += plan.iterations
                 return again
+            if continuation:  # charged the steps' time
+                out, stats, elapsed = self.nlp.solve(p, w0, lam_g, lam_x)
+                return self.plan_from_solution(out, stats, elapsed + check_s, p_meet, v_ball, T)
         out, stats, elapsed = self.nlp.solve(p, w0, lam_g, lam_x)
         return self.plan_from_solution(out, stats, elapsed, p_meet, v_ball, T)
 
-    def _rti_plan(self, step: Any, check_s: float, p_meet: np.ndarray, v_ball: np.ndarray, T: float) -> SpacePlan:
+    def _rti_plan(
+        self, step: Any, check_s: float, p_meet: np.ndarray, v_ball: np.ndarray, T: float, within: float | None = None
+    ) -> SpacePlan:
         """The plan of an accepted real-time iteration (``space_rti``): a success when its
-        cup is within ``config.rti_tolerance`` of p_meet (it violates nothing by more)."""
+        cup is within ``within`` (default ``config.rti_tolerance``) of p_meet (it violates
+        nothing by more)."""
         out = {"x": step.w, "f": step.cost, "lam_g": step.lam_g, "lam_x": step.lam_x}
         stats = {"success": True, "return_status": f"real-time iteration, {step.steps} QP step(s)"}
         stats["iter_count"] = step.steps
-        tolerance = max(self.config.rti_tolerance, self.config.terminal_tolerance_m) * (1 + 1e-9)
+        within = self.config.rti_tolerance if within is None else within
+        tolerance = max(within, self.config.terminal_tolerance_m) * (1 + 1e-9)
         return self.plan_from_solution(
             out, stats, step.solve_s + check_s, p_meet, v_ball, T, backend=self.backend, tolerance=tolerance
         )

@@ -40,6 +40,7 @@ import casadi as ca
 import numpy as np
 
 from lesson_lib.mpc.space_ocp import MeetingOCP
+from lesson_lib.mpc.space_solvers import compiled_function
 
 #: HPIPM's options: "balance" solves a recorded re-plan's QP in 8 interior-point iterations to
 #: 2e-5 of qrqp's step; "speed_abs" (5 iterations) stopped 0.05 rad away, "speed" far off
@@ -68,7 +69,16 @@ class MeetingRTI:
     """Gauss-Newton SQP steps on a ``MeetingOCP`` whose parameters are ``parameters``
     (the module's docstring), each QP solved by HPIPM on the OCP's stage structure."""
 
-    def __init__(self, ocp: MeetingOCP, parameters: ca.MX, n: int, N: int, tolerance: float, max_steps: int):
+    def __init__(
+        self,
+        ocp: MeetingOCP,
+        parameters: ca.MX,
+        n: int,
+        N: int,
+        tolerance: float,
+        max_steps: int,
+        compiled: bool = False,
+    ):
         if max_steps < 1 or not tolerance > 0:
             raise ValueError(f"need max_steps >= 1 and tolerance > 0, got {max_steps} and {tolerance}")
         self.tolerance, self.max_steps = tolerance, max_steps
@@ -85,6 +95,9 @@ class MeetingRTI:
             J_r = ca.jacobian(r, w)
             H = H + 2.0 * weight * ca.mtimes(J_r.T, J_r)
         linearised = ca.Function("rti_lin", [w, parameters], [g, J, ca.gradient(ocp.f, w), H]).expand()
+        g_f = ca.Function("rti_g", [w, parameters], [g, ocp.f]).expand()
+        if compiled:  # C for the two (``space_solvers``): the linearisation was 0.4 ms of a 1-2 ms step
+            linearised, g_f = compiled_function(linearised), compiled_function(g_f)
         if len(ocp.gap_starts) != N or sum(ocp.stage_rows) + 2 * n * N != n_g:
             raise ValueError(f"the OCP's rows are not laid out in {N} stages of {n} joints")
         structure = {"N": N, "nx": [2 * n] * (N + 1), "nu": [n] * N + [0], "ng": list(ocp.stage_rows)}
@@ -104,7 +117,6 @@ class MeetingRTI:
         lba, uba = ca.DM(self.lbg) - g_k, ca.DM(self.ubg) - g_k
         sol = qp(h=H_k, g=grad_k, a=J_k, lba=lba, uba=uba, lbx=ca.DM(self.lbw) - w, ubx=ca.DM(self.ubw) - w)
         w_next = w + sol["x"]
-        g_f = ca.Function("rti_g", [w, parameters], [g, ocp.f]).expand()
         g_next, f_next = g_f(w_next, parameters)
         outputs = [w_next, sol["lam_a"], sol["lam_x"], ca.densify(g_next), f_next]
         self._step = BoundFunction(ca.Function("rti_step", [w, parameters], outputs))
@@ -115,28 +127,34 @@ class MeetingRTI:
         rows = np.concatenate([self.lbg - g, g - self.ubg, self.lbw - w, w - self.ubw])
         return float(max(rows.max(), np.linalg.norm(g[self.terminal_rows]), 0.0))
 
-    def iterate(self, w0: np.ndarray, p: np.ndarray) -> RTIStep:
+    def iterate(
+        self, w0: np.ndarray, p: np.ndarray, max_steps: int | None = None, tolerance: float | None = None
+    ) -> RTIStep:
         """Up to ``max_steps`` QP steps from w0, stopping once the plan violates nothing by
-        more than ``tolerance``; never raises (a failed QP or a non-finite step is a reason)."""
+        more than ``tolerance`` (defaults: the constructor's; the continuation scan,
+        ``space_meeting``, passes its own); never raises (a failed QP or a non-finite step
+        is a reason)."""
         start = time.perf_counter()
+        max_steps = self.max_steps if max_steps is None else max_steps
+        tolerance = self.tolerance if tolerance is None else tolerance
         w = np.array(w0, dtype=float)
         lam_g, lam_x = np.zeros(self.lbg.size), np.zeros(w.size)
         steps, violation, reason, cost = 0, math.inf, "", math.nan
         try:
-            for steps in range(1, self.max_steps + 1):
+            for steps in range(1, max_steps + 1):
                 w, lam_g, lam_x, g, f = self._step(w, p)
                 cost = float(f[0])
                 if not (np.all(np.isfinite(w)) and math.isfinite(cost)):
                     reason = f"the QP of step {steps} gave no finite step"
                     break
                 violation = self.violation(g, w)
-                if violation <= self.tolerance:
+                if violation <= tolerance:
                     break
         except RuntimeError as exc:  # CasADi refused an evaluation: hand the problem to the full solve
             reason = f"the real-time iteration could not be evaluated: {str(exc).splitlines()[-1][:200]}"
-        accepted = not reason and violation <= self.tolerance
+        accepted = not reason and violation <= tolerance
         if not reason and not accepted:
-            reason = f"{steps} step(s) left a constraint violated by {violation:.1e} > {self.tolerance:.0e}"
+            reason = f"{steps} step(s) left a constraint violated by {violation:.1e} > {tolerance:.0e}"
         return RTIStep(w, cost, lam_g, lam_x, steps, violation, accepted, reason, time.perf_counter() - start)
 
 

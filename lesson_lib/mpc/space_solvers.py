@@ -26,6 +26,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -113,15 +114,28 @@ class SpaceNLP(ParametricNLP):
 def compiled_problem(label: str, plugin: str, problem: dict, opts: dict) -> Path:
     """The shared library of the NLP's functions for ``plugin``: generated as C by CasADi,
     compiled by gcc, cached under the hash of the source (compiled only when not yet there)."""
+    interpreted = ca.nlpsol(label, plugin, problem, {**opts, "expand": True})
+    return _compiled(label, interpreted.generate_dependencies)
+
+
+def compiled_function(function: ca.Function) -> ca.Function:
+    """``function`` as C (``Function.generate``) compiled by gcc into the same cache, loaded
+    back as an external Function of the same name, inputs and outputs (the real-time
+    iteration's linearisation, ``space_rti``)."""
+    library = _compiled(function.name(), function.generate)
+    return ca.external(function.name(), str(library))
+
+
+def _compiled(label: str, generate: Any) -> Path:
+    """The cached shared library of the C that ``generate(file name)`` writes."""
     if not compiler_available():
         raise RuntimeError("code generation needs a C compiler (gcc) on PATH")
-    interpreted = ca.nlpsol(label, plugin, problem, {**opts, "expand": True})
     with tempfile.TemporaryDirectory(prefix="space-codegen-") as folder:
         source = Path(folder) / f"{label}.c"
         cwd = os.getcwd()
-        os.chdir(folder)  # generate_dependencies writes into the working directory
+        os.chdir(folder)  # CasADi's generators write into the working directory
         try:
-            interpreted.generate_dependencies(source.name)
+            generate(source.name)
         finally:
             os.chdir(cwd)
         text = source.read_bytes()
