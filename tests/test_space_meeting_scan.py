@@ -21,8 +21,8 @@ LOOP_STOP = 3  # the loop's scan_stop_rising (loop.space_config)
 # a candidate's J(T) by the continuation's two QP steps against the full solve's from the same
 # guess: 2 steps leave it 0.1-2.3 % off on the recorded throws (docs/performance.md)
 CONTINUATION_J_RTOL = 0.03
-# the coarse scan's choice against the thorough one's: throws 0-2 2.5, 2.6 and 0.0 % dearer; on throws 0-19
-# the median 0.2 %, the most 5.3 %
+# the coarse scan's choice against the thorough one's: throws 0-2 2.1, 1.5 and 0.05 % dearer; on throws 0-19
+# the median 0.05 %, the most 3.4 %
 COARSE_J_RTOL = 0.03
 
 
@@ -42,7 +42,8 @@ def thorough_choice(catching_arm, catching_rti):
 
 @pytest.mark.parametrize("index", [0, 1, 2])
 def test_the_coarse_scan_chooses_nearly_as_cheap_a_meeting_in_fewer_solves(catching_arm, catching_fatrop_warm, index):
-    """``coarse_points`` = 6 candidates instead of 12, each solved in full: the chosen J(T)
+    """``coarse_points`` = 6 candidates (cell centres) instead of 12, each solved in full,
+    stopped at the first rise past the minimum: the chosen J(T)
     within 3 % of the thorough scan's (it may be lower: the parabola's refine lands
     elsewhere), its plan on the ball to the OCP's tolerance, in fewer solves."""
     mpc, arm, flight = catching_fatrop_warm, catching_arm, _flight(index)
@@ -98,17 +99,23 @@ def test_a_continuation_that_does_not_get_within_its_tolerance_goes_to_the_full_
     assert plan.solve_s >= taken[0].solve_s
 
 
-def test_the_continuation_scan_chooses_a_meeting_the_re_plans_can_follow(catching_arm, catching_rti, thorough_choice):
-    """The whole continuation scan on throw 0: a meeting whose J(T) is within 3 % of the
-    thorough scan's, its plan brought within the re-plans' ``rti_tolerance`` (1 mm)."""
+@pytest.mark.parametrize("steps, within, j_rtol", [(2, 0.01, CONTINUATION_J_RTOL), (1, 0.05, None)])
+def test_the_continuation_scan_chooses_a_meeting_the_re_plans_can_follow(
+    catching_arm, catching_rti, thorough_choice, monkeypatch, steps, within, j_rtol
+):
+    """The whole continuation scan on throw 0: with its defaults a meeting whose J(T) is
+    within 3 % of the thorough scan's; with candidates taken after a single step up to 5 cm
+    off (their J 4 % dearer), its plan all the same brought within the re-plans'
+    ``rti_tolerance`` (1 mm; the loose candidate was 2 cm off)."""
     arm = catching_arm
-    config = replace(catching_rti.config, scan_stop_rising=LOOP_STOP)
-    steps = choose_meeting(
-        catching_rti, arm, _flight(0), arm.q_start, np.zeros(7), 0.0, config, scan=ScanMethod.CONTINUATION
+    config = replace(
+        catching_rti.config, scan_stop_rising=LOOP_STOP, continuation_steps=steps, continuation_tolerance=within
     )
-    assert steps.feasible and steps.plan.terminal_error <= config.rti_tolerance
-    assert steps.J == pytest.approx(thorough_choice.J, rel=CONTINUATION_J_RTOL)
-    assert any(c.J != t.J for c, t in zip(steps.candidates, thorough_choice.candidates, strict=False))
+    monkeypatch.setattr(catching_rti, "config", config)
+    chosen = choose_meeting(catching_rti, arm, _flight(0), arm.q_start, np.zeros(7), 0.0, scan=ScanMethod.CONTINUATION)
+    assert chosen.feasible and chosen.plan.terminal_error <= config.rti_tolerance
+    assert j_rtol is None or chosen.J == pytest.approx(thorough_choice.J, rel=j_rtol)
+    assert any(c.J != t.J for c, t in zip(chosen.candidates, thorough_choice.candidates, strict=False))
 
 
 def test_the_bound_scans_thoroughly_whatever_the_loops_scan(catching_arm, catching_fatrop_warm):

@@ -50,9 +50,9 @@ SPACE_DECISION_RULES = {"window": SpaceWindowRule, "early": SpaceEarlyRule}
 # --catch every record as with the whole scan but the solve counts; with 2, one bound's meeting
 # moved from J's earlier, lower minimum to its later one
 LOOP_SCAN_STOP_RISING = 3
-# the loop's own scan and re-choice: the coarse scan (6 candidates, not 12) and a re-choice of T every
-# LOOP_RESCAN_EVERY re-plans, not 5 (docs/performance.md: each halves what its part costs, and 100 throws
-# of PANDA_THROWS met and caught as before); the all-knowing bound scans thoroughly all the same
+# the loop's own scan and re-choice: the coarse scan (ScanMethod.COARSE: 6 candidates, not 12) and a
+# re-choice of T every LOOP_RESCAN_EVERY re-plans, not 5 (docs/performance.md: together half the solves,
+# and 100 throws of PANDA_THROWS met and caught as before); the all-knowing bound scans thoroughly
 LOOP_RESCAN_EVERY = 10
 LOOP_MPC = SpaceMPCConfig(
     scan_stop_rising=LOOP_SCAN_STOP_RISING, scan=ScanMethod.COARSE, rescan_every=LOOP_RESCAN_EVERY

@@ -59,8 +59,11 @@ class ScanMethod(str, Enum):
     from its neighbour's plan stretched to its own horizon (``stretched``):
 
     * ``THOROUGH``: ``scan_points`` candidates, the full solve (fatrop) at each;
-    * ``COARSE``: the same on ``coarse_points`` candidates (the parabola's refine has
-      farther neighbours; a second minimum of J(T) between them is missed more often);
+    * ``COARSE``: the same on ``coarse_points`` candidates, stopped once
+      ``coarse_stop_rising`` candidates with plans in a row cost more than the one before
+      (on the coarse grid one rise is already well past the minimum, and the earliest
+      candidates are the ones not in time, whose solves fail slowly); the parabola's
+      refine has farther neighbours, and a second minimum of J(T) is missed more often;
     * ``CONTINUATION``: ``scan_points`` candidates, each after the first by
       ``continuation_steps`` Gauss-Newton QP steps of the real-time iteration
       (``space_rti``), its J(T) taken from their plan once it violates no constraint by
@@ -132,7 +135,8 @@ class SpaceMPCConfig:
     * ``rescan_every``: the receding horizon re-chooses T every this many re-plans, near the
       kept T: at it and ``rechoose_step_s`` (s) either side;
     * ``scan``: how many candidates, and how they are solved (``ScanMethod``: "thorough",
-      "coarse" on ``coarse_points``, "continuation" by ``continuation_steps`` QP steps
+      "coarse" on ``coarse_points``, stopped after ``coarse_stop_rising`` rises (0:
+      never), "continuation" by ``continuation_steps`` QP steps
       accepted within ``continuation_tolerance``, m, rad or rad/s).  The all-knowing
       bound always scans thoroughly (``space_feasibility.BOUND_SCAN``).
 
@@ -181,6 +185,7 @@ class SpaceMPCConfig:
     rti_max_steps: int = 2
     scan: ScanMethod = ScanMethod.THOROUGH
     coarse_points: int = 6
+    coarse_stop_rising: int = 1
     continuation_steps: int = 2
     continuation_tolerance: float = 0.01
 

@@ -121,12 +121,15 @@ def flight_along(prediction: BallPrediction, t: np.ndarray) -> tuple[np.ndarray,
 
 
 def scan_times(
-    config: SpaceMPCConfig, window: tuple[float, float] | None = None, points: int | None = None
+    config: SpaceMPCConfig, window: tuple[float, float] | None = None, points: int | None = None, centred: bool = False
 ) -> np.ndarray:
     """``points`` (default ``scan_points``) candidate times evenly over ``window`` (default
-    ``T_bounds``)."""
+    ``T_bounds``), from its first to its last time; ``centred``: at the centres of ``points``
+    equal cells, lo + (k + 1/2) (hi - lo) / points, half a cell inside either edge (where
+    the reach test passes but the ball is leaving reach, or not yet in time)."""
     lo, hi = config.T_bounds if window is None else window
-    return np.linspace(lo, hi, config.scan_points if points is None else points)
+    n = config.scan_points if points is None else points
+    return lo + (np.arange(n) + 0.5) * (hi - lo) / n if centred else np.linspace(lo, hi, n)
 
 
 def reach_window(
@@ -174,7 +177,9 @@ def choose_meeting(
     window, reason = reach_window(arm, prediction, t_now, config)
     if window is None:
         return MeetingChoice(math.nan, math.nan, None, reason)
-    times = scan_times(config, window, config.coarse_points if method is ScanMethod.COARSE else config.scan_points)
+    coarse = method is ScanMethod.COARSE
+    times = scan_times(config, window, config.coarse_points, centred=True) if coarse else scan_times(config, window)
+    stop_rising = config.coarse_stop_rising if coarse else config.scan_stop_rising
     times = times[reach_verdicts(arm, *flight_along(prediction, t_now + times), config) == "feasible"]
     if times.size == 0:  # a window narrower than the grid: its middle
         times = np.array([0.5 * (window[0] + window[1])])
@@ -193,7 +198,7 @@ def choose_meeting(
             rises, last_J = (rises + 1 if J > last_J else 0), J
         if config.scan_stop_after and misses >= config.scan_stop_after:
             break
-        if config.scan_stop_rising and rises >= config.scan_stop_rising:
+        if stop_rising and rises >= stop_rising:
             break
     choice.candidates.sort(key=lambda c: c.T)
     best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, q_goal, steps)
