@@ -137,3 +137,35 @@ def test_a_scan_method_is_named_or_refused_with_the_choices():
         SpaceMPCConfig(scan="golden")
     with pytest.raises(ValueError, match="continuation_steps"):
         SpaceMPCConfig(continuation_steps=0)
+
+
+def test_the_coarse_candidates_are_the_centres_of_equal_cells():
+    """Half a cell inside either edge of the window: the window's edges are where the reach
+    test passes but a cold solve fails slowly (the ball leaving reach, or not yet in time)."""
+    from lesson_lib.mpc.space_meeting import scan_times
+
+    config = SpaceMPCConfig()
+    centres = scan_times(config, (0.5, 1.1), 6, centred=True)
+    assert np.allclose(centres, [0.55, 0.65, 0.75, 0.85, 0.95, 1.05], atol=1e-12)
+    assert np.allclose(scan_times(config, (0.5, 1.1), 4), [0.5, 0.7, 0.9, 1.1], atol=1e-12)
+
+
+def test_a_planner_told_never_to_re_choose_keeps_its_meeting_time(catching_arm, catching_rti, monkeypatch):
+    """``rescan_every = 0``: every re-plan goes to the kept meeting time, none re-chooses it."""
+    import lesson_lib.mpc.space_meeting as meeting
+
+    config = replace(catching_rti.config, rescan_every=0)
+    planner = meeting.SpaceMeetingPlanner(catching_rti, catching_arm, config)
+    flight, q0 = _flight(0), catching_arm.q_start
+    first = planner.plan(flight, q0, np.zeros(7), 0.0)
+    assert first.feasible
+
+    def never(*args, **kwargs):
+        raise AssertionError("re-chose the meeting time")
+
+    monkeypatch.setattr(meeting, "rechoose_meeting", never)
+    for k in range(1, 6):
+        t = 0.05 * k
+        q, qdot, _ = planner.choice.plan.reference_at(t - planner.t_plan)
+        again = planner.plan(flight, q, qdot, t)
+        assert again.feasible and again.t_meet == first.t_meet

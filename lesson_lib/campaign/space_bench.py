@@ -3,8 +3,12 @@
 Both loops run the same number of throws (the planar arm's of ``WRITE_UP_THROWS`` on its
 defaults, the Panda's of ``PANDA_THROWS``), in passes that take turns, so that the machine's
 noise hits both alike.  Reported per arm: the median and p90 of one OCP solve (the planar
-MPC's solves; the Panda's meeting OCP, its scans counted solve by solve), and the loop's speed,
-simulated seconds per wall-clock second of ``run`` (the Panda's all-knowing bound, a scan
+MPC's solves; the Panda's meeting OCP: the decision's scan, the loop's coarse one
+(``SpaceLoopConfig.mpc.scan``), and the re-choices counted solve by solve, each re-plan one
+solve, a real-time iteration step or the full solve where that is not accepted; the median
+lies where the cheap re-plans and the dearer candidates meet, about half the solves each, so
+the load's noise moves it more than the loop's speed), and the loop's speed, simulated
+seconds per wall-clock second of ``run`` (the Panda's all-knowing bound, a thorough scan
 outside the loop, left out), and per second of this process's processor time (which a loaded
 machine inflates much less: the wall clock waits for a core); then each Panda figure as a
 ratio to the planar one, and the 1-minute load average at the start and the end.  When the

@@ -2,14 +2,15 @@
 bench``.  Lesson 12.
 
 The problems are the ones the loop meets.  For each throw of ``core.panda.PANDA_THROWS`` the
-scan (fatrop) chooses the meeting from the start pose; its plan is then followed and re-planned
-every 50 ms towards the same meeting time (``space_table``'s receding horizon, the
-prediction's error shrinking), each re-plan recorded with its warm start, the shifted last
-plan.  The cold solve at the chosen T (from the arm held still) is recorded too.  Every
-back-end then solves every recorded problem from the same guess, one problem after the other
-with each back-end in turn, so that the ratios come from one run on the same load (the
-machine's load average is recorded at the run's start and end: the wall clock of a loaded
-machine waits for a core, the processor time much less).
+thorough scan (fatrop, ``ScanMethod.THOROUGH``) chooses the meeting from the start pose;
+its plan is then followed and re-planned every 50 ms towards the same meeting time
+(``space_table``'s receding horizon, the prediction's error shrinking), each re-plan
+recorded with its warm start, the shifted last plan.  The cold solve at the chosen T (from
+the arm held still) is recorded too.  Every back-end then solves every recorded problem from
+the same guess, one problem after the other with each back-end in turn, so that the ratios
+come from one run on the same load (the machine's load average is recorded at the run's
+start and end: the wall clock of a loaded machine waits for a core, the processor time much
+less).
 """
 
 from __future__ import annotations

@@ -132,7 +132,7 @@ class SpaceMPCConfig:
     * ``scan_stop_rising``: the scan stops once this many candidates with plans in a row each
       cost more than the one before (0: never): past a minimum of J(T), towards the earlier
       times, which are dearer and then not in time; a second, earlier minimum is not seen;
-    * ``rescan_every``: the receding horizon re-chooses T every this many re-plans, near the
+    * ``rescan_every``: the receding horizon re-chooses T every this many re-plans (0: never), near the
       kept T: at it and ``rechoose_step_s`` (s) either side;
     * ``scan``: how many candidates, and how they are solved (``ScanMethod``: "thorough",
       "coarse" on ``coarse_points``, stopped after ``coarse_stop_rising`` rises (0:

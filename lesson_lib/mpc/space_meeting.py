@@ -9,8 +9,11 @@ and no plan at all where the ball cannot be met in time.  The scan (way (b) of t
 evaluates J on a grid of candidate times inside the window where the ball is within reach,
 one fixed-time solve each, each warm-started from its neighbour's plan stretched in time;
 it keeps the cheapest feasible candidate and refines it once by the vertex of the parabola
-through it and its two neighbours.  The free-time OCP (way (a), ``space_free_time``) looks
-for the same minimum with T a decision variable.
+through it and its two neighbours.  How many candidates, and how each is solved, is
+``SpaceMPCConfig.scan`` (``ScanMethod``): the thorough scan (lesson 12's table and the
+all-knowing bound), the coarse one (the loop's: half the solves), or the continuation (QP
+steps of the real-time iteration from the neighbour's plan).  The free-time OCP (way (a),
+``space_free_time``) looks for the same minimum with T a decision variable.
 
 Neither finds the minimum for sure: for each T the OCP has several local optima (seven joints
 for five conditions: the null space leaves the arm more than one way to hold the cup there),
@@ -355,7 +358,8 @@ class SpaceMeetingPlanner:
         q, qdot = np.asarray(q, dtype=float), np.asarray(qdot, dtype=float)
         kept = self.choice
         T = kept.t_meet - t_now if kept is not None else math.nan
-        scheduled = self.calls % self.config.rescan_every == 0
+        every = self.config.rescan_every
+        scheduled = every > 0 and self.calls % every == 0
         self.calls += 1
         if kept is not None and T < self.freeze_s:
             return kept
