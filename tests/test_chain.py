@@ -164,6 +164,33 @@ def test_pybullets_link_frame_is_single_precision(panda_in_pybullet):
     assert 1e-9 < max(gaps) < 1e-5, max(gaps)
 
 
+def test_link_origins_are_the_chains_partial_products(panda_in_pybullet):
+    """``casadi_link_origins`` (what keeps lesson 12's links above the table) gives each
+    link's frame origin: equal to the published DH table's joint frames to 1e-9 (the DH frame
+    of joint i+1 sits at the URDF's panda_link{i+1} origin), within float32 rounding of
+    PyBullet's URDF link frames, and the tip's column equal to the pose's translation."""
+    client, body, links, movable = panda_in_pybullet
+    chain = KinematicChain.from_urdf(PANDA, "panda_link8", base_pose=_base_pose())
+    names = tuple(f"panda_link{i}" for i in range(1, 9))
+    origins = chain.casadi_link_origins(names)
+    worst_dh = worst_bullet = worst_tip = 0.0
+    for q in RANDOM_Q[:100]:
+        P = np.array(origins(q))
+        dh = np.array([frame[:3, 3] for frame in _dh_frames(q)]).T
+        worst_dh = max(worst_dh, np.abs(P - dh).max())
+        worst_tip = max(worst_tip, np.abs(P[:, -1] - chain.position(q)).max())
+        for j, value in zip(movable, list(q) + [0.0, 0.0], strict=True):
+            p.resetJointState(body, j, value, physicsClientId=client)
+        for column, name in enumerate(names):
+            state = p.getLinkState(body, links[name], computeForwardKinematics=True, physicsClientId=client)
+            worst_bullet = max(worst_bullet, np.abs(P[:, column] - np.array(state[4])).max())
+    assert worst_dh < 1e-9, worst_dh
+    assert worst_tip == 0.0, worst_tip
+    assert worst_bullet < 1e-5, worst_bullet
+    with pytest.raises(ValueError, match="does not pass through"):
+        chain.casadi_link_origins(("panda_hand",))
+
+
 def test_the_jacobian_is_the_derivative_of_the_pose():
     """Its linear rows equal CasADi's derivative of the position, and its angular rows
     give Rdot R^T by finite differences (to the differences' own error)."""

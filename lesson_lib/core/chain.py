@@ -91,24 +91,44 @@ class KinematicChain:
     # ------------------------------------------------------------------ the symbolic product
     @cached_property
     def _graph(self) -> dict[str, Any]:
-        """T(q), and each moving joint's world axis and origin, as CasADi SX expressions."""
+        """T(q), each moving joint's world axis and origin, and each link's frame (the pose
+        after the joint whose child it is), as CasADi SX expressions."""
         import casadi as ca
 
         q = ca.SX.sym("q", self.dof)
         pose = ca.SX(ca.DM(self.base_pose))
-        axes, origins, i = [], [], 0
+        axes, origins, links, i = [], [], {}, 0
         for joint in self.joints:
             pose = ca.mtimes(pose, ca.DM(joint.origin))
-            if joint.kind == "fixed":
-                continue
-            axis = np.asarray(joint.axis, dtype=float)
-            axis = axis / np.linalg.norm(axis)
-            axes.append(ca.mtimes(pose[:3, :3], ca.DM(axis)))
-            origins.append(pose[:3, 3])
-            pose = ca.mtimes(pose, joint_motion(joint.kind, axis, q[i]))
-            i += 1
+            if joint.kind != "fixed":
+                axis = np.asarray(joint.axis, dtype=float)
+                axis = axis / np.linalg.norm(axis)
+                axes.append(ca.mtimes(pose[:3, :3], ca.DM(axis)))
+                origins.append(pose[:3, 3])
+                pose = ca.mtimes(pose, joint_motion(joint.kind, axis, q[i]))
+                i += 1
+            links[joint.child] = pose
         pose = ca.mtimes(pose, ca.DM(self.tip_offset))
-        return {"q": q, "pose": pose, "axes": axes, "origins": origins}
+        return {"q": q, "pose": pose, "axes": axes, "origins": origins, "links": links}
+
+    @property
+    def links(self) -> tuple[str, ...]:
+        """The links the chain passes through after its base, in order (the tip last)."""
+        return tuple(joint.child for joint in self.joints)
+
+    def casadi_link_origins(self, links: tuple[str, ...]) -> Any:
+        """``casadi.Function`` "link_origins": q -> the world positions (3 x len(links)) of
+        the named links' frames, the partial products B O_1 M_1(q_1) ... up to each link,
+        read off the same graph as the tip's pose.  Raises for a link the chain does not
+        pass through."""
+        import casadi as ca
+
+        g = self._graph
+        missing = [link for link in links if link not in g["links"]]
+        if missing:
+            raise ValueError(f"the chain to {self.tip!r} does not pass through {missing}; it has {list(self.links)}")
+        columns = [g["links"][link][:3, 3] for link in links]
+        return ca.Function("link_origins", [g["q"]], [ca.horzcat(*columns)], ["q"], ["P"])
 
     def casadi_pose(self) -> Any:
         """``casadi.Function`` "pose": q (dof) -> the tip's 4x4 pose in the world."""

@@ -48,7 +48,6 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from lesson_lib.core.chain import joint_motion
 from lesson_lib.core.dynamics import double_integrator_step
 from lesson_lib.core.panda import CUP_DEPTH
 from lesson_lib.mpc.space_config import JointBoxes, SpaceMPCConfig
@@ -127,22 +126,13 @@ def clearance_function(
 
 def link_height_function(chain: Any, links: tuple[str, ...] = LINK_HEIGHT_LINKS) -> ca.Function | None:
     """q -> the world heights z of the origins of ``links`` along a ``core.chain`` chain (the
-    same product of the joints' transforms as the cup's pose, read off where each named link
-    starts); None when the chain names none of them (another arm: only the cup is kept up)."""
-    joints = getattr(chain, "joints", None)
-    if joints is None or not any(joint.child in links for joint in joints):
+    chain's own partial products of the joints' transforms, ``casadi_link_origins``, row z);
+    None when the chain passes through none of them (another arm: only the cup is kept up)."""
+    present = tuple(link for link in getattr(chain, "links", ()) if link in links)
+    if not present:
         return None
     q = ca.SX.sym("q", chain.dof)
-    pose, i, heights = ca.SX(ca.DM(chain.base_pose)), 0, []
-    for joint in joints:
-        pose = ca.mtimes(pose, ca.DM(joint.origin))
-        if joint.kind != "fixed":
-            axis = np.asarray(joint.axis, dtype=float)
-            pose = ca.mtimes(pose, joint_motion(joint.kind, axis / np.linalg.norm(axis), q[i]))
-            i += 1
-        if joint.child in links:
-            heights.append(pose[2, 3])
-    return ca.Function("link_heights", [q], [ca.vertcat(*heights)])
+    return ca.Function("link_heights", [q], [chain.casadi_link_origins(present)(q)[2, :].T])
 
 
 def cup_velocity_function(pose: ca.Function, n: int) -> ca.Function:
