@@ -6,6 +6,7 @@ A Panda throw takes seconds, so the campaigns here are three throws long."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import subprocess
 import sys
@@ -237,3 +238,41 @@ def test_the_pandas_solver_given_with_the_planar_arm_is_refused_in_one_line(tmp_
     assert proc.returncode == 2 and len(lines) == 1, proc.stderr
     assert "argument --space-backend: ipopt is the Panda's solver; add --arm panda" in lines[0]
     assert not list(tmp_path.iterdir())
+
+
+def test_degrade_with_the_panda_runs_lesson_10s_worlds_on_the_same_throws(tmp_path):
+    """``degrade --arm panda``: the ideal world, each of lesson 10's effects alone without and
+    with its compensation, then all four, as the planar table has them, on the Panda's
+    configuration of ``--policy``: each row's part on (a 60 Hz camera 30 ms late, 30 ms of
+    latency, drag with the drag estimator when compensated, torque motors with feed-forward
+    when compensated), the compensated "all four" the ``--world real`` world but for its
+    measured latency; one row a world in the table and in ``--json``."""
+    from lesson_lib.campaign.tables import degradation_configs
+    from lesson_lib.cli.main import build_parser
+    from lesson_lib.cli.space_command import space_config, space_degradation
+    from lesson_lib.loop.space_config import SpaceLoopConfig
+
+    argv = ["degrade", "--arm", "panda", "--n", "1"]
+    assert "policy early" in space_degradation(build_parser().parse_args(argv))[1]
+    base = space_config(build_parser().parse_args(["campaign", "--arm", "panda"]))[0]
+    rows = dict(degradation_configs(base))
+    assert isinstance(base, SpaceLoopConfig) and rows["ideal world"] == base
+    camera = rows["60 Hz camera, 30 ms delay, compensated"].camera
+    assert camera.rate_hz == 60.0 and camera.delay_s == 0.03 and camera.frame_time == "capture"
+    assert rows["30 ms compute latency, uncompensated"].latency.handling == "from-start"
+    drag_on = rows["air drag on the ball, compensated"]
+    assert drag_on.drag is not None and drag_on.estimator == "drag"
+    assert rows["air drag on the ball, uncompensated"].estimator == "kalman"
+    assert rows["torque-limited motors, compensated"].motors.feedforward is True
+    assert rows["torque-limited motors, uncompensated"].motors.feedforward is False
+    real = space_config(build_parser().parse_args(["campaign", "--arm", "panda", "--world", "real"]))[0]
+    everything = rows["all four, compensated"]
+    assert dataclasses.replace(everything, latency=real.latency) == real
+    assert everything.latency.seconds == 0.03 and not everything.latency.measured
+
+    out = tmp_path / "rows.json"
+    proc = run([*argv, "--quiet", "--json", str(out)], tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    table = [line.split(" | ")[0][2:] for line in proc.stdout.splitlines() if line.startswith("| ")]
+    assert table == ["world", *rows], proc.stdout
+    assert [r["policy"] for r in json.loads(out.read_text())] == list(rows)

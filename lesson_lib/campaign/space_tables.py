@@ -1,8 +1,9 @@
 """The Panda's ablation table (``compare --arm panda``, lesson 12): the same throws of
 ``PANDA_THROWS`` and the same noise under each policy, one row each, as ``tables`` has it for
-the planar arm.  A row is the policy's campaign summary (``space_campaign.SpaceSummary``): of
-the throws the all-knowing controller could meet, the share intercepted; with catching, the
-share of the attempts caught; the skips the truth contradicts; the OCP's solve times."""
+the planar arm; ``degrade --arm panda`` fills the same rows with lesson 10's worlds.  A row is
+the policy's campaign summary (``space_campaign.SpaceSummary``): of the throws the all-knowing
+controller could meet, the share intercepted; with catching, the share of the attempts caught;
+the skips the truth contradicts; the OCP's solve times."""
 
 from __future__ import annotations
 
@@ -50,10 +51,11 @@ def _ms(x: float | None) -> str:
     return "-" if x is None else f"{x:.1f}"
 
 
-def format_space_comparison(rows: Sequence[SpacePolicyRow]) -> str:
-    """The rows as a Markdown table (the catch column only if a row attempted a catch)."""
+def format_space_comparison(rows: Sequence[SpacePolicyRow], first: str = "policy") -> str:
+    """The rows as a Markdown table (the catch column only if a row attempted a catch); its
+    first column is headed ``first`` (the rows' labels: policies, or ``degrade``'s worlds)."""
     catching = any(row.summary.catches for row in rows)
-    header = ["policy", "intercepted", "of those the all-knowing could meet", "errors", "skips the truth contradicts"]
+    header = [first, "intercepted", "of those the all-knowing could meet", "errors", "skips the truth contradicts"]
     header += ["caught of the attempts"] * catching + ["solve ms median / p90", "wall s"]
     lines = []
     for row in rows:

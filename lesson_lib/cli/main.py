@@ -37,6 +37,7 @@ from lesson_lib.cli.space_command import (
     run_space_campaign_command,
     run_space_demo,
     space_comparison,
+    space_degradation,
 )
 from lesson_lib.cli.world_options import add_world_options, world_config
 from lesson_lib.core.files import save_output
@@ -83,6 +84,8 @@ def _degrade(args: argparse.Namespace) -> int:
     from lesson_lib.campaign import degradation_table, format_degradation
     from lesson_lib.loop.config import LoopConfig, with_policy
 
+    if args.arm == "panda":
+        return _table("degrade", *space_degradation(args), args.json)
     config = with_policy(LoopConfig(backend=args.backend), args.policy)
     return _table(
         "degrade",
@@ -266,6 +269,7 @@ def build_parser() -> argparse.ArgumentParser:
     deg.add_argument("--backend", choices=sorted(BACKENDS), default=DEFAULT_BACKEND)
     deg.add_argument("--json", type=output_file, help="write the table's rows to this file")
     deg.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_arm_options(deg)
     deg.set_defaults(func=_degrade, parser=deg)
 
     catches = sub.add_parser(

@@ -1,4 +1,4 @@
-"""``demo --arm panda`` and ``campaign --arm panda``: the Panda of lesson 12 on the command line.
+"""``--arm panda`` for ``demo``, ``campaign``, ``compare``, ``degrade`` and ``bench``: lesson 12 on the command line.
 
 The planar options are read as they are (``world_options.world_config`` builds the planar
 ``LoopConfig``) and carried over to the Panda's ``SpaceLoopConfig`` part by part: the camera,
@@ -61,9 +61,6 @@ def space_backend(args: argparse.Namespace) -> str:
 
 def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
     """The Panda's SpaceLoopConfig from the command line, and what was not carried over."""
-    from lesson_lib.control.rules import EarlyRule
-    from lesson_lib.control.space_interceptor import SpaceEarlyRule, SpaceWindowRule
-    from lesson_lib.loop.space_config import SPACE_ESTIMATORS, SpaceLoopConfig
     from lesson_lib.mpc.backends import DEFAULT_BACKEND
     from lesson_lib.sensing.vision import StereoCameraConfig
 
@@ -78,6 +75,17 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
             "argument --camera: the stereo cameras are placed for the planar arm's throws (lesson 13); "
             "with --arm panda use the noisy-truth camera (leave --camera out, or give --camera-rate)"
         )
+    return space_config_from(planar, space_backend(args))
+
+
+def space_config_from(planar: object, backend: str) -> tuple[object, list[str]]:
+    """The Panda's SpaceLoopConfig carrying over a planar ``LoopConfig``'s parts (camera,
+    latency, drag, motors, the catcher, the estimator, the decision rule), solved by
+    ``backend``; and what was not carried over."""
+    from lesson_lib.control.rules import EarlyRule
+    from lesson_lib.control.space_interceptor import SpaceEarlyRule, SpaceWindowRule
+    from lesson_lib.loop.space_config import SPACE_ESTIMATORS, SpaceLoopConfig
+
     dropped = []
     estimator = planar.estimator
     assert estimator in SPACE_ESTIMATORS, estimator
@@ -95,7 +103,7 @@ def space_config(args: argparse.Namespace) -> tuple[object, list[str]]:
         catching=planar.catching is not None,
         estimator=estimator,
         decision=decision,
-        backend=space_backend(args),
+        backend=backend,
     )
     return config, dropped
 
@@ -161,6 +169,27 @@ def space_comparison(args: argparse.Namespace) -> tuple[Callable[[], list], str,
     configs = space_policy_configs(args)
     header = f"{args.n} Panda throws, campaign seed {args.seed}, the same noise for every policy"
     return lambda: compare_space_policies(args.n, args.seed, configs, args.workers), header, format_space_comparison
+
+
+def space_degradation(args: argparse.Namespace) -> tuple[Callable[[], list], str, Callable[[list], str]]:
+    """``degrade --arm panda``: the same throws of ``PANDA_THROWS`` and noise in the ideal
+    world, with each of lesson 10's effects alone (uncompensated, compensated) and with all
+    four (``campaign.tables.degradation_configs`` on the Panda's configuration of ``--policy``),
+    the table's header and its format, for ``main._table``."""
+    from lesson_lib.campaign.space_tables import compare_space_policies, format_space_comparison
+    from lesson_lib.campaign.tables import degradation_configs
+    from lesson_lib.loop.config import LoopConfig, with_policy
+
+    if args.backend != LoopConfig.backend:
+        args.parser.error(f"argument --backend: {args.backend} is the planar arm's MPC; add --space-backend")
+    config, _ = space_config_from(with_policy(LoopConfig(), args.policy), space_backend(args))
+    rows = degradation_configs(config)
+    header = f"{args.n} Panda throws, campaign seed {args.seed}, policy {args.policy}, the same noise in every row"
+
+    def run() -> list:
+        return compare_space_policies(args.n, args.seed, rows, args.workers)
+
+    return run, header, lambda table: format_space_comparison(table, first="world")
 
 
 def run_space_bench(args: argparse.Namespace) -> int:
