@@ -110,6 +110,19 @@ class SpaceNLP(ParametricNLP):
         self._bind_buffers()
 
 
+def write_dependencies(solver: ca.Function, source: Path) -> None:
+    """The C source of what ``solver.generate_dependencies`` writes (the NLP's oracle and every
+    function the solver derived from it: cost, constraints, gradients, Jacobian, Hessian),
+    written to ``source`` in any folder.  generate_dependencies itself takes a bare file name
+    and writes into the working directory; changing that directory would move every other
+    thread's relative paths with it."""
+    generator = ca.CodeGenerator(source.name)
+    generator.add(solver.oracle())
+    for name in solver.get_function():
+        generator.add(solver.get_function(name))
+    generator.generate(f"{source.parent}{os.sep}")
+
+
 def compiled_problem(label: str, plugin: str, problem: dict, opts: dict) -> Path:
     """The shared library of the NLP's functions for ``plugin``: generated as C by CasADi,
     compiled by gcc, cached under the hash of the source (compiled only when not yet there)."""
@@ -118,12 +131,7 @@ def compiled_problem(label: str, plugin: str, problem: dict, opts: dict) -> Path
     interpreted = ca.nlpsol(label, plugin, problem, {**opts, "expand": True})
     with tempfile.TemporaryDirectory(prefix="space-codegen-") as folder:
         source = Path(folder) / f"{label}.c"
-        cwd = os.getcwd()
-        os.chdir(folder)  # generate_dependencies writes into the working directory
-        try:
-            interpreted.generate_dependencies(source.name)
-        finally:
-            os.chdir(cwd)
+        write_dependencies(interpreted, source)
         text = source.read_bytes()
         key = hashlib.sha256(text + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:16]
         library = codegen_cache() / f"{label}_{key}.so"
