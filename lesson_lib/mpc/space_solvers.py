@@ -25,8 +25,8 @@ import os
 import shutil
 import subprocess
 import tempfile
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -111,33 +111,49 @@ class SpaceNLP(ParametricNLP):
         self._bind_buffers()
 
 
+def write_dependencies(solver: ca.Function, source: Path) -> None:
+    """The C source of what ``solver.generate_dependencies`` writes (the NLP's oracle and every
+    function the solver derived from it: cost, constraints, gradients, Jacobian, Hessian),
+    written to ``source`` in any folder.  generate_dependencies itself takes a bare file name
+    and writes into the working directory; changing that directory would move every other
+    thread's relative paths with it."""
+    generator = ca.CodeGenerator(source.name)
+    generator.add(solver.oracle())
+    for name in solver.get_function():
+        generator.add(solver.get_function(name))
+    generator.generate(f"{source.parent}{os.sep}")
+
+
 def compiled_problem(label: str, plugin: str, problem: dict, opts: dict) -> Path:
     """The shared library of the NLP's functions for ``plugin``: generated as C by CasADi,
     compiled by gcc, cached under the hash of the source (compiled only when not yet there)."""
+    if not compiler_available():
+        raise RuntimeError("code generation needs a C compiler (gcc) on PATH")
     interpreted = ca.nlpsol(label, plugin, problem, {**opts, "expand": True})
-    return _compiled(label, interpreted.generate_dependencies)
+    return _compiled(label, lambda source: write_dependencies(interpreted, source))
 
 
 def compiled_function(function: ca.Function) -> ca.Function:
-    """``function`` as C (``Function.generate``) compiled by gcc into the same cache, loaded
-    back as an external Function of the same name, inputs and outputs (the real-time
-    iteration's linearisation, ``space_rti``)."""
-    library = _compiled(function.name(), function.generate)
+    """``function`` as C compiled by gcc into the same cache, loaded back as an external
+    Function of the same name, inputs and outputs (the real-time iteration's linearisation,
+    ``space_rti``)."""
+
+    def write(source: Path) -> None:  # into source's folder, not the working directory (write_dependencies)
+        generator = ca.CodeGenerator(source.name)
+        generator.add(function)
+        generator.generate(f"{source.parent}{os.sep}")
+
+    library = _compiled(function.name(), write)
     return ca.external(function.name(), str(library))
 
 
-def _compiled(label: str, generate: Any) -> Path:
-    """The cached shared library of the C that ``generate(file name)`` writes."""
+def _compiled(label: str, write: Callable[[Path], None]) -> Path:
+    """The cached shared library of the C that ``write(source)`` writes."""
     if not compiler_available():
         raise RuntimeError("code generation needs a C compiler (gcc) on PATH")
     with tempfile.TemporaryDirectory(prefix="space-codegen-") as folder:
         source = Path(folder) / f"{label}.c"
-        cwd = os.getcwd()
-        os.chdir(folder)  # CasADi's generators write into the working directory
-        try:
-            generate(source.name)
-        finally:
-            os.chdir(cwd)
+        write(source)
         text = source.read_bytes()
         key = hashlib.sha256(text + " ".join(COMPILER_FLAGS).encode()).hexdigest()[:16]
         library = codegen_cache() / f"{label}_{key}.so"
