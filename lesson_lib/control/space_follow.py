@@ -51,11 +51,12 @@ def braking_reference(
 
 
 class PlanFollower:
-    """The plan being followed (any plan with ``T`` and ``reference_at(t)``, a ``SpacePlan``)
-    from the time it started, or a pose held at rest."""
+    """The plan being followed (any plan with ``T``, ``reference_at(t)`` and ``position_at(t)``,
+    a ``SpacePlan``) from the time it started, or a pose held at rest."""
 
     def __init__(self, q_hold: np.ndarray, qdot_max: np.ndarray, qddot_max: np.ndarray, dt: float, brake_s: float):
         self.v_max = COMMAND_MARGIN * np.asarray(qdot_max, dtype=float)
+        self._v_min = -self.v_max
         self.a_max = np.asarray(qddot_max, dtype=float)
         self.dt, self.brake_s = dt, brake_s
         self.hold(q_hold)
@@ -69,6 +70,7 @@ class PlanFollower:
     def follow(self, plan: Any, t0: float) -> None:
         """Follow ``plan`` from time t0 (s, the simulation's clock)."""
         self.plan, self.t0 = plan, float(t0)
+        self._stop: float | None = None  # the plan's braking time, once asked for
 
     def reference(self, t: float) -> Reference:
         """The plan's (q, qdot, qddot) at t; after its end, braking; without a plan, the hold."""
@@ -80,7 +82,23 @@ class PlanFollower:
             return Reference(*self.plan.reference_at(s))
         return braking_reference(self.plan.q[-1], self.plan.qdot[-1], self.a_max, s - self.plan.T, self.brake_s)
 
+    def position(self, t: float) -> np.ndarray:
+        """``reference(t).q`` alone, the same numbers (the velocity motors' per-step query):
+        the plan's ``position_at``, the braking's q with its stop time found once a plan."""
+        plan = self.plan
+        if plan is None:
+            return self.q_hold.copy()
+        s = t - self.t0
+        if s <= plan.T:
+            return plan.position_at(s)
+        v0 = plan.qdot[-1]
+        if self._stop is None:
+            self._stop = braking_time(v0, self.a_max, self.brake_s)
+        stop = self._stop
+        s = min(max(float(s - plan.T), 0.0), stop)
+        return plan.q[-1] + v0 * (s - 0.5 * s * s / stop)
+
     def velocity_command(self, t: float, q: np.ndarray) -> np.ndarray:
         """qdot_cmd = (q_ref(t + dt) - q) / dt, clipped to +-1.1 qdot_max."""
-        q_next = self.reference(t + self.dt).q
-        return np.clip((q_next - np.asarray(q, dtype=float)) / self.dt, -self.v_max, self.v_max)
+        q_next = self.position(t + self.dt)
+        return np.minimum(np.maximum((q_next - np.asarray(q, dtype=float)) / self.dt, self._v_min), self.v_max)

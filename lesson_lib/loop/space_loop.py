@@ -186,13 +186,16 @@ class SpaceLoop:
         world = self.world
         q, self._qdot = world.joint_state()
         ball, ghost = world.ball_position(), world.ghost_position()
-        cup, rotation = world.cup_pose()
+        judge = self.judge
+        if judge is not None:
+            cup, rotation = world.cup_pose()
+        else:  # the cup's rotation is the judge's alone
+            cup = world.cup_position()
         ep.t.append(world.time)
         ep.q.append(q)
         ep.cup.append(cup)
         ep.ball.append(ball)
-        self.referee.watch(world.time, ghost, cup, q, world.arm_touches_table())
-        judge = self.judge
+        self.referee.watch(world.time, ghost, cup, q, world.arm_touches_table_at(q))
         if judge is not None:
             touching = world.ball_touches_cup()
             rel = judge.track(world.ball_velocity(), world.cup_velocity())

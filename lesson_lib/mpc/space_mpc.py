@@ -89,14 +89,38 @@ class SpacePlan:
             return self.q[-1].copy(), self.qdot[-1].copy(), np.zeros_like(self.qddot[-1])
         return q, qdot, self.qddot[k].copy()
 
+    def position_at(self, t: float) -> np.ndarray:
+        """``reference_at(t)``'s q alone (the velocity motors' per-step query), the same numbers:
+        q_k + qdot_k tau + u_k tau^2 / 2 in the node k that holds t, q_N from T on."""
+        t = min(max(float(t), 0.0), self.T)
+        if t >= self.T:
+            return self.q[-1].copy()
+        dt = self.T / self.N
+        k = min(int(t / dt), self.N - 1)
+        tau = t - k * dt
+        return self.q[k] + self.qdot[k] * tau + 0.5 * self.qddot[k] * tau**2
+
+    def references_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``reference_at`` at many times at once (row i at times[i]), the same numbers: each
+        time clamped to [0, T], its node k and tau = t - k dt, held at the last node from T on."""
+        t = np.minimum(np.maximum(np.asarray(times, dtype=float).reshape(-1), 0.0), self.T)
+        dt = self.T / self.N
+        k = np.minimum((t / dt).astype(int), self.N - 1)
+        tau = (t - k * dt)[:, None]
+        q, qdot = double_integrator_step(self.q[k], self.qdot[k], self.qddot[k], tau)
+        u = self.qddot[k]
+        end = t >= self.T
+        q[end], qdot[end], u[end] = self.q[-1], self.qdot[-1], 0.0
+        return q, qdot, u
+
     def shifted(self, elapsed: float, q0: np.ndarray, qdot0: np.ndarray, T: float) -> np.ndarray:
         """A warm start for a horizon T that starts ``elapsed`` into this plan: the plan
         re-sampled at the new nodes, its first state replaced by the measured one."""
         t_nodes = elapsed + np.linspace(0.0, T, self.N + 1)
-        states = [self.reference_at(t) for t in t_nodes]
-        X = np.array([np.concatenate([q, qdot]) for q, qdot, _ in states])
+        q, qdot, _ = self.references_at(t_nodes)
+        X = np.hstack([q, qdot])
         X[0] = np.concatenate([q0, qdot0])
-        U = np.array([self.reference_at(t + 0.5 * T / self.N)[2] for t in t_nodes[:-1]])
+        U = self.references_at(t_nodes[:-1] + 0.5 * T / self.N)[2]
         return pack(X, U)
 
 

@@ -34,6 +34,10 @@ from lesson_lib.core.robot import BALL_URDF, urdf_path
 from lesson_lib.world.sim import IDEAL_MOTOR_FORCE, World, pb
 
 SPACE_MOTORS = ("velocity", "torque")
+#: how far the table's clearance query looks (m), and the room the motion bound must leave
+#: (m) before the exact test is asked again (PyBullet's distances err by far less)
+CLEARANCE_REACH_M = 0.3
+CLEARANCE_SLACK_M = 0.01
 
 
 class SpaceWorld(World):
@@ -91,6 +95,36 @@ class SpaceWorld(World):
             pb.setCollisionFilterGroupMask(self.ball, -1, 0, 0, physicsClientId=c)
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
         self._prepare_stepping(max_force)
+        self._reach = self._link_reach(infos)
+        self._clear_q: np.ndarray | None = None  # the joints when the links' clearances were measured
+        self._clear_d = np.zeros(0)
+
+    def _link_reach(self, infos: list) -> np.ndarray:
+        """R (joints x links >= 1): R_ji bounds the distance from joint j's axis to any point of
+        link i's collision shapes (0 when j does not move i), so that from q_a to q_b no point
+        of link i moves further than sum_j |qb_j - qa_j| R_ji.  R_ji = r_i + the link frames'
+        distances along the chain from joint j to link i (each fixed in its parent's frame),
+        r_i the farthest corner of the link's bounding box (PyBullet's, with its margin) from
+        the link's frame, measured at the pose the arm is in now."""
+        c = self.client
+        n_links = len(infos)
+        origin = {-1: np.array(pb.getBasePositionAndOrientation(self.robot, physicsClientId=c)[0])}
+        for link in range(n_links):
+            state = pb.getLinkState(self.robot, link, computeForwardKinematics=True, physicsClientId=c)
+            origin[link] = np.array(state[4])
+        parent = {info[0]: info[16] for info in infos}
+        reach = np.zeros((len(self.joints), n_links - 1))
+        for i in range(1, n_links):
+            lo, hi = (np.array(v) for v in pb.getAABB(self.robot, i, physicsClientId=c))
+            corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+            radius = float(np.max(np.linalg.norm(corners - origin[i], axis=1)))
+            along, link = radius, i
+            while link >= 0:  # up the chain: joint ``link`` moves link i
+                if link in self.joints:
+                    reach[self.joints.index(link), i - 1] = along
+                along += float(np.linalg.norm(origin[link] - origin[parent[link]]))
+                link = parent[link]
+        return reach * (1.0 + 1e-6) + 1e-6
 
     def _static_box(self, centre: Sequence[float], half: Sequence[float]) -> int:
         c = self.client
@@ -113,6 +147,12 @@ class SpaceWorld(World):
     def reset(self, q: np.ndarray, ball: BallState, qdot: np.ndarray | None = None) -> None:
         """The arm at q (at rest unless qdot is given), the ball in its state; t = 0."""
         super().reset(q, ball, np.zeros(self.dof) if qdot is None else np.asarray(qdot, dtype=float))
+        self._clear_q = None
+
+    def cup_position(self) -> np.ndarray:
+        """``cup_pose()``'s centre alone (the loop's per-step read when nobody judges a catch)."""
+        state = pb.getLinkState(self.robot, self.cup_link, computeForwardKinematics=True, physicsClientId=self.client)
+        return np.array(state[4])
 
     def cup_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """The cup's opening: its centre (world, m) and its rotation (3x3; column 2 points out)."""
@@ -142,3 +182,25 @@ class SpaceWorld(World):
                 if point[3] >= 1:  # link index on the robot: panda_link0 (-1) stands on the table
                     return True
         return False
+
+    def arm_touches_table_at(self, q: np.ndarray) -> bool:
+        """``arm_touches_table()``, the same answer, for the arm at joints q (the loop's
+        per-step test): PyBullet is asked only when the arm may have come near.  A query out
+        to ``CLEARANCE_REACH_M`` measures each link's clearance d_i from the table and the
+        floor; while sum_j |q_j - q_j(then)| R_ji (``_link_reach``: how far any point of link i
+        can have moved since) stays under d_i - ``CLEARANCE_SLACK_M`` for every link, no link
+        can touch them, and the answer is no.  Within the slack: the exact test."""
+        q = np.asarray(q, dtype=float)
+        if self._clear_q is not None and bool(np.all(np.abs(q - self._clear_q) @ self._reach < self._clear_d)):
+            return False
+        c = self.client
+        d = np.full(self._reach.shape[1], CLEARANCE_REACH_M)
+        for body in (self.table_body, self.floor):
+            for point in pb.getClosestPoints(self.robot, body, CLEARANCE_REACH_M, physicsClientId=c):
+                if point[3] >= 1:
+                    d[point[3] - 1] = min(d[point[3] - 1], point[8])
+        if bool(np.all(d > CLEARANCE_SLACK_M)):
+            self._clear_q, self._clear_d = q.copy(), d - CLEARANCE_SLACK_M
+            return False
+        self._clear_q = None
+        return self.arm_touches_table()
