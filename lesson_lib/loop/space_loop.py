@@ -185,7 +185,8 @@ class SpaceLoop:
     def _record(self, ep: SpaceEpisode) -> None:
         world = self.world
         q, self._qdot = world.joint_state()
-        ball, ghost = world.ball_position(), world.ghost_position()
+        ball = world.ball_position()
+        ghost = ball if world.ghost is None else world.ghost_position()  # without catching the ball is its own ghost
         judge = self.judge
         if judge is not None:
             cup, rotation = world.cup_pose()

@@ -191,7 +191,7 @@ class SpaceWorld(World):
         can have moved since) stays under d_i - ``CLEARANCE_SLACK_M`` for every link, no link
         can touch them, and the answer is no.  Within the slack: the exact test."""
         q = np.asarray(q, dtype=float)
-        if self._clear_q is not None and bool(np.all(np.abs(q - self._clear_q) @ self._reach < self._clear_d)):
+        if self._clear_q is not None and (np.abs(q - self._clear_q) @ self._reach < self._clear_d).all():
             return False
         c = self.client
         d = np.full(self._reach.shape[1], CLEARANCE_REACH_M)
