@@ -8,8 +8,9 @@ import numpy as np
 import pybullet as pb
 import pytest
 
+from lesson_lib.control.space_flight import drag_steps
 from lesson_lib.control.space_follow import PlanFollower, braking_reference
-from lesson_lib.core.ballistics import BallState
+from lesson_lib.core.ballistics import PHYSICS_DT, BallState, step_with_drag
 from lesson_lib.core.panda import PANDA_LIMITS, PANDA_START_POSE, PANDA_THROWS
 from lesson_lib.mpc.space_mpc import SpacePlan
 from lesson_lib.mpc.space_ocp import pack
@@ -195,3 +196,20 @@ def test_the_cup_and_the_ghost_reads_are_the_full_reads(panda_world):
         np.testing.assert_array_equal(world.cup_position(), world.cup_pose()[0])
         assert world.ghost is None
         np.testing.assert_array_equal(world.ghost_position(), world.ball_position())
+
+
+def test_a_drag_flight_in_floats_is_step_with_drags(rng):
+    """drag_steps gives the positions and velocities step_with_drag's NumPy steps give, to the
+    bit, over whole flights (a DragFlight is 721 of them) from states slow and fast."""
+    for _ in range(40):
+        s0 = np.concatenate([rng.normal(0, 2, 3), rng.normal(0, 1, 3) * rng.choice([0.01, 1.0, 8.0])])
+        k = float(rng.uniform(0.0, 0.1))
+        P, V = drag_steps(s0, k, PHYSICS_DT, 721)
+        p, v = s0[None, :3], s0[None, 3:]
+        expected_P, expected_V = [p[0]], [v[0]]
+        for _ in range(720):
+            p, v = step_with_drag(p, v, PHYSICS_DT, k)
+            expected_P.append(p[0])
+            expected_V.append(v[0])
+        np.testing.assert_array_equal(P, np.array(expected_P))
+        np.testing.assert_array_equal(V, np.array(expected_V))

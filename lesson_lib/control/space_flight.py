@@ -17,16 +17,35 @@ same in both models; drag moves the mean).
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
 
-from lesson_lib.core.ballistics import PHYSICS_DT, step_with_drag
+from lesson_lib.core.ballistics import GRAVITY, PHYSICS_DT
 from lesson_lib.core.scenarios import GRAVITY_PRIOR_STD
 from lesson_lib.estimation.fit import TrajectoryFit, fit_trajectory
 from lesson_lib.mpc.space_meeting import BallisticFlight
 
 HORIZON_S = 3.0  # a drag flight is stepped this far past its state's time
+
+
+def drag_steps(s0: np.ndarray, k: float, dt: float, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Positions and velocities (n, 3) of a ball in air from s0 = (p0, v0), stepped n - 1 times
+    as ``ballistics.step_with_drag`` steps it, v += (g - k |v| v) dt, p += v dt: the same
+    numbers, in plain floats (a flight is 720 steps, a NumPy call on a 3-vector each cost more
+    than the arithmetic).  |v|^2 is summed as ``step_with_drag``'s ``einsum`` sums it,
+    (vx^2 + vz^2) + vy^2 (``tests/test_space_hot_path.py`` holds the two to the bit)."""
+    px, py, pz, vx, vy, vz = (float(c) for c in s0)
+    gx, gy, gz = (float(g) for g in GRAVITY)
+    P, V = [(px, py, pz)], [(vx, vy, vz)]
+    for _ in range(n - 1):
+        c = k * math.sqrt((vx * vx + vz * vz) + vy * vy)
+        vx, vy, vz = vx + (gx - c * vx) * dt, vy + (gy - c * vy) * dt, vz + (gz - c * vz) * dt
+        px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
+        P.append((px, py, pz))
+        V.append((vx, vy, vz))
+    return np.array(P), np.array(V)
 
 
 class DragFlight:
@@ -35,12 +54,7 @@ class DragFlight:
 
     def __init__(self, t0: float, s0: np.ndarray, k: float, vacuum: TrajectoryFit | None, dt: float = PHYSICS_DT):
         n = int(round(HORIZON_S / dt)) + 1
-        P, V = np.empty((n, 3)), np.empty((n, 3))
-        P[0], V[0] = s0[:3], s0[3:]
-        p, v = P[:1].copy(), V[:1].copy()
-        for i in range(1, n):
-            p, v = step_with_drag(p, v, dt, k)
-            P[i], V[i] = p[0], v[0]
+        P, V = drag_steps(np.asarray(s0, dtype=float), k, dt, n)
         self.t0, self.dt, self._P, self._V, self.vacuum = float(t0), dt, P, V, vacuum
 
     def _at(self, series: np.ndarray, t: Any) -> np.ndarray:
