@@ -11,9 +11,11 @@ import pytest
 from lesson_lib.control.space_flight import drag_steps
 from lesson_lib.control.space_follow import PlanFollower, braking_reference
 from lesson_lib.core.ballistics import PHYSICS_DT, BallState, step_with_drag
+from lesson_lib.core.dynamics import Reference
 from lesson_lib.core.panda import PANDA_LIMITS, PANDA_START_POSE, PANDA_THROWS
 from lesson_lib.mpc.space_mpc import SpacePlan
 from lesson_lib.mpc.space_ocp import pack
+from lesson_lib.world.space_motors import PandaTorqueController
 from lesson_lib.world.space_world import SpaceWorld
 
 N, DOF = 20, 7
@@ -213,3 +215,29 @@ def test_a_drag_flight_in_floats_is_step_with_drags(rng):
             expected_V.append(v[0])
         np.testing.assert_array_equal(P, np.array(expected_P))
         np.testing.assert_array_equal(V, np.array(expected_V))
+
+
+@pytest.mark.parametrize("feedforward", [True, False])
+def test_the_panda_torques_in_floats_are_the_commands(panda_world, rng, feedforward):
+    """torques(ref, q, qdot) gives command's clipped torques and its "any clipped", to the bit
+    (with the world's inverse dynamics in floats and with the array one alone)."""
+    world = panda_world
+    q0 = np.array(PANDA_START_POSE)
+    fast = PandaTorqueController(
+        world.inverse_dynamics, q0, feedforward, inverse_dynamics_floats=world.inverse_dynamics_floats
+    )
+    arrays_only = PandaTorqueController(world.inverse_dynamics, q0, feedforward)
+    lo, hi = np.array(PANDA_LIMITS.q_min), np.array(PANDA_LIMITS.q_max)
+    saturated = 0
+    for _ in range(300):
+        q, qdot = rng.uniform(lo, hi), rng.normal(0, 1.0, DOF)
+        scale = rng.choice([0.01, 1.0])  # small errors within the efforts, large ones beyond
+        ref = Reference(
+            q + rng.normal(0, 0.3 * scale, DOF), qdot + rng.normal(0, 2.0 * scale, DOF), rng.normal(0, 20 * scale, DOF)
+        )
+        sent = fast.command(ref, q, qdot)
+        for servo in (fast, arrays_only):
+            tau, clipped = servo.torques(ref, q, qdot)
+            assert tau == sent.tau.tolist() and clipped == sent.saturated
+        saturated += sent.saturated
+    assert 0 < saturated < 300  # both branches of the clip were exercised

@@ -77,8 +77,14 @@ class SpaceLoop:
         )
         self.torque = None
         if cfg.motors.mode == "torque":
-            q0, motors, dynamics = np.array(cfg.q_start, dtype=float), cfg.motors, self.world.inverse_dynamics
-            self.torque = PandaTorqueController(dynamics, q0, motors.feedforward, motors.effort_scale)
+            q0, motors, world = np.array(cfg.q_start, dtype=float), cfg.motors, self.world
+            self.torque = PandaTorqueController(
+                world.inverse_dynamics,
+                q0,
+                motors.feedforward,
+                motors.effort_scale,
+                inverse_dynamics_floats=world.inverse_dynamics_floats,
+            )
         self.referee = SpaceReferee(cfg.hit_tolerance)
         self.judge = SpaceCatchJudge() if cfg.catching else None
 
@@ -156,9 +162,9 @@ class SpaceLoop:
                 ctl.observe(stamp(frame), frame.p)
             ctl.step(t_now, q, qdot)
             if self.torque is not None:
-                sent = self.torque.command(ctl.reference(t_now), q, qdot)
-                world.apply_torques(sent.tau)
-                ep.n_saturated_steps += sent.saturated
+                tau, saturated = self.torque.torques(ctl.reference(t_now), q, qdot)
+                world.apply_torques_floats(tau)
+                ep.n_saturated_steps += saturated
             else:
                 world.command(ctl.velocity_command(t_now, q))
             world.step()
