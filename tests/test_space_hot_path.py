@@ -115,10 +115,14 @@ def test_the_table_test_asks_pybullet_only_when_a_link_may_be_near(panda_world, 
     monkeypatch.setattr(pb, "getClosestPoints", counted)
     lo, hi = np.array(PANDA_LIMITS.q_min), np.array(PANDA_LIMITS.q_max)
     q, answers, asked = np.array(PANDA_START_POSE), [], []
+    # slowly down into the table (the shoulder bent, the elbow folded: test_space_world) and
+    # back, then random sweeps
+    bent = np.array([0.0, 0.8, 0.0, -2.5, 0.0, 2.0, 0.0])
+    sweeps = [(bent, 300), (np.array(PANDA_START_POSE), 300)]
     for _ in range(24):
         target = np.array(PANDA_START_POSE) + rng.uniform(-1.0, 1.0, DOF) * rng.choice([0.3, 1.5])
-        target = np.clip(target, lo, hi)
-        steps = int(rng.choice([1, 40, 120]))
+        sweeps.append((np.clip(target, lo, hi), int(rng.choice([1, 40, 120]))))
+    for target, steps in sweeps:
         for s in np.linspace(0.0, 1.0, steps + 1)[1:]:
             pose = q + s * (target - q)
             _set_joints(world, pose)

@@ -96,8 +96,9 @@ class SpaceWorld(World):
         self.ball_mass = float(pb.getDynamicsInfo(self.ball, -1, physicsClientId=c)[0])
         self._prepare_stepping(max_force)
         self._reach = self._link_reach(infos)
+        self._reach_most = self._reach.max(axis=1)  # per joint, over the links
         self._clear_q: np.ndarray | None = None  # the joints when the links' clearances were measured
-        self._clear_d = np.zeros(0)
+        self._clear_d, self._clear_least = np.zeros(0), 0.0
 
     def _link_reach(self, infos: list) -> np.ndarray:
         """R (joints x links >= 1): R_ji bounds the distance from joint j's axis to any point of
@@ -191,8 +192,12 @@ class SpaceWorld(World):
         can have moved since) stays under d_i - ``CLEARANCE_SLACK_M`` for every link, no link
         can touch them, and the answer is no.  Within the slack: the exact test."""
         q = np.asarray(q, dtype=float)
-        if self._clear_q is not None and (np.abs(q - self._clear_q) @ self._reach < self._clear_d).all():
-            return False
+        if self._clear_q is not None:
+            moved = np.abs(q - self._clear_q)
+            # first the bound of the link that may move most against the nearest link's room
+            # (one dot product, enough nearly always), then link by link
+            if float(moved @ self._reach_most) < self._clear_least or (moved @ self._reach < self._clear_d).all():
+                return False
         c = self.client
         d = np.full(self._reach.shape[1], CLEARANCE_REACH_M)
         for body in (self.table_body, self.floor):
@@ -201,6 +206,7 @@ class SpaceWorld(World):
                     d[point[3] - 1] = min(d[point[3] - 1], point[8])
         if bool(np.all(d > CLEARANCE_SLACK_M)):
             self._clear_q, self._clear_d = q.copy(), d - CLEARANCE_SLACK_M
+            self._clear_least = float(self._clear_d.min())
             return False
         self._clear_q = None
         return self.arm_touches_table()
