@@ -38,14 +38,14 @@ def drag_steps(s0: np.ndarray, k: float, dt: float, n: int) -> tuple[np.ndarray,
     (vx^2 + vz^2) + vy^2 (``tests/test_space_hot_path.py`` holds the two to the bit)."""
     px, py, pz, vx, vy, vz = (float(c) for c in s0)
     gx, gy, gz = (float(g) for g in GRAVITY)
-    P, V = [(px, py, pz)], [(vx, vy, vz)]
+    P, V = [px, py, pz], [vx, vy, vz]  # flat, row after row
     for _ in range(n - 1):
         c = k * math.sqrt((vx * vx + vz * vz) + vy * vy)
         vx, vy, vz = vx + (gx - c * vx) * dt, vy + (gy - c * vy) * dt, vz + (gz - c * vz) * dt
         px, py, pz = px + vx * dt, py + vy * dt, pz + vz * dt
-        P.append((px, py, pz))
-        V.append((vx, vy, vz))
-    return np.array(P), np.array(V)
+        P += (px, py, pz)
+        V += (vx, vy, vz)
+    return np.array(P).reshape(n, 3), np.array(V).reshape(n, 3)
 
 
 class DragFlight:
