@@ -245,3 +245,21 @@ def test_the_panda_torques_in_floats_are_the_commands(panda_world, rng, feedforw
             assert tau == sent.tau.tolist() and clipped == sent.saturated
         saturated += sent.saturated
     assert 0 < saturated < 300  # both branches of the clip were exercised
+
+
+def test_the_cups_state_in_one_read_is_its_pose_and_velocity():
+    """cup_state() is (cup_pose(), cup_velocity()) to the bit, in a catching world moving."""
+    world = SpaceWorld(catching=True)
+    try:
+        world.reset(np.array(PANDA_START_POSE), BallState(np.array([3.0, 0.2, 1.1]), np.array([-4.0, 0.0, 2.0])))
+        world.command(np.array([0.4, -0.3, 0.5, 0.2, -0.6, 0.3, 0.8]))
+        for _ in range(5):
+            world.step()
+            centre, rotation, velocity = world.cup_state()
+            pose = world.cup_pose()
+            np.testing.assert_array_equal(centre, pose[0])
+            np.testing.assert_array_equal(rotation, pose[1])
+            np.testing.assert_array_equal(velocity, world.cup_velocity())
+            assert np.linalg.norm(velocity) > 0.1
+    finally:
+        world.close()

@@ -196,7 +196,7 @@ class SpaceLoop:
         ghost = ball if world.ghost is None else world.ghost_position()  # without catching the ball is its own ghost
         judge = self.judge
         if judge is not None:
-            cup, rotation = world.cup_pose()
+            cup, rotation, cup_velocity = world.cup_state()
         else:  # the cup's rotation is the judge's alone
             cup = world.cup_position()
         ep.t.append(world.time)
@@ -206,7 +206,7 @@ class SpaceLoop:
         self.referee.watch(world.time, ghost, cup, q, world.arm_touches_table_at(q))
         if judge is not None:
             touching = world.ball_touches_cup()
-            rel = judge.track(world.ball_velocity(), world.cup_velocity())
+            rel = judge.track(world.ball_velocity(), cup_velocity)
             t_meet = ep.t_meet if ep.plans and ep.abandoned_at is None else math.inf
             if judge.start(world.time, t_meet, touching) is not None:
                 judge.watch(world.time, ball, cup, rotation, touching, rel)

@@ -164,6 +164,16 @@ class SpaceWorld(World):
         """The world velocity of the cup's opening (m/s)."""
         return self.ee_velocity()
 
+    def cup_state(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``cup_pose()`` and ``cup_velocity()`` in one read of PyBullet (the loop's per-step
+        read with a catch judge): the same numbers."""
+        c = self.client
+        state = pb.getLinkState(
+            self.robot, self.cup_link, computeLinkVelocity=True, computeForwardKinematics=True, physicsClientId=c
+        )
+        rotation = np.array(pb.getMatrixFromQuaternion(state[5])).reshape(3, 3)
+        return np.array(state[4]), rotation, np.array(state[6])
+
     def ball_touches_cup(self) -> bool:
         """The ball touches the arm after the last step (its cup or any link)."""
         return self.ball_touches_arm()
