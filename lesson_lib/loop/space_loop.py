@@ -77,8 +77,14 @@ class SpaceLoop:
         )
         self.torque = None
         if cfg.motors.mode == "torque":
-            q0, motors, dynamics = np.array(cfg.q_start, dtype=float), cfg.motors, self.world.inverse_dynamics
-            self.torque = PandaTorqueController(dynamics, q0, motors.feedforward, motors.effort_scale)
+            q0, motors, world = np.array(cfg.q_start, dtype=float), cfg.motors, self.world
+            self.torque = PandaTorqueController(
+                world.inverse_dynamics,
+                q0,
+                motors.feedforward,
+                motors.effort_scale,
+                inverse_dynamics_floats=world.inverse_dynamics_floats,
+            )
         self.referee = SpaceReferee(cfg.hit_tolerance)
         self.judge = SpaceCatchJudge() if cfg.catching else None
 
@@ -157,9 +163,9 @@ class SpaceLoop:
                 ctl.observe(stamp(frame), frame.p)
             ctl.step(t_now, q, qdot)
             if self.torque is not None:
-                sent = self.torque.command(ctl.reference(t_now), q, qdot)
-                world.apply_torques(sent.tau)
-                ep.n_saturated_steps += sent.saturated
+                tau, saturated = self.torque.torques(ctl.reference(t_now), q, qdot)
+                world.apply_torques_floats(tau)
+                ep.n_saturated_steps += saturated
             else:
                 world.command(ctl.velocity_command(t_now, q))
             world.step()
@@ -186,17 +192,21 @@ class SpaceLoop:
     def _record(self, ep: SpaceEpisode) -> None:
         world = self.world
         q, self._qdot = world.joint_state()
-        ball, ghost = world.ball_position(), world.ghost_position()
-        cup, rotation = world.cup_pose()
+        ball = world.ball_position()
+        ghost = ball if world.ghost is None else world.ghost_position()  # without catching the ball is its own ghost
+        judge = self.judge
+        if judge is not None:
+            cup, rotation, cup_velocity = world.cup_state()
+        else:  # the cup's rotation is the judge's alone
+            cup = world.cup_position()
         ep.t.append(world.time)
         ep.q.append(q)
         ep.cup.append(cup)
         ep.ball.append(ball)
-        self.referee.watch(world.time, ghost, cup, q, world.arm_touches_table())
-        judge = self.judge
+        self.referee.watch(world.time, ghost, cup, q, world.arm_touches_table_at(q))
         if judge is not None:
             touching = world.ball_touches_cup()
-            rel = judge.track(world.ball_velocity(), world.cup_velocity())
+            rel = judge.track(world.ball_velocity(), cup_velocity)
             t_meet = ep.t_meet if ep.plans and ep.abandoned_at is None else math.inf
             if judge.start(world.time, t_meet, touching) is not None:
                 judge.watch(world.time, ball, cup, rotation, touching, rel)
