@@ -169,3 +169,24 @@ def test_a_planner_told_never_to_re_choose_keeps_its_meeting_time(catching_arm, 
         q, qdot, _ = planner.choice.plan.reference_at(t - planner.t_plan)
         again = planner.plan(flight, q, qdot, t)
         assert again.feasible and again.t_meet == first.t_meet
+
+
+def test_the_coarse_re_choice_tries_the_other_times_by_steps_alone(catching_rti, thorough_choice, monkeypatch):
+    """The loop's re-choice (``ScanMethod.COARSE``): the kept T as a re-plan, T -/+ h by the
+    continuation's steps alone.  With a tolerance the steps never reach (1e-9 m) neither side
+    has a plan, no full solve is made for them, and the kept meeting stays."""
+    from lesson_lib.mpc.space_meeting import rechoose_meeting
+
+    plan = thorough_choice.plan
+    config = replace(catching_rti.config, scan=ScanMethod.COARSE, continuation_tolerance=1e-9)
+    monkeypatch.setattr(catching_rti, "config", config)
+    full = []
+    for nlp in (catching_rti.nlp, catching_rti.warm_nlp):
+        monkeypatch.setattr(nlp, "solve", lambda *a, solve=nlp.solve: full.append(1) or solve(*a))
+    t = 0.05
+    q, qdot, _ = plan.reference_at(t)
+    warm = plan.shifted(t, q, qdot, plan.T - t)
+    choice = rechoose_meeting(catching_rti, _flight(0), q, qdot, t, plan.T, warm, config)
+    assert choice.feasible and choice.t_meet == plan.T and choice.plan.status.startswith("real-time")
+    sides = [c for c in choice.candidates if c.T != choice.T]
+    assert len(sides) == 2 and all(c.J == np.inf for c in sides) and not full

@@ -63,7 +63,10 @@ class ScanMethod(str, Enum):
       ``coarse_stop_rising`` candidates with plans in a row cost more than the one before
       (on the coarse grid one rise is already well past the minimum, and the earliest
       candidates are the ones not in time, whose solves fail slowly); the parabola's
-      refine has farther neighbours, and a second minimum of J(T) is missed more often;
+      refine has farther neighbours, and a second minimum of J(T) is missed more often.
+      Its re-choice (``rechoose_meeting``) takes the kept T as a re-plan and T -/+ h by
+      ``continuation_steps`` QP steps alone (no plan where they do not land within
+      ``continuation_tolerance``: the kept meeting stays);
     * ``CONTINUATION``: ``scan_points`` candidates, each after the first by
       ``continuation_steps`` Gauss-Newton QP steps of the real-time iteration
       (``space_rti``), its J(T) taken from their plan once it violates no constraint by

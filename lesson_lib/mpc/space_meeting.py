@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from enum import Enum
 from typing import Any, Protocol
 
 import numpy as np
@@ -40,6 +41,18 @@ from lesson_lib.mpc.space_config import ScanMethod, SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, SpacePlan
 from lesson_lib.mpc.space_ocp import pack
 from lesson_lib.mpc.space_reach import reach_verdicts, verdict_summary
+
+
+class Solve(str, Enum):
+    """How one candidate is solved (``_solve_at``): ``FULL``, the OCP to its tolerance;
+    ``CONTINUATION``, the real-time iteration's QP steps, the full solve where they do not
+    land (``SpaceFixedTimeMPC.solve(..., continuation=True)``); ``STEPS``, the steps alone,
+    no plan where they do not land; ``REPLAN``, as the receding horizon re-plans."""
+
+    FULL = "full"
+    CONTINUATION = "continuation"
+    STEPS = "steps"
+    REPLAN = "replan"
 
 
 class BallPrediction(Protocol):
@@ -176,6 +189,7 @@ def choose_meeting(
     config = mpc.config if config is None else config
     method = ScanMethod(config.scan if scan is None else scan)
     steps = method is ScanMethod.CONTINUATION
+    how = Solve.CONTINUATION if steps else Solve.FULL
     q0, qdot0 = np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)
     window, reason = reach_window(arm, prediction, t_now, config)
     if window is None:
@@ -192,7 +206,7 @@ def choose_meeting(
     misses = 0  # candidates in a row without a plan since the first with one
     rises, last_J = 0, math.inf  # candidates with plans in a row dearer than the one before
     for T in times[::-1]:  # latest first: the slowest, easiest motion starts the chain of warm starts
-        plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(T), warm, q_goal, choice, steps)
+        plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(T), warm, q_goal, choice, how)
         plans[float(T)] = plan
         warm = stretched(plan, float(T), q0, qdot0) if plan.success else warm
         misses = 0 if plan.success else misses + (warm is not None)
@@ -204,7 +218,7 @@ def choose_meeting(
         if stop_rising and rises >= stop_rising:
             break
     choice.candidates.sort(key=lambda c: c.T)
-    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, q_goal, steps)
+    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, q_goal, how)
     if best is not None and steps:
         best = _polished(mpc, prediction, q0, qdot0, t_now, best, choice)
         if best is None:  # the continuation's best has no plan to the re-plans' tolerance: scan thoroughly
@@ -246,13 +260,14 @@ def _solve_at(
     warm: np.ndarray | None,
     q_goal: np.ndarray | None,
     choice: MeetingChoice,
-    steps: bool = False,
+    how: Solve = Solve.FULL,
 ) -> SpacePlan:
-    """One fixed-time solve at candidate T, recorded in ``choice``; ``steps``: by the
-    continuation's QP steps from ``warm`` (``ScanMethod.CONTINUATION``) when there is one."""
+    """One fixed-time solve at candidate T, recorded in ``choice``, as ``how`` says (the
+    steps only from a ``warm`` guess: without one, the full solve)."""
     t = t_now + T
-    p, v, continuation = prediction.position(t), prediction.velocity(t), steps and warm is not None
-    plan = mpc.solve(q0, qdot0, p, v, T, warm=warm, q_goal=q_goal, continuation=continuation)
+    p, v, stepped = prediction.position(t), prediction.velocity(t), how in (Solve.CONTINUATION, Solve.STEPS)
+    options = {"continuation": stepped and warm is not None, "full_after_steps": how is not Solve.STEPS}
+    plan = mpc.solve(q0, qdot0, p, v, T, warm=warm, q_goal=q_goal, real_time=how is Solve.REPLAN, **options)
     choice.solves += 1
     choice.solve_s += plan.solve_s
     J = meeting_cost(plan, mpc.config)
@@ -270,7 +285,7 @@ def _refined(
     choice: MeetingChoice,
     config: SpaceMPCConfig,
     q_goal: np.ndarray | None,
-    steps: bool = False,
+    how: Solve = Solve.FULL,
 ) -> SpacePlan | None:
     """The cheapest feasible plan of the scan, after one more solve at the vertex of the
     parabola through the best candidate and its two neighbours (when both have plans)."""
@@ -288,7 +303,7 @@ def _refined(
             vertex = b - 0.5 * ((b - a) ** 2 * (fb - fc) - (b - c) ** 2 * (fb - fa)) / denominator
             if a < vertex < c and abs(vertex - b) > 1e-4:
                 warm = stretched(plans[best], vertex, q0, qdot0)
-                plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(vertex), warm, q_goal, choice, steps)
+                plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(vertex), warm, q_goal, choice, how)
                 if plan.success and meeting_cost(plan, config) < cost[best]:
                     choice.candidates.sort(key=lambda cand: cand.T)
                     return plan
@@ -310,22 +325,29 @@ def rechoose_meeting(
     OCP at the kept T = t_meet - t_now from ``warm`` (the kept plan shifted to now), then at
     T -/+ ``rechoose_step_s`` from that plan stretched, and the parabola's vertex through the
     three (as the scan refines its best): three or four solves instead of the scan's dozen.
-    With ``ScanMethod.CONTINUATION`` (``config.scan``) each is the continuation's QP steps
-    (the full solve where they do not settle)."""
+    How each is solved follows ``config.scan``: with ``ScanMethod.CONTINUATION`` by the
+    continuation's QP steps (the full solve where they do not land); with
+    ``ScanMethod.COARSE`` (the loop's) the kept T as a re-plan, the others by the steps
+    alone (a side they do not land on has no plan: the kept meeting stays), the chosen one
+    then brought within the re-plans' tolerance."""
     config = mpc.config if config is None else config
-    steps = ScanMethod(config.scan) is ScanMethod.CONTINUATION
+    method = ScanMethod(config.scan)
+    sides = {ScanMethod.THOROUGH: Solve.FULL, ScanMethod.CONTINUATION: Solve.CONTINUATION}.get(method, Solve.STEPS)
     q0, qdot0 = np.asarray(q0, dtype=float), np.asarray(qdot0, dtype=float)
     T_kept, h = t_meet - t_now, config.rechoose_step_s
     choice = MeetingChoice(math.nan, math.nan, None, "not_in_time")
-    kept = _solve_at(mpc, prediction, q0, qdot0, t_now, T_kept, warm, None, choice, steps)
+    at_kept = Solve.REPLAN if sides is Solve.STEPS else sides
+    kept = _solve_at(mpc, prediction, q0, qdot0, t_now, T_kept, warm, None, choice, at_kept)
     plans = {T_kept: kept}
     if kept.success:
         for T in (T_kept - h, T_kept + h):
             if T >= 0.5 * config.T_bounds[0]:
                 guess = stretched(kept, T, q0, qdot0)
-                plans[T] = _solve_at(mpc, prediction, q0, qdot0, t_now, T, guess, None, choice, steps)
+                plans[T] = _solve_at(mpc, prediction, q0, qdot0, t_now, T, guess, None, choice, sides)
     choice.candidates.sort(key=lambda c: c.T)
-    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, None, steps)
+    best = _refined(mpc, prediction, q0, qdot0, t_now, plans, choice, config, None, sides)
+    if best is not None and best is not kept and sides is Solve.STEPS:
+        best = _polished(mpc, prediction, q0, qdot0, t_now, best, choice) or kept
     if best is not None:
         choice.t_meet, choice.T, choice.plan, choice.reason = t_now + best.T, best.T, best, "feasible"
     return choice

@@ -204,6 +204,7 @@ class SpaceFixedTimeMPC:
         q_goal: np.ndarray | None = None,
         real_time: bool = False,
         continuation: bool = False,
+        full_after_steps: bool = True,
     ) -> SpacePlan:
         """Plan from (q0, qdot0) to the cup's opening at p_meet at time T, facing -v_ball.
 
@@ -216,7 +217,9 @@ class SpaceFixedTimeMPC:
         neighbouring problem (a candidate of the continuation scan, ``space_meeting``), which
         the "rti" back-end gives ``config.continuation_steps`` QP steps whatever its
         violation, its plan accepted (a success) within ``config.continuation_tolerance``;
-        else the full solve from the same guess, charged the steps' time."""
+        else the full solve from the same guess, charged the steps' time, or with
+        ``full_after_steps`` False no plan (a candidate of the re-choice, which keeps its
+        meeting without it)."""
         n, N = self.boxes.dof, self.config.N
         q0, qdot0 = (np.asarray(a, dtype=float).reshape(-1) for a in (q0, qdot0))
         p_meet = np.asarray(p_meet, dtype=float).reshape(-1)
@@ -247,6 +250,10 @@ class SpaceFixedTimeMPC:
                 if step.accepted:
                     return self._rti_plan(step, check_s, p_meet, v_ball, T, *loose[1:])
                 check_s += step.solve_s  # not accepted: the full solve below, charged the step's time
+                if continuation and not full_after_steps:
+                    failed = self._refused(f"no plan by the steps alone: {step.reason}", T)
+                    failed.reason, failed.solve_s, failed.iterations = "solver_failed", check_s, step.steps
+                    return failed
             if nearly_feasible:
                 out, stats, elapsed = self.warm_nlp.solve(p, w0, lam_g, lam_x)
                 plan = self.plan_from_solution(out, stats, elapsed + check_s, p_meet, v_ball, T)
