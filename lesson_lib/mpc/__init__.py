@@ -17,6 +17,7 @@ space_solvers      the back-ends on the 7-DOF NLP, interpreted or compiled to C 
 space_mpc          SpaceFixedTimeMPC and SpacePlan: the fixed-time meeting OCP
 space_rti          the real-time iteration: Gauss-Newton QP steps by HPIPM from the shifted last plan
 space_free_time    SpaceFreeTimeMPC: T a decision variable (way (a))
+space_prediction   the ball's predicted flight as the planners read it: BallPrediction, BallisticFlight
 space_meeting      the scan over meeting times (way (b)), choose_meeting, the receding horizon
 space_reach        the reach test along a flight, MeetingReason
 space_feasibility  check_meeting with reasons, and the all-knowing bound

@@ -32,15 +32,31 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import Enum
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
-from lesson_lib.core.ballistics import GRAVITY
 from lesson_lib.mpc.space_config import ScanMethod, SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, SpacePlan
 from lesson_lib.mpc.space_ocp import pack
+from lesson_lib.mpc.space_prediction import BallisticFlight, BallPrediction, flight_along
 from lesson_lib.mpc.space_reach import reach_verdicts, verdict_summary
+
+# BallisticFlight and BallPrediction are the meeting planners' view of a flight (``space_prediction``)
+__all__ = [
+    "BallPrediction",
+    "BallisticFlight",
+    "Candidate",
+    "MeetingChoice",
+    "SpaceMeetingPlanner",
+    "choose_meeting",
+    "flight_along",
+    "meeting_cost",
+    "reach_window",
+    "rechoose_meeting",
+    "scan_times",
+    "stretched",
+]
 
 
 class Solve(str, Enum):
@@ -53,33 +69,6 @@ class Solve(str, Enum):
     CONTINUATION = "continuation"
     STEPS = "steps"
     REPLAN = "replan"
-
-
-class BallPrediction(Protocol):
-    """The ball's predicted flight: position and velocity at absolute times (the course's
-    ``TrajectoryFit`` is one)."""
-
-    def position(self, t: Any) -> np.ndarray: ...
-
-    def velocity(self, t: float) -> np.ndarray: ...
-
-
-@dataclass(frozen=True)
-class BallisticFlight:
-    """p(t) = p0 + v0 (t - t0) + g (t - t0)^2 / 2: a flight without drag (the truth of a throw,
-    or any prediction given by its state at t0)."""
-
-    p0: np.ndarray
-    v0: np.ndarray
-    t0: float = 0.0
-    gravity: np.ndarray = field(default_factory=lambda: GRAVITY.copy())
-
-    def position(self, t: Any) -> np.ndarray:
-        s = np.asarray(t, dtype=float)[..., None] - self.t0
-        return np.asarray(self.p0) + np.asarray(self.v0) * s + 0.5 * self.gravity * s * s
-
-    def velocity(self, t: float) -> np.ndarray:
-        return np.asarray(self.v0) + self.gravity * (float(t) - self.t0)
 
 
 @dataclass(frozen=True)
@@ -126,14 +115,6 @@ def stretched(plan: SpacePlan, T: float, q0: np.ndarray, qdot0: np.ndarray) -> n
     X = np.hstack([plan.q, plan.qdot * s])
     X[0] = np.concatenate([q0, qdot0])
     return pack(X, plan.qddot * s * s)
-
-
-def flight_along(prediction: BallPrediction, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The predicted positions (M, 3) at times t (M,) and the ball's incoming directions there,
-    -v / |v| (M, 3)."""
-    v = np.array([prediction.velocity(float(s)) for s in t]).reshape(-1, 3)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        return np.asarray(prediction.position(t)).reshape(-1, 3), -v / np.linalg.norm(v, axis=1)[:, None]
 
 
 def scan_times(
