@@ -40,7 +40,7 @@ from lesson_lib.mpc.space_config import ScanMethod, SpaceMPCConfig
 from lesson_lib.mpc.space_mpc import SpaceFixedTimeMPC, SpacePlan
 from lesson_lib.mpc.space_ocp import pack
 from lesson_lib.mpc.space_prediction import BallisticFlight, BallPrediction, flight_along
-from lesson_lib.mpc.space_reach import reach_verdicts, verdict_summary
+from lesson_lib.mpc.space_reach import cup_clears_table, reach_verdicts, verdict_summary
 
 # BallisticFlight and BallPrediction are the meeting planners' view of a flight (``space_prediction``)
 __all__ = [
@@ -184,8 +184,11 @@ def choose_meeting(
     choice = MeetingChoice(math.nan, math.nan, None, "not_in_time")
     plans: dict[float, SpacePlan] = {}
     warm: np.ndarray | None = None
-    misses = 0  # candidates in a row without a plan since the first with one
-    rises, last_J = 0, math.inf  # candidates with plans in a row dearer than the one before
+    misses, rises, last_J = 0, 0, math.inf  # in a row: without a plan since one had; with plans, each dearer
+    if coarse:  # where the cup cannot face the ball above the table no plan exists: not solved
+        clear = cup_clears_table(arm, *flight_along(prediction, t_now + times), config, mpc.link_heights is not None)
+        choice.candidates += [Candidate(float(T), math.inf, "below_table") for T in times[~clear]]
+        times = times[clear]
     for T in times[::-1]:  # latest first: the slowest, easiest motion starts the chain of warm starts
         plan = _solve_at(mpc, prediction, q0, qdot0, t_now, float(T), warm, q_goal, choice, how)
         plans[float(T)] = plan
@@ -226,8 +229,7 @@ def _polished(
     finds no plan."""
     t = t_now + plan.T
     polished = mpc.solve(q0, qdot0, prediction.position(t), prediction.velocity(t), plan.T, warm=plan, real_time=True)
-    choice.solves += 1
-    choice.solve_s += polished.solve_s
+    choice.solves, choice.solve_s = choice.solves + 1, choice.solve_s + polished.solve_s
     return polished if polished.success else None
 
 
@@ -249,8 +251,7 @@ def _solve_at(
     p, v, stepped = prediction.position(t), prediction.velocity(t), how in (Solve.CONTINUATION, Solve.STEPS)
     options = {"continuation": stepped and warm is not None, "full_after_steps": how is not Solve.STEPS}
     plan = mpc.solve(q0, qdot0, p, v, T, warm=warm, q_goal=q_goal, real_time=how is Solve.REPLAN, **options)
-    choice.solves += 1
-    choice.solve_s += plan.solve_s
+    choice.solves, choice.solve_s = choice.solves + 1, choice.solve_s + plan.solve_s
     J = meeting_cost(plan, mpc.config)
     choice.candidates.append(Candidate(T, J, "feasible" if plan.success else "not_in_time"))
     return plan
@@ -275,9 +276,9 @@ def _refined(
         return None
     cost = {T: meeting_cost(plans[T], config) for T in ok}
     best = min(ok, key=cost.__getitem__)
-    grid = sorted(plans)
+    grid = sorted(c.T for c in choice.candidates)  # those not solved too (no plan)
     i = grid.index(best)
-    if 0 < i < len(grid) - 1 and plans[grid[i - 1]].success and plans[grid[i + 1]].success:
+    if 0 < i < len(grid) - 1 and all(T in plans and plans[T].success for T in (grid[i - 1], grid[i + 1])):
         (a, b, c), (fa, fb, fc) = (grid[i - 1], best, grid[i + 1]), (cost[grid[i - 1]], cost[best], cost[grid[i + 1]])
         denominator = (b - a) * (fb - fc) - (b - c) * (fb - fa)
         if denominator != 0.0:

@@ -132,6 +132,40 @@ def reach_verdicts(arm: Any, points: np.ndarray, directions: np.ndarray, config:
     return verdict
 
 
+def cup_clears_table(
+    arm: Any, points: np.ndarray, directions: np.ndarray, config: SpaceMPCConfig, links: bool = True
+) -> np.ndarray:
+    """Can the cup's opening sit on each point (M, 3), its axis a within the cone around the
+    incoming direction d (M, 3), with its back plate's corners and (``links``) the origins on
+    its axis behind it (the flange, c = ``cup_depth`` back, and the wrist, ``cup_to_wrist``
+    back) above their least heights, as the OCP's last node asks?  Each row depends on a's
+    height a_z alone (w = ``cup_radius``, the plate's half width; the plate turned about a at
+    its best, its corners' lowest z is p_z - c a_z - w sqrt(1 - a_z^2)):
+
+        p_z - c a_z - w sqrt(1 - a_z^2) >= h_plate,   p_z - c a_z >= h_link,   p_z - c_w a_z >= h_link,
+
+    with a_z in [lo, hi] = [sin(e - cone), sin(e + cone)], e = d's elevation.  The links' rows
+    bound a_z from above (a_z <= m); the plate's left side is convex in a_z, so it holds
+    somewhere on [lo, m] exactly when it holds at lo or at m.  A necessary condition (within
+    1 mm): where it fails no plan exists, so the scan need not solve there."""
+    p = np.asarray(points, dtype=float).reshape(-1, 3)
+    d = np.asarray(directions, dtype=float).reshape(-1, 3)
+    elevation = np.arcsin(np.clip(d[:, 2] / np.linalg.norm(d, axis=1), -1.0, 1.0))
+    cone = math.radians(config.cone_half_angle_deg)
+    lo = np.sin(np.maximum(elevation - cone, -0.5 * math.pi))
+    hi = np.sin(np.minimum(elevation + cone, 0.5 * math.pi))
+    margin, z = 1e-3, p[:, 2]
+    if links:
+        room = z - config.link_min_height_m + margin
+        hi = np.minimum(hi, np.minimum(room / arm.cup_depth, room / arm.cup_to_wrist))
+
+    def plate_clear(a_z: np.ndarray) -> np.ndarray:
+        lowest = z - arm.cup_depth * a_z - arm.cup_radius * np.sqrt(np.maximum(1.0 - a_z * a_z, 0.0))
+        return lowest >= config.cup_back_min_height_m - margin
+
+    return (lo <= hi) & (plate_clear(lo) | plate_clear(np.maximum(hi, lo)))
+
+
 def verdict_summary(verdicts: np.ndarray) -> str:
     """Why no point of a flight is within reach, in one reason: ``self_collision`` if some
     points fail only by being in the base, else ``below_table`` if some are within reach but
