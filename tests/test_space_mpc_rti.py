@@ -131,3 +131,27 @@ def test_a_solve_that_is_no_re_plan_is_solved_to_the_ocps_tolerance(catching_rti
     reference = catching_fatrop_warm.solve(q, qdot, p_meet, V_BALL, T, warm=shifted)
     assert plan.success and not plan.status.startswith("real-time") and plan.terminal_error <= 1e-6
     assert np.abs(plan.q - reference.q).max() < 1e-12
+
+
+def test_the_qps_looser_residual_steps_to_nearly_the_tight_step(catching_arm, catching_rti, replan):
+    """HPIPM stopped at ``rti_qp_residual`` (1e-5, two interior-point iterations fewer) lands
+    where it does at its own 1e-8: both steps accepted, the cost within 2e-5 of the tight
+    step's (which is itself 4e-5 above the full solve's; at 1e-2 the step is 1.5e-2 dearer),
+    the cup as close to p(T); and the residual reaches HPIPM (the steps differ)."""
+    q, qdot, p_meet, T, shifted = replan
+    tight_config = replace(catching_rti.config, rti_qp_residual=1e-8)
+    tight = SpaceFixedTimeMPC(catching_arm.chain, catching_arm.boxes, tight_config, backend="rti")
+    p = ocp_parameters(np.concatenate([q, qdot]), p_meet, V_BALL, T)
+    loose_step, tight_step = catching_rti.rti.iterate(shifted, p), tight.rti.iterate(shifted, p)
+    assert catching_rti.config.rti_qp_residual == 1e-5
+    assert loose_step.accepted and tight_step.accepted and loose_step.steps == tight_step.steps
+    assert loose_step.cost == pytest.approx(tight_step.cost, rel=2e-5)
+    assert loose_step.violation <= tight_step.violation + 1e-5
+    assert np.abs(loose_step.w - tight_step.w).max() > 1e-9
+
+
+def test_a_qp_residual_outside_zero_to_one_is_refused(catching_arm):
+    for residual in (0.0, 1.0):
+        with pytest.raises(ValueError, match="qp_residual"):
+            config = replace(SpaceMPCConfig(), rti_qp_residual=residual)
+            SpaceFixedTimeMPC(catching_arm.chain, catching_arm.boxes, config, backend="rti")

@@ -161,6 +161,9 @@ class SpaceMPCConfig:
     referee's 1 cm: one step landed 91 of 96 recorded re-plans within it (57 within 0.1 mm),
     and 30 throws of ``PANDA_THROWS`` (seed 0) ended as with the full solve every time, the
     misses' median 1.68 mm against 1.70 (``space_bench.rti_landing``, docs/performance.md).
+    ``rti_qp_residual``: HPIPM stops a step's QP once its residuals are at most this (its
+    "balance" mode's own 1e-8 took 8 interior-point iterations a QP; 1e-5, 6, a step's cost
+    within 4e-5 of the tight one's, as many re-plans accepted: docs/performance.md).
     """
 
     N: int = 20
@@ -186,6 +189,7 @@ class SpaceMPCConfig:
     warm_violation: float = 0.03
     rti_tolerance: float = 1e-3
     rti_max_steps: int = 2
+    rti_qp_residual: float = 1e-5
     scan: ScanMethod = ScanMethod.THOROUGH
     coarse_points: int = 6
     coarse_stop_rising: int = 1

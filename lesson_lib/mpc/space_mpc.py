@@ -181,7 +181,7 @@ class SpaceFixedTimeMPC:
         # accepted) what "fatrop-warm" does
         self.rti = None
         if base == RTI_BACKEND:
-            rti_args = (config.rti_tolerance, config.rti_max_steps, compiled)
+            rti_args = (config.rti_tolerance, config.rti_max_steps, compiled, config.rti_qp_residual)
             self.rti = MeetingRTI(ocp, parameters, n, config.N, *rti_args)
             base = "fatrop-warm"
         mu = {"mu_init": config.fatrop_mu_init} if base.startswith("fatrop") and config.fatrop_mu_init else {}

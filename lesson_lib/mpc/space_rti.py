@@ -45,6 +45,16 @@ from lesson_lib.mpc.space_solvers import compiled_function
 #: HPIPM's options: "balance" solves a recorded re-plan's QP in 8 interior-point iterations to
 #: 2e-5 of qrqp's step; "speed_abs" (5 iterations) stopped 0.05 rad away, "speed" far off
 HPIPM_OPTIONS = {"mode": "balance", "iter_max": 50}
+#: HPIPM's four stopping residuals (stationarity, equalities, inequalities, complementarity)
+RESIDUALS = ("res_g_max", "res_b_max", "res_d_max", "res_m_max")
+
+
+def hpipm_options(qp_residual: float) -> dict:
+    """``HPIPM_OPTIONS`` stopping once each of HPIPM's residuals is at most ``qp_residual``
+    (balance's own default is 1e-8: ``SpaceMPCConfig.rti_qp_residual`` says why not here)."""
+    if not 0.0 < qp_residual < 1.0:
+        raise ValueError(f"need 0 < qp_residual < 1, got {qp_residual}")
+    return {**HPIPM_OPTIONS, **dict.fromkeys(RESIDUALS, qp_residual)}
 
 
 @dataclass(frozen=True)
@@ -67,7 +77,8 @@ class RTIStep:
 
 class MeetingRTI:
     """Gauss-Newton SQP steps on a ``MeetingOCP`` whose parameters are ``parameters``
-    (the module's docstring), each QP solved by HPIPM on the OCP's stage structure."""
+    (the module's docstring), each QP solved by HPIPM on the OCP's stage structure until its
+    residuals are at most ``qp_residual``."""
 
     def __init__(
         self,
@@ -78,6 +89,7 @@ class MeetingRTI:
         tolerance: float,
         max_steps: int,
         compiled: bool = False,
+        qp_residual: float = 1e-8,
     ):
         if max_steps < 1 or not tolerance > 0:
             raise ValueError(f"need max_steps >= 1 and tolerance > 0, got {max_steps} and {tolerance}")
@@ -106,7 +118,7 @@ class MeetingRTI:
                 "rti_qp",
                 "hpipm",
                 {"h": H.sparsity(), "a": J.sparsity()},
-                {**structure, "error_on_fail": False, "print_time": False, "hpipm": dict(HPIPM_OPTIONS)},
+                {**structure, "error_on_fail": False, "print_time": False, "hpipm": hpipm_options(qp_residual)},
             )
         except RuntimeError as exc:  # no HPIPM in this CasADi, or a layout it refuses
             last = str(exc).strip().splitlines()[-1][:200]
