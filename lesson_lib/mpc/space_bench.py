@@ -201,3 +201,50 @@ def format_solve_bench(bench: SolveBench) -> str:
     start, end = bench.load_average
     lines.append(f"load average (1 min) {start:.2f} at the start, {end:.2f} at the end, on {os.cpu_count()} cores")
     return "\n".join(lines)
+
+
+def rti_step_times(
+    n_throws: int = 12, seed: int = 0, residuals: tuple[float, ...] = (1e-8, 1e-6, 1e-5), passes: int = 7
+) -> dict[str, Any]:
+    """One real-time iteration (``MeetingRTI.iterate``, compiled where gcc is) on each recorded
+    warm re-plan, HPIPM stopped at each of ``residuals`` (``SpaceMPCConfig.rti_qp_residual``):
+    the best processor time of ``passes`` interleaved passes, how many are accepted, the steps,
+    each plan's cost relative to the first residual's, the worst accepted violation."""
+    from dataclasses import replace
+
+    arm, config = panda_model(), SpaceMPCConfig()
+    backend = "rti-c" if compiler_available() else "rti"
+    configs = [replace(config, rti_qp_residual=r) for r in residuals]
+    rtis = [SpaceFixedTimeMPC(arm.chain, arm.boxes, c, backend=backend).rti for c in configs]
+    warm = [p for p in recorded_problems(n_throws, seed, config) if p.warm is not None]
+    problems = [(p.warm, ocp_parameters(np.concatenate([p.q0, p.qdot0]), p.p_meet, p.v_ball, p.T)) for p in warm]
+    load_start = os.getloadavg()[0]
+    best = np.full((len(rtis), len(problems)), math.inf)
+    for _ in range(passes):
+        for i, rti in enumerate(rtis):
+            for j, (w, p) in enumerate(problems):
+                start = time.process_time()
+                rti.iterate(w, p)
+                best[i, j] = min(best[i, j], time.process_time() - start)
+    steps = [[rti.iterate(w, p) for w, p in problems] for rti in rtis]
+    rows = []
+    for residual, times, outs in zip(residuals, best, steps, strict=True):
+        cost = [(o.cost - ref.cost) / ref.cost for o, ref in zip(outs, steps[0], strict=True)]
+        rows.append({
+            "residual": residual, "cpu_ms": 1e3 * times, "accepted": sum(o.accepted for o in outs),
+            "steps": sum(o.steps for o in outs), "cost_rel": np.array(cost),
+            "violation": max((o.violation for o in outs if o.accepted), default=math.nan),
+        })  # fmt: skip
+    return {"problems": len(problems), "rows": rows, "load_average": (load_start, os.getloadavg()[0])}
+
+
+def format_rti_step_times(times: dict[str, Any]) -> str:
+    n, (start, end) = times["problems"], times["load_average"]
+    lines = [
+        f"residual {r['residual']:g}: iterate cpu median {np.median(r['cpu_ms']):.3f} ms "
+        f"(p90 {np.percentile(r['cpu_ms'], 90):.3f}), accepted {r['accepted']}/{n}, steps {r['steps']}, "
+        f"cost vs {times['rows'][0]['residual']:g} median {np.median(r['cost_rel']):.1e} "
+        f"max {r['cost_rel'].max():.1e}, worst violation {r['violation']:.2e}"
+        for r in times["rows"]
+    ]
+    return "\n".join([*lines, f"load average (1 min) {start:.2f} at the start, {end:.2f} at the end"])
