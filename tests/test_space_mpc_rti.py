@@ -155,3 +155,17 @@ def test_a_qp_residual_outside_zero_to_one_is_refused(catching_arm):
         with pytest.raises(ValueError, match="qp_residual"):
             config = replace(SpaceMPCConfig(), rti_qp_residual=residual)
             SpaceFixedTimeMPC(catching_arm.chain, catching_arm.boxes, config, backend="rti")
+
+
+def test_the_step_bench_compares_each_residual_with_the_tightest():
+    """``space_bench.rti_step_times`` on one throw's re-plans: the tightest residual is its own
+    reference (cost 0 apart), 1e-5 stays within 1e-4 of it with as many plans accepted, and
+    1e-2 (the QP stopped far off) shows dearer plans."""
+    from lesson_lib.mpc.space_bench import format_rti_step_times, rti_step_times
+
+    times = rti_step_times(n_throws=1, seed=0, residuals=(1e-8, 1e-5, 1e-2), passes=1)
+    tight, loose, far = times["rows"]
+    assert times["problems"] >= 3 and np.all(tight["cost_rel"] == 0.0)
+    assert np.abs(loose["cost_rel"]).max() < 1e-4 and loose["accepted"] == tight["accepted"]
+    assert far["cost_rel"].max() > 1e-3
+    assert np.all(tight["cpu_ms"] > 0) and "residual 1e-05" in format_rti_step_times(times)
