@@ -208,7 +208,7 @@ def test_a_meeting_only_the_latency_rules_out_is_skipped_as_not_in_time():
 
 def test_with_latency_charged_a_look_after_a_feasible_one_solves_once_warm():
     """The early rule looks at 20 Hz; with compute latency charged, a look after a feasible
-    one keeps its meeting time, one solve instead of a dozen-solve scan (each charged to the
+    one keeps its meeting time, one solve instead of a scan of several (each charged to the
     clock; a failed solve is charged too, then the scan), and the throw is still intercepted.
     Without latency every look scans, as before."""
     from lesson_lib.control.latency import LatencyConfig
@@ -222,7 +222,8 @@ def test_with_latency_charged_a_look_after_a_feasible_one_solves_once_warm():
         assert ep.outcome is Outcome.INTERCEPTED, ep.verdict_message
         looks[latency is None] = [s for s in ep.solves if s.kind == "decision"]
     free, charged = looks[True], looks[False]
-    # a scan: the candidates from the latest down to three past J's minimum (scan_stop_rising)
-    assert len(free) >= 3 and free[-1].success and free[-1].solves >= 5  # the deciding look scanned
-    assert charged[0].success and charged[0].solves >= 5  # the first look has nothing to start from
+    # a scan (the loop's coarse one: up to 6 candidates, from the latest down to the first past
+    # J's minimum, those the cup cannot face above the table not solved, then the refine)
+    assert len(free) >= 3 and free[-1].success and free[-1].solves >= 3  # the deciding look scanned
+    assert charged[0].success and charged[0].solves >= 3  # the first look has nothing to start from
     assert len(charged) >= 3 and charged[-1].success and charged[-1].solves == 1
