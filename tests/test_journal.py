@@ -103,7 +103,9 @@ def test_a_campaign_killed_with_sigkill_and_resumed_writes_the_uninterrupted_jso
 
 def test_the_scale_check_holds_at_small_n_and_sees_a_wrong_record(tmp_path):
     """``python -m lesson_lib.cli.scale_check resume N`` (the 20000-throw figure's check) at
-    20 throws, two workers: it holds; and its comparison, which leaves out only the measured
+    60 throws, two workers (at 20 a fast machine, 22 throws a second, had written all 20 to the
+    journal between two of the check's 0.2 s looks, so the kill came after the last): it holds;
+    and its comparison, which leaves out only the measured
     solve times, sees a record run with another noise seed, a changed outcome, a solve more,
     a summary off by one, while new solve times of the same solves pass; a summary whose solve
     times are not those of its records fails too."""
@@ -111,9 +113,10 @@ def test_the_scale_check_holds_at_small_n_and_sees_a_wrong_record(tmp_path):
 
     from lesson_lib.cli.scale_check import compare, differences, kill_and_resume
 
-    check = kill_and_resume(20, 1, tmp_path, workers=2)
+    n = 60
+    check = kill_and_resume(n, 1, tmp_path, workers=2)
     assert check.holds, check.report()
-    assert 10 <= check.kept_at_kill < 20 and not check.byte_equal  # the solve times differ
+    assert n // 2 <= check.kept_at_kill < n and not check.byte_equal  # the solve times differ
     whole = json.loads((tmp_path / "A.json").read_text())
     attempted = next(i for i, r in enumerate(whole["records"]) if r["solve_ms"])
 
