@@ -117,10 +117,15 @@ def write_dependencies(solver: ca.Function, source: Path) -> None:
     written to ``source`` in any folder.  generate_dependencies itself takes a bare file name
     and writes into the working directory; changing that directory would move every other
     thread's relative paths with it."""
+    write_functions([solver.oracle(), *(solver.get_function(name) for name in solver.get_function())], source)
+
+
+def write_functions(functions: list[ca.Function], source: Path) -> None:
+    """The C source of ``functions`` (one CodeGenerator, as ``Function.generate`` writes one)
+    written to ``source`` in any folder, the working directory left as it is."""
     generator = ca.CodeGenerator(source.name)
-    generator.add(solver.oracle())
-    for name in solver.get_function():
-        generator.add(solver.get_function(name))
+    for function in functions:
+        generator.add(function)
     generator.generate(f"{source.parent}{os.sep}")
 
 
@@ -137,13 +142,7 @@ def compiled_function(function: ca.Function) -> ca.Function:
     """``function`` as C compiled by gcc into the same cache, loaded back as an external
     Function of the same name, inputs and outputs (the real-time iteration's linearisation,
     ``space_rti``)."""
-
-    def write(source: Path) -> None:  # into source's folder, not the working directory (write_dependencies)
-        generator = ca.CodeGenerator(source.name)
-        generator.add(function)
-        generator.generate(f"{source.parent}{os.sep}")
-
-    library = _compiled(function.name(), write)
+    library = _compiled(function.name(), lambda source: write_functions([function], source))
     return ca.external(function.name(), str(library))
 
 
